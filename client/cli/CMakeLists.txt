@@ -1,0 +1,1 @@
+# fisherposer CLI (added below)

@@ -1,0 +1,20 @@
+# model/: everything FisherPoser (kinematics, rotations, Matrix-Fisher, features, network,
+# checkpoints). Depends on LibTorch and Eigen only.
+add_library(fisherposer_model
+  skeleton.cc
+  kinematics.cc
+  kinematics_eigen.cc
+  rotations.cc
+  special_orthogonalization.cc
+  matrix_fisher_normalizer.cc
+  matrix_fisher.cc
+  tracker_features.cc
+  model_config.cc
+  causal_transformer.cc
+  fisherposer_network.cc
+  checkpoint.cc
+)
+target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_options(fisherposer_model PUBLIC ${TORCH_CXX_FLAGS})
+target_link_libraries(fisherposer_model PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB)
+fisherposer_target_defaults(fisherposer_model)

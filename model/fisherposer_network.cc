@@ -1,0 +1,232 @@
+#include "model/fisherposer_network.h"
+
+#include <cmath>
+
+#include "model/rotations.h"
+#include "model/skeleton.h"
+#include "model/special_orthogonalization.h"
+#include "model/tracker_features.h"
+
+namespace fisherposer {
+namespace {
+
+torch::nn::Sequential Mlp2(int in, int hidden, int out) {
+  return torch::nn::Sequential(torch::nn::Linear(in, hidden), torch::nn::GELU(),
+                               torch::nn::Linear(hidden, out));
+}
+
+std::vector<int> RegionJoints(int r) {
+  std::vector<int> joints;
+  for (int j = 0; j < kNumJoints; ++j)
+    if (kJointRegion[j] == r) joints.push_back(j);
+  return joints;
+}
+
+// The identity, flattened, added to raw 9-D outputs so an untrained head starts near the
+// rest pose with positive concentrations (reference §4, "training tricks").
+torch::Tensor FlatIdentity(const torch::TensorOptions& o) { return torch::eye(3, o).flatten(); }
+
+}  // namespace
+
+torch::Tensor PoseOutput::Fisher() const {
+  if (!concentration.defined()) return {};
+  return rotation * concentration.unsqueeze(-2);  // R diag(k): scales column i by k_i
+}
+
+FisherPoserNetworkImpl::FisherPoserNetworkImpl(const ModelConfig& config) : config_(config) {
+  config_.Validate();
+  const int D = config.model_dim;
+  x_embed = register_module("x_embed", torch::nn::Linear(kTrackerFeatureDim, D));
+  p_embed = register_module("p_embed", torch::nn::Linear(kPoseHistoryDim, D));
+  encoder = register_module("encoder", CausalTransformer(config.num_layers, D, config.num_heads,
+                                                         config.feedforward_dim, config.dropout));
+  const int H = config.head_hidden_dim;
+  switch (config.variant) {
+    case ModelVariant::kAr:
+      global_rotation_head = register_module("global_rotation_head", Mlp2(D, H, kNumJoints * 9));
+      break;
+    case ModelVariant::kArGaussian:
+      global_rotation_head = register_module("global_rotation_head", Mlp2(D, H, kNumJoints * 3));
+      global_concentration_head =
+          register_module("global_concentration_head", Mlp2(D, H, kNumJoints * 3));
+      break;
+    case ModelVariant::kFisher:
+      global_rotation_head = register_module("global_rotation_head", Mlp2(D, H, kNumJoints * 9));
+      global_concentration_head =
+          register_module("global_concentration_head", Mlp2(D, H, kNumJoints * 3));
+      break;
+    case ModelVariant::kFisherPart:
+    case ModelVariant::kFull: {
+      const int A = config.anchor_dim, E = config.region_embedding_dim, P = config.pooled_dim,
+                Tk = config.region_token_dim;
+      joint_embed = register_module("joint_embed", torch::nn::Linear(9, config.joint_feature_dim));
+      anchor_proj = register_module("anchor_proj", torch::nn::ModuleList());
+      for (int r = 0; r < kNumRegions; ++r) {
+        const int in = (r == kLeftLeg || r == kRightLeg) ? kLegAnchorDim : kArmAnchorDim;
+        anchor_proj->push_back(torch::nn::Linear(in, A));
+      }
+      region_embedding = register_module("region_embedding", torch::nn::Embedding(kNumRegions, E));
+      pool_query = register_module("pool_query", torch::nn::Linear(D + A + E, P));
+      pool_key = register_module("pool_key", torch::nn::Linear(config.joint_feature_dim, P));
+      pool_value = register_module("pool_value", torch::nn::Linear(config.joint_feature_dim, P));
+      token_mlp = register_module("token_mlp", Mlp2(P, Tk, Tk));
+      region_rotation_heads = register_module("region_rotation_heads", torch::nn::ModuleList());
+      region_concentration_heads =
+          register_module("region_concentration_heads", torch::nn::ModuleList());
+      for (int r = 0; r < kNumRegions; ++r) {
+        const int n = static_cast<int>(RegionJoints(r).size());
+        region_rotation_heads->push_back(Mlp2(D + Tk, H, n * 9));
+        region_concentration_heads->push_back(Mlp2(D + Tk, H, n * 3));
+      }
+      if (config.variant == ModelVariant::kFull) {
+        refine_mlps = register_module("refine_mlps", torch::nn::ModuleList());
+        for (const auto& chain : kLimbChains) {
+          for (int i = 1; i < kChainLength; ++i)
+            refine_mlps->push_back(Mlp2(D + Tk + 9 + 3, config.refine_hidden_dim, 12));
+        }
+      }
+      region_mask_ = torch::zeros({kNumRegions, kNumJoints}, torch::kBool);
+      for (int j = 0; j < kNumJoints; ++j) region_mask_[kJointRegion[j]][j] = true;
+      break;
+    }
+  }
+}
+
+int64_t FisherPoserNetworkImpl::ParameterCount() const {
+  int64_t n = 0;
+  for (const auto& p : parameters()) n += p.numel();
+  return n;
+}
+
+torch::Tensor FisherPoserNetworkImpl::Encode(const torch::Tensor& x, const torch::Tensor& p) {
+  TORCH_CHECK(x.dim() == 3 && x.size(2) == kTrackerFeatureDim,
+              "x must be [B,T,45], got ", x.sizes());
+  TORCH_CHECK(p.dim() == 3 && p.size(2) == kPoseHistoryDim && p.size(0) == x.size(0) &&
+                  p.size(1) == x.size(1),
+              "p must be [B,T,198] matching x, got ", p.sizes());
+  TORCH_CHECK(x.size(1) >= 1 && x.size(1) <= config_.window, "window length ", x.size(1),
+              " outside [1, ", config_.window, "]");
+  const auto pe = SinusoidalEncoding(x.size(1), config_.model_dim, x.options());
+  return x_embed(x) + p_embed(p) + pe.unsqueeze(0);
+}
+
+PoseOutput FisherPoserNetworkImpl::forward(const torch::Tensor& x, const torch::Tensor& p) {
+  const auto z = encoder(Encode(x, p));  // [B,T,D]
+  const int64_t B = x.size(0), T = x.size(1);
+  auto out = Heads(z.flatten(0, 1), x.flatten(0, 1), p.flatten(0, 1));
+  auto unflat = [&](torch::Tensor& t) {
+    if (t.defined()) t = t.unflatten(0, {B, T});
+  };
+  unflat(out.rotation);
+  unflat(out.concentration);
+  unflat(out.axis_angle_mean);
+  unflat(out.axis_angle_log_var);
+  return out;
+}
+
+PoseOutput FisherPoserNetworkImpl::Step(const torch::Tensor& x, const torch::Tensor& p,
+                                        const torch::Tensor& lengths) {
+  const int64_t B = x.size(0);
+  TORCH_CHECK(lengths.dim() == 1 && lengths.size(0) == B, "lengths must be [B]");
+  const auto len = lengths.to(x.device(), torch::kLong);
+  TORCH_CHECK((len >= 1).all().item<bool>() && (len <= x.size(1)).all().item<bool>(),
+              "every window length must be in [1, W]");
+  const auto z = encoder->ForwardLast(Encode(x, p), len);  // [B,D]
+  auto newest = [&](const torch::Tensor& t) {
+    return t.gather(1, (len - 1).view({B, 1, 1}).expand({B, 1, t.size(2)})).squeeze(1);
+  };
+  return Heads(z, newest(x), newest(p));
+}
+
+PoseOutput FisherPoserNetworkImpl::FisherFromRaw(const torch::Tensor& raw_matrix,
+                                                 const torch::Tensor& raw_log_conc) {
+  // raw_matrix [N,22,9] already includes +I. Mode = nearest rotation of the 3x3; F = mode *
+  // diag(exp(u)), i.e. the network's 9-D output sets the mode and u sets the singular values.
+  PoseOutput out;
+  out.rotation = SpecialOrthogonalize(raw_matrix.unflatten(-1, {3, 3}));
+  out.concentration = torch::exp(
+      raw_log_conc.clamp(config_.min_log_concentration, config_.max_log_concentration));
+  return out;
+}
+
+PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Tensor& x,
+                                         const torch::Tensor& p) {
+  const int64_t N = z.size(0);
+  const auto eye9 = FlatIdentity(z.options());
+  switch (config_.variant) {
+    case ModelVariant::kAr: {
+      PoseOutput out;
+      const auto raw = global_rotation_head->forward(z).view({N, kNumJoints, 9}) + eye9;
+      out.rotation = SpecialOrthogonalize(raw.unflatten(-1, {3, 3}));
+      return out;
+    }
+    case ModelVariant::kArGaussian: {
+      PoseOutput out;
+      out.axis_angle_mean = global_rotation_head->forward(z).view({N, kNumJoints, 3});
+      out.axis_angle_log_var =
+          global_concentration_head->forward(z).view({N, kNumJoints, 3}).clamp(-12.0, 6.0);
+      out.rotation = AxisAngleToMatrix(out.axis_angle_mean);
+      return out;
+    }
+    case ModelVariant::kFisher:
+      return FisherFromRaw(global_rotation_head->forward(z).view({N, kNumJoints, 9}) + eye9,
+                           global_concentration_head->forward(z).view({N, kNumJoints, 3}));
+    case ModelVariant::kFisherPart:
+    case ModelVariant::kFull:
+      break;
+  }
+
+  // Region tokens: attention-pool each region's joint features with a query built from
+  // [z_t, region anchor, region embedding].
+  const auto jf = joint_embed(p.view({N, kNumJoints, 9}));  // [N,22,64]
+  const auto anchors = ComputeRegionAnchors(x);
+  std::vector<torch::Tensor> a;
+  for (int r = 0; r < kNumRegions; ++r) {
+    const auto in = r < 3 ? anchors.torso_and_arms.select(1, r) : anchors.legs;
+    a.push_back(anchor_proj[r]->as<torch::nn::Linear>()->forward(in));
+  }
+  const auto anchor = torch::stack(a, 1);  // [N,5,A]
+  const auto emb = region_embedding->weight.unsqueeze(0).expand({N, kNumRegions, -1});
+  const auto query = pool_query(torch::cat({z.unsqueeze(1).expand({N, kNumRegions, -1}), anchor, emb}, -1));
+  const auto keys = pool_key(jf), values = pool_value(jf);  // [N,22,P]
+  auto scores = torch::matmul(query, keys.transpose(1, 2)) /
+                std::sqrt(static_cast<double>(config_.pooled_dim));  // [N,5,22]
+  const auto mask = region_mask_.to(z.device()).unsqueeze(0);
+  scores = scores.masked_fill(mask.logical_not(), -std::numeric_limits<float>::infinity());
+  const auto pooled = torch::matmul(torch::softmax(scores, -1), values);  // [N,5,P]
+  const auto tokens = token_mlp->forward(pooled);                          // [N,5,Tk]
+
+  // Region heads: direct per-joint F (9) and u (3) from [z_t, T_t^(r)].
+  std::vector<torch::Tensor> F(kNumJoints), u(kNumJoints);
+  for (int r = 0; r < kNumRegions; ++r) {
+    const auto in = torch::cat({z, tokens.select(1, r)}, -1);
+    const auto joints = RegionJoints(r);
+    const auto n = static_cast<int64_t>(joints.size());
+    const auto Fr = region_rotation_heads[r]->as<torch::nn::Sequential>()->forward(in).view({N, n, 9});
+    const auto ur =
+        region_concentration_heads[r]->as<torch::nn::Sequential>()->forward(in).view({N, n, 3});
+    for (int64_t i = 0; i < n; ++i) {
+      F[joints[i]] = Fr.select(1, i) + eye9;
+      u[joints[i]] = ur.select(1, i);
+    }
+  }
+
+  // Hierarchical limb refinement, parent to child along each chain, using the parent's final
+  // (already refined) parameters; torso joints keep their region prediction.
+  if (config_.variant == ModelVariant::kFull) {
+    const double lambda = config_.refine_lambda;
+    size_t k = 0;
+    for (const auto& chain : kLimbChains) {
+      for (int i = 1; i < kChainLength; ++i, ++k) {
+        const int parent = chain[i - 1], child = chain[i];
+        const auto in = torch::cat({z, tokens.select(1, kJointRegion[child]), F[parent], u[parent]}, -1);
+        const auto prop = refine_mlps[k]->as<torch::nn::Sequential>()->forward(in);
+        F[child] = (1.0 - lambda) * F[child] + lambda * (prop.narrow(-1, 0, 9) + eye9);
+        u[child] = (1.0 - lambda) * u[child] + lambda * prop.narrow(-1, 9, 3);
+      }
+    }
+  }
+  return FisherFromRaw(torch::stack(F, 1), torch::stack(u, 1));
+}
+
+}  // namespace fisherposer

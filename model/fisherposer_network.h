@@ -1,0 +1,59 @@
+// The FisherPoser network and its ablation variants (model_config.h). Stateless: the caller
+// owns the per-session windows (tracker_features.h explains what goes in).
+#pragma once
+
+#include <torch/nn.h>
+
+#include "model/causal_transformer.h"
+#include "model/model_config.h"
+
+namespace fisherposer {
+
+// Per-joint prediction, in the model (canonical) frame of the frame it solves.
+struct PoseOutput {
+  torch::Tensor rotation;  // [...,22,3,3] point estimate: the mode (Fisher) or mean
+  // Matrix-Fisher variants: F = rotation * diag(concentration), concentration = exp(u) > 0.
+  torch::Tensor concentration;  // [...,22,3]
+  // Gaussian variant: axis-angle mean and per-component log-variance.
+  torch::Tensor axis_angle_mean, axis_angle_log_var;  // [...,22,3]
+
+  torch::Tensor Fisher() const;  // [...,22,3,3]; undefined for non-Fisher variants
+};
+
+struct FisherPoserNetworkImpl : torch::nn::Module {
+  explicit FisherPoserNetworkImpl(const ModelConfig& config);
+
+  // Training path over clips: x [B,T,45], p [B,T,198] -> outputs for all frames [B,T,...].
+  PoseOutput forward(const torch::Tensor& x, const torch::Tensor& p);
+  // Live path over a batch of session windows: x [B,W,45], p [B,W,198], left-aligned, each
+  // window lengths[b] frames long (1..W, rest is padding). Computes the heads for the newest
+  // frame of each window only -> [B,...]. Equals forward()'s output at frame lengths[b]-1.
+  PoseOutput Step(const torch::Tensor& x, const torch::Tensor& p, const torch::Tensor& lengths);
+
+  const ModelConfig& config() const { return config_; }
+  int64_t ParameterCount() const;
+
+ private:
+  torch::Tensor Encode(const torch::Tensor& x, const torch::Tensor& p);  // embeddings + PE
+  // Heads on N frames: z [N,D], x [N,45], p [N,198].
+  PoseOutput Heads(const torch::Tensor& z, const torch::Tensor& x, const torch::Tensor& p);
+  PoseOutput FisherFromRaw(const torch::Tensor& raw_matrix, const torch::Tensor& raw_log_conc);
+
+  ModelConfig config_;
+  torch::nn::Linear x_embed{nullptr}, p_embed{nullptr};
+  CausalTransformer encoder{nullptr};
+  // Global heads (ar, ar-gaussian, fisher).
+  torch::nn::Sequential global_rotation_head{nullptr}, global_concentration_head{nullptr};
+  // Region machinery (fisher-part, full).
+  torch::nn::Linear joint_embed{nullptr}, pool_query{nullptr}, pool_key{nullptr},
+      pool_value{nullptr};
+  torch::nn::ModuleList anchor_proj{nullptr};
+  torch::nn::Embedding region_embedding{nullptr};
+  torch::nn::Sequential token_mlp{nullptr};
+  torch::nn::ModuleList region_rotation_heads{nullptr}, region_concentration_heads{nullptr};
+  torch::nn::ModuleList refine_mlps{nullptr};  // one per limb-chain child, chain order
+  torch::Tensor region_mask_;                   // [5,22] bool, not a parameter
+};
+TORCH_MODULE(FisherPoserNetwork);
+
+}  // namespace fisherposer

@@ -1,0 +1,52 @@
+#include "model/special_orthogonalization.h"
+
+#include <torch/torch.h>
+
+namespace fisherposer {
+
+ProperSvd ComputeProperSvd(const torch::Tensor& M_in) {
+  torch::NoGradGuard no_grad;
+  // SVD in double: the float SVD of nearly degenerate 3x3 matrices loses digits we need.
+  const auto M = M_in.to(torch::kFloat64);
+  auto [U, S, Vh] = torch::linalg_svd(M, /*full_matrices=*/false);
+  auto V = Vh.transpose(-1, -2);
+  const auto du = torch::linalg_det(U), dv = torch::linalg_det(V);
+  auto U_p = U.clone(), V_p = V.clone(), S_p = S.clone();
+  U_p.select(-1, 2).mul_(du.unsqueeze(-1));
+  V_p.select(-1, 2).mul_(dv.unsqueeze(-1));
+  S_p.select(-1, 2).mul_(du * dv);
+  const auto dtype = M_in.scalar_type();
+  return {U_p.to(dtype), S_p.to(dtype), V_p.to(dtype)};
+}
+
+namespace {
+// Backward derivation: with M = R P (polar), dR = R Omega, Omega skew; in the V basis
+// Omega_ij = B_ij / (s_i + s_j) with B = V^T (R^T dM - dM^T R) V. For upstream gradient G the
+// input gradient is U (K - K^T) V^T with K_ij = (U^T G V)_ij / (s_i + s_j), proper s. Only
+// sums of singular values appear, so equal singular values are harmless.
+class SpecialOrthogonalizeFunction
+    : public torch::autograd::Function<SpecialOrthogonalizeFunction> {
+ public:
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& M) {
+    const auto svd = ComputeProperSvd(M);
+    const auto R = torch::matmul(svd.U, svd.V.transpose(-1, -2));
+    ctx->save_for_backward({svd.U, svd.S, svd.V});
+    return R;
+  }
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad_out) {
+    const auto saved = ctx->get_saved_variables();
+    const auto &U = saved[0], &S = saved[1], &V = saved[2];
+    const auto H = torch::matmul(torch::matmul(U.transpose(-1, -2), grad_out[0]), V);
+    const auto denom = (S.unsqueeze(-1) + S.unsqueeze(-2)).clamp_min(1e-8);
+    const auto skew = (H - H.transpose(-1, -2)) / denom;
+    return {torch::matmul(torch::matmul(U, skew), V.transpose(-1, -2))};
+  }
+};
+}  // namespace
+
+torch::Tensor SpecialOrthogonalize(const torch::Tensor& M) {
+  return SpecialOrthogonalizeFunction::apply(M);
+}
+
+}  // namespace fisherposer

@@ -1,0 +1,10 @@
+# Test binaries mirror the source folders. Labels: unit (fast, pure), integration (real
+# processes/sockets/files), slow (minutes; still bounded).
+function(fisherposer_add_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE fisherposer_model GTest::gtest GTest::gtest_main)
+  fisherposer_target_defaults(${name})
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+add_subdirectory(model)

@@ -1,0 +1,1 @@
+fisherposer_add_test(matrix_fisher_test unit matrix_fisher_test.cc)
