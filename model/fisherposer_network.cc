@@ -80,10 +80,8 @@ FisherPoserNetworkImpl::FisherPoserNetworkImpl(const ModelConfig& config) : conf
       }
       if (config.variant == ModelVariant::kFull) {
         refine_mlps = register_module("refine_mlps", torch::nn::ModuleList());
-        for (const auto& chain : kLimbChains) {
-          for (int i = 1; i < kChainLength; ++i)
-            refine_mlps->push_back(Mlp2(D + Tk + 9 + 3, config.refine_hidden_dim, 12));
-        }
+        for (size_t c = 0; c < kLimbChains.size() * (kChainLength - 1); ++c)
+          refine_mlps->push_back(Mlp2(D + Tk + 9 + 3, config.refine_hidden_dim, 12));
       }
       region_mask_ = torch::zeros({kNumRegions, kNumJoints}, torch::kBool);
       for (int j = 0; j < kNumJoints; ++j) region_mask_[kJointRegion[j]][j] = true;

@@ -1,1 +1,7 @@
 fisherposer_add_test(matrix_fisher_test unit matrix_fisher_test.cc)
+fisherposer_add_test(rotations_test unit rotations_test.cc)
+fisherposer_add_test(kinematics_test unit kinematics_test.cc)
+fisherposer_add_test(tracker_features_test unit tracker_features_test.cc)
+fisherposer_add_test(fisherposer_network_test unit fisherposer_network_test.cc)
+fisherposer_add_test(checkpoint_test unit checkpoint_test.cc)
+target_link_libraries(checkpoint_test PRIVATE ZLIB::ZLIB)
