@@ -18,7 +18,19 @@ endif()
 option(FISHERPOSER_WERROR "Treat warnings in our own targets as errors" ON)
 option(FISHERPOSER_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 
-include(cmake/ProjectWarnings.cmake)
+# Warnings (and optionally sanitizers) for our own targets only; third-party headers
+# come in as SYSTEM includes through their imported targets.
+function(fisherposer_target_defaults target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
+                                           -Wnon-virtual-dtor -Wold-style-cast)
+  if(FISHERPOSER_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+  if(FISHERPOSER_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
 
 find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -28,6 +40,8 @@ find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 enable_testing()
 find_package(GTest REQUIRED)
 include(GoogleTest)
+
+add_compile_definitions(FISHERPOSER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_subdirectory(model)
 add_subdirectory(client)

@@ -13,6 +13,9 @@ add_library(fisherposer_model
   causal_transformer.cc
   fisherposer_network.cc
   checkpoint.cc
+  streaming_window.cc
+  tracker_synthesis.cc
+  torch_threads.cc
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(fisherposer_model PUBLIC ${TORCH_CXX_FLAGS})

@@ -1,1 +1,8 @@
-# fisherposer CLI (added below)
+# The `fisherposer` command-line program: one subcommand per file, wired in main.cc.
+add_executable(fisherposer
+  main.cc
+  bench_model_command.cc
+  demo_command.cc
+)
+target_link_libraries(fisherposer PRIVATE fisherposer_model Boost::program_options)
+fisherposer_target_defaults(fisherposer)

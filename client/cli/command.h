@@ -1,0 +1,22 @@
+// A subcommand of the `fisherposer` program.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace fisherposer::cli {
+
+struct Command {
+  const char* name;
+  const char* summary;
+  // argv[0] is the subcommand name; returns the process exit status.
+  int (*run)(int argc, char** argv);
+};
+
+int RunBenchModel(int argc, char** argv);
+int RunDemo(int argc, char** argv);
+
+// Where the default shipped model lives (relative to the executable or the source tree).
+std::string DefaultModelPath();
+
+}  // namespace fisherposer::cli

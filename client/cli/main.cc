@@ -1,0 +1,46 @@
+// fisherposer: the project's one command-line program. Subcommands are registered here.
+#include <cstring>
+#include <exception>
+#include <iostream>
+
+#include "client/cli/command.h"
+
+namespace {
+
+using fisherposer::cli::Command;
+
+const Command kCommands[] = {
+    {"demo", "stream a synthetic walk through the model and print poses as they come out",
+     fisherposer::cli::RunDemo},
+    {"bench-model", "time the live streaming step for several batch sizes",
+     fisherposer::cli::RunBenchModel},
+};
+
+void PrintUsage(std::ostream& os) {
+  os << "usage: fisherposer <command> [options]\n\ncommands:\n";
+  for (const auto& c : kCommands) os << "  " << c.name << std::string(14 - std::strlen(c.name), ' ') << c.summary << "\n";
+  os << "\nRun 'fisherposer <command> --help' for a command's options.\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0 ||
+      std::strcmp(argv[1], "help") == 0) {
+    PrintUsage(std::cout);
+    return argc < 2 ? 2 : 0;
+  }
+  for (const auto& c : kCommands) {
+    if (std::strcmp(argv[1], c.name) == 0) {
+      try {
+        return c.run(argc - 1, argv + 1);
+      } catch (const std::exception& e) {
+        std::cerr << "fisherposer " << c.name << ": error: " << e.what() << "\n";
+        return 1;
+      }
+    }
+  }
+  std::cerr << "fisherposer: unknown command '" << argv[1] << "'\n\n";
+  PrintUsage(std::cerr);
+  return 2;
+}
