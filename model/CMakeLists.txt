@@ -19,5 +19,5 @@ add_library(fisherposer_model
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(fisherposer_model PUBLIC ${TORCH_CXX_FLAGS})
-target_link_libraries(fisherposer_model PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB)
+target_link_libraries(fisherposer_model PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})
 fisherposer_target_defaults(fisherposer_model)

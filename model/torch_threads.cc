@@ -1,15 +1,33 @@
 #include "model/torch_threads.h"
 
 #include <ATen/Parallel.h>
+#include <dlfcn.h>
 #include <torch/torch.h>
 
 #include <thread>
 
 namespace fisherposer {
+namespace {
+// OpenBLAS is loaded by LibTorch on Debian; find its controls without linking it directly
+// (another BLAS simply has no such symbols).
+using SetThreads = void (*)(int);
+using GetThreads = int (*)();
+SetThreads OpenBlasSet() {
+  return reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+}
+GetThreads OpenBlasGet() {
+  return reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+}
+}  // namespace
 
 void ConfigureTorchThreads(int threads) {
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  torch::set_num_threads(threads);
+  if (auto set = OpenBlasSet()) {
+    set(threads);
+    torch::set_num_threads(1);
+  } else {
+    torch::set_num_threads(threads);
+  }
   static bool interop_set = false;  // at::set_num_interop_threads may only be called once
   if (!interop_set) {
     at::set_num_interop_threads(1);
@@ -18,8 +36,10 @@ void ConfigureTorchThreads(int threads) {
 }
 
 std::string DescribeTorchThreads() {
-  return "intra-op threads " + std::to_string(at::get_num_threads()) + ", inter-op threads " +
-         std::to_string(at::get_num_interop_threads());
+  std::string s = "intra-op threads " + std::to_string(at::get_num_threads()) +
+                  ", inter-op threads " + std::to_string(at::get_num_interop_threads());
+  if (auto get = OpenBlasGet()) s += ", OpenBLAS threads " + std::to_string(get());
+  return s;
 }
 
 }  // namespace fisherposer
