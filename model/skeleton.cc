@@ -29,7 +29,7 @@ const std::array<std::array<int, kChainLength>, 4> kLimbChains = {{
 }};
 
 // Offsets derived from the SMPL neutral template's joint locations (rounded to millimetres),
-// made left/right symmetric so the canonical body has no handedness bias. About 1.70 m tall.
+// made left/right symmetric so the canonical body has no handedness bias.
 const std::array<std::array<float, 3>, kNumJoints> kRestOffsets = {{
     {0.000f, 0.000f, 0.000f},     // pelvis (root)
     {0.069f, -0.091f, -0.012f},   // left_hip     <- pelvis
