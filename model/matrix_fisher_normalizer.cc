@@ -1,11 +1,11 @@
 #include "model/matrix_fisher_normalizer.h"
 
-#include <ATen/Parallel.h>
 #include <ATen/native/Math.h>  // Cephes Chebyshev tables shipped with LibTorch
 #include <torch/torch.h>
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
 #include <vector>
 
 namespace fisherposer {
@@ -25,7 +25,7 @@ double BesselI1e(double x) { return calc_i1e(x); }
 namespace {
 
 // Gauss-Legendre nodes and weights on [0, 1], computed once by Newton's method.
-constexpr int kOrder = 12;
+constexpr int kOrder = 8;
 struct GaussLegendre {
   std::array<double, kOrder> x{}, w{};
   GaussLegendre() {
@@ -60,8 +60,9 @@ const GaussLegendre& Nodes() {
 //   f(t) = I0e(a t) I0e(b (2 - t)) e^{-lambda t},  a = (s2-s3)/2, b = (s2+s3)/2, lambda = s1+s3.
 // For large concentrations f lives in a thin layer at t = 0 (width ~1/lambda) and, when a is
 // large, has a t^(-1/2)-like shape there. Gauss-Legendre on a mesh graded geometrically from
-// t = 0 (first cell 1/(4 max(a, lambda, 1))), with cells capped at 4/lambda and the range cut
-// where e^{-lambda t} < e^{-50}, integrates it to ~1e-14 relative with few nodes.
+// t = 0 (first cell 1/(4 max(a, lambda, 1)), each next cell as wide as its distance from 0),
+// with the range cut where e^{-lambda t} < e^{-50}, integrates it with ~8-20 cells: a wide
+// cell far out is inexact for e^{-lambda t} but holds only ~e^{-lambda t} of the mass.
 // Derivatives: d/ds1 log c = <u>, and for s2, s3 through I0' = I1:
 //   d/ds2 = <r(at) t/2 + r(b(2-t)) (2-t)/2>,  d/ds3 = <-r(at) t/2 + r(b(2-t)) (2-t)/2>,
 // with r = I1/I0 and <.> the average weighted by f.
@@ -79,13 +80,12 @@ LogNormalizerValue MatrixFisherLogNormalizer(const std::array<double, 3>& s_in) 
 
   const double a = 0.5 * (s2 - s3), b = 0.5 * (s2 + s3), lambda = s1 + s3;
   const double t_max = lambda > 25.0 ? 50.0 / lambda : 2.0;
-  const double width_cap = lambda > 1.0 ? 4.0 / lambda : 2.0;
   const double h = 0.25 / std::max({a, lambda, 1.0});
 
   const auto& gl = Nodes();
   double sum = 0.0, sum_u = 0.0, sum_d2 = 0.0, sum_d3 = 0.0;
   for (double lo = 0.0; lo < t_max;) {
-    const double width = lo == 0.0 ? h : std::min(lo, width_cap);  // geometric, then capped
+    const double width = lo == 0.0 ? h : lo;  // geometric cells [h, 2h], [2h, 4h], ...
     const double hi = std::min(lo + width, t_max);
     const double len = hi - lo;
     for (int i = 0; i < kOrder; ++i) {
@@ -125,13 +125,23 @@ std::pair<torch::Tensor, torch::Tensor> MatrixFisherLogNormalizerBatch(const tor
   const double* in = flat.data_ptr<double>();
   double* lc = log_c.data_ptr<double>();
   double* gr = grad.data_ptr<double>();
-  at::parallel_for(0, n, 256, [&](int64_t begin, int64_t end) {
+  auto work = [&](int64_t begin, int64_t end) {
     for (int64_t i = begin; i < end; ++i) {
       const auto v = MatrixFisherLogNormalizer({in[3 * i], in[3 * i + 1], in[3 * i + 2]});
       lc[i] = v.log_c;
       for (int k = 0; k < 3; ++k) gr[3 * i + k] = v.grad[k];
     }
-  });
+  };
+  // Own threads rather than at::parallel_for: LibTorch runs with one intra-op thread here
+  // (torch_threads.h), but a training batch holds ~10^5 distributions.
+  const int64_t threads =
+      n < 4096 ? 1 : std::min<int64_t>(std::max(1u, std::thread::hardware_concurrency()), 8);
+  std::vector<std::thread> pool;
+  const int64_t chunk = (n + threads - 1) / threads;
+  for (int64_t w = 1; w < threads; ++w)
+    pool.emplace_back(work, std::min(n, w * chunk), std::min(n, (w + 1) * chunk));
+  work(0, std::min(n, chunk));
+  for (auto& th : pool) th.join();
   auto batch_shape = s.sizes().vec();
   batch_shape.pop_back();
   return {log_c.reshape(batch_shape), grad.reshape(s.sizes())};
