@@ -15,6 +15,13 @@ add_library(fisherposer_model
   checkpoint.cc
   streaming_window.cc
   tracker_synthesis.cc
+  source_motion.cc
+  bvh_loader.cc
+  joint_map.cc
+  smpl_motion.cc
+  retarget.cc
+  bvh_writer.cc
+  motion_loader.cc
   torch_threads.cc
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})

@@ -15,6 +15,9 @@ struct Command {
 
 int RunBenchModel(int argc, char** argv);
 int RunDemo(int argc, char** argv);
+int RunRetarget(int argc, char** argv);
+int RunTrain(int argc, char** argv);
+int RunEval(int argc, char** argv);
 
 // Where the default shipped model lives (relative to the executable or the source tree).
 std::string DefaultModelPath();

@@ -12,6 +12,8 @@ using fisherposer::cli::Command;
 const Command kCommands[] = {
     {"demo", "stream a synthetic walk through the model and print poses as they come out",
      fisherposer::cli::RunDemo},
+    {"retarget", "motion files (BVH) -> SMPL-22 at 60 fps -> a training cache",
+     fisherposer::cli::RunRetarget},
     {"bench-model", "time the live streaming step for several batch sizes",
      fisherposer::cli::RunBenchModel},
 };

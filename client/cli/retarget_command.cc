@@ -1,0 +1,109 @@
+// fisherposer retarget: motion files -> SMPL-22 at 60 fps -> a preprocessed cache (training
+// never re-parses BVH), with a fidelity figure per clip and optional BVH export to look at.
+#include <boost/program_options.hpp>
+#include <torch/torch.h>
+
+#include <atomic>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <mutex>
+#include <thread>
+
+#include "client/cli/command.h"
+#include "model/bvh_writer.h"
+#include "model/motion_loader.h"
+
+namespace fisherposer::cli {
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+
+int RunRetarget(int argc, char** argv) {
+  std::vector<std::string> inputs;
+  std::string out_path, map_arg, bvh_dir;
+  double fps_override = 0;
+  int jobs = 0;
+  po::options_description opts("fisherposer retarget --input PATH... --out CACHE [options]");
+  opts.add_options()("help,h", "show this help")(
+      "input", po::value(&inputs)->multitoken()->required(), "motion files or folders (.bvh)")(
+      "out", po::value(&out_path)->required(), "cache file to write")(
+      "joint-map", po::value(&map_arg)->default_value(""),
+      "built-in map name (bandai, cmu-asf, cmu-daz-bvh, cmu-cgspeed-bvh) or a map file; default: detect")(
+      "fps-override", po::value(&fps_override)->default_value(0.0),
+      "use this frame rate instead of the file's (CMU salsa BVH says 120 but is 60)")(
+      "bvh-dir", po::value(&bvh_dir)->default_value(""), "also write each retargeted clip as BVH here")(
+      "jobs", po::value(&jobs)->default_value(0), "parallel files (0 = one per core)");
+  po::variables_map vm;
+  po::store(po::parse_command_line(argc, argv, opts), vm);
+  if (vm.count("help")) {
+    std::cout << opts << "\n";
+    return 0;
+  }
+  po::notify(vm);
+  torch::set_num_threads(1);
+
+  MotionLoadOptions options;
+  options.fps_override = fps_override;
+  if (!map_arg.empty()) options.joint_map = fs::exists(map_arg) ? JointMap::Load(map_arg) : BuiltInJointMap(map_arg);
+  std::vector<std::string> files;
+  for (const auto& in : inputs) {
+    const auto found = FindMotionFiles(in);
+    files.insert(files.end(), found.begin(), found.end());
+  }
+  if (files.empty()) throw std::invalid_argument("no motion files found");
+  if (!bvh_dir.empty()) fs::create_directories(bvh_dir);
+
+  std::vector<std::optional<LoadedMotion>> results(files.size());
+  std::vector<std::string> errors(files.size());
+  std::atomic<size_t> next{0}, done{0};
+  std::mutex print;
+  const int n_jobs = jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  auto worker = [&] {
+    for (size_t i; (i = next++) < files.size();) {
+      try {
+        results[i] = LoadMotionFile(files[i], options);
+        if (!bvh_dir.empty())
+          WriteBvh((fs::path(bvh_dir) / (fs::path(files[i]).stem().string() + ".smpl.bvh")).string(), results[i]->motion);
+      } catch (const std::exception& e) {
+        errors[i] = e.what();
+      }
+      const size_t d = ++done;
+      std::lock_guard<std::mutex> lock(print);
+      if (!errors[i].empty()) {
+        std::cerr << "[" << d << "/" << files.size() << "] FAILED " << errors[i] << "\n";
+      } else if (d % 50 == 0 || d == files.size() || files.size() <= 40) {
+        const auto& r = results[i]->report;
+        std::cout << "[" << d << "/" << files.size() << "] " << files[i] << ": " << r.skeleton << ", "
+                  << results[i]->motion.num_frames() << " frames at 60 fps, bone angle " << std::fixed
+                  << std::setprecision(2) << r.mean_bone_angle_deg << " deg (limbs " << r.mean_limb_angle_deg
+                  << ")\n";
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int k = 0; k < n_jobs; ++k) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+
+  std::vector<SmplMotion> clips;
+  double angle = 0, limb = 0, frames = 0;
+  size_t failed = 0;
+  for (size_t i = 0; i < files.size(); ++i) {
+    if (!results[i]) {
+      ++failed;
+      continue;
+    }
+    clips.push_back(results[i]->motion);
+    const double f = results[i]->motion.num_frames();
+    angle += results[i]->report.mean_bone_angle_deg * f;
+    limb += results[i]->report.mean_limb_angle_deg * f;
+    frames += f;
+  }
+  if (!clips.empty()) SaveMotionCache(out_path, clips);
+  std::cout << std::fixed << std::setprecision(2) << clips.size() << " clips, " << static_cast<int64_t>(frames)
+            << " frames (" << frames / 60.0 / 60.0 << " min) -> " << out_path << "; frame-weighted bone angle "
+            << (frames ? angle / frames : 0) << " deg, limbs " << (frames ? limb / frames : 0) << " deg; "
+            << failed << " failed\n";
+  return failed == 0 ? 0 : 1;
+}
+
+}  // namespace fisherposer::cli

@@ -1,0 +1,49 @@
+#include "model/motion_loader.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include "model/bvh_loader.h"
+
+namespace fisherposer {
+namespace fs = std::filesystem;
+
+namespace {
+std::string Extension(const std::string& path) {
+  auto ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+}  // namespace
+
+LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& options) {
+  const auto ext = Extension(path);
+  SourceMotion source;
+  if (ext == ".bvh") {
+    source = LoadBvh(path);
+  } else {
+    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh)");
+  }
+  if (options.fps_override > 0) source.fps = options.fps_override;
+  if (source.num_frames() < 2) throw MotionFileError(path + ": fewer than 2 frames");
+  const JointMap& map = options.joint_map ? *options.joint_map : DetectJointMap(source);
+  LoadedMotion out;
+  const auto native = Retarget(source, map, &out.report);
+  out.motion = ResampleMotion(native, options.target_fps);
+  return out;
+}
+
+std::vector<std::string> FindMotionFiles(const std::string& path) {
+  std::vector<std::string> files;
+  if (fs::is_regular_file(path)) return {path};
+  if (!fs::is_directory(path)) throw std::invalid_argument(path + ": no such file or folder");
+  for (const auto& e : fs::recursive_directory_iterator(path)) {
+    if (!e.is_regular_file()) continue;
+    const auto ext = Extension(e.path().string());
+    if (ext == ".bvh" || ext == ".amc" || ext == ".npz") files.push_back(e.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+}  // namespace fisherposer

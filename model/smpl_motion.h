@@ -1,0 +1,31 @@
+// A motion on the SMPL-22 skeleton (canonical rest offsets, metres, +Y up): what training,
+// evaluation and the replay adapter consume. Plus resampling and the preprocessed cache.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <torch/types.h>
+
+namespace fisherposer {
+
+struct SmplMotion {
+  std::string name;  // source file (relative path) it came from
+  double fps = 60.0;
+  torch::Tensor world_local_rotations;  // [F,22,3,3] float32, joint 0 = global root orientation
+  torch::Tensor root_positions;         // [F,3] float32, pelvis position in metres
+
+  int64_t num_frames() const { return root_positions.defined() ? root_positions.size(0) : 0; }
+};
+
+// Resamples to `fps` (slerp of local rotations, lerp of the root); integer ratios such as
+// 120 -> 60 pick every 2nd frame exactly.
+SmplMotion ResampleMotion(const SmplMotion& motion, double fps);
+// Frames [begin, end).
+SmplMotion SliceMotion(const SmplMotion& motion, int64_t begin, int64_t end);
+
+// The preprocessed cache: many clips in one file (LibTorch archive + a small header).
+void SaveMotionCache(const std::string& path, const std::vector<SmplMotion>& clips);
+std::vector<SmplMotion> LoadMotionCache(const std::string& path);  // throws std::runtime_error
+
+}  // namespace fisherposer

@@ -1,0 +1,39 @@
+// A motion as a source file describes it, before retargeting: any skeleton, any units.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+namespace fisherposer {
+
+struct SourceJoint {
+  std::string name;
+  int parent = -1;          // index into joints, -1 for the root
+  Eigen::Vector3d offset;   // rest translation from the parent, source units
+};
+
+struct SourceMotion {
+  std::string path;  // for messages
+  std::vector<SourceJoint> joints;
+  double fps = 0.0;
+  // Per frame and joint: local rotation and local translation (offset, or the position
+  // channels where a joint has them). frames x joints.
+  std::vector<std::vector<Eigen::Matrix3d>> local_rotations;
+  std::vector<std::vector<Eigen::Vector3d>> local_translations;
+
+  int num_frames() const { return static_cast<int>(local_rotations.size()); }
+  int FindJoint(const std::string& name) const;  // -1 if absent
+};
+
+// Global rotations and positions of every joint at one frame.
+struct SourcePose {
+  std::vector<Eigen::Matrix3d> rotations;
+  std::vector<Eigen::Vector3d> positions;
+};
+SourcePose SourceForwardKinematics(const SourceMotion& motion, int frame);
+// Rest pose: zero rotations, joint offsets.
+SourcePose SourceRestPose(const SourceMotion& motion);
+
+}  // namespace fisherposer
