@@ -22,6 +22,9 @@ add_library(fisherposer_model
   retarget.cc
   bvh_writer.cc
   motion_loader.cc
+  losses.cc
+  training_data.cc
+  trainer.cc
   torch_threads.cc
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})

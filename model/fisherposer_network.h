@@ -31,6 +31,8 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   PoseOutput Step(const torch::Tensor& x, const torch::Tensor& p, const torch::Tensor& lengths);
 
   const ModelConfig& config() const { return config_; }
+  // Facts saved with the checkpoint (training steps, data, metrics); not architecture.
+  void SetMetadata(const std::string& key, const std::string& value) { config_.metadata[key] = value; }
   int64_t ParameterCount() const;
 
  private:

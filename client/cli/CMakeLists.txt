@@ -4,6 +4,7 @@ add_executable(fisherposer
   bench_model_command.cc
   demo_command.cc
   retarget_command.cc
+  train_command.cc
 )
 target_link_libraries(fisherposer PRIVATE fisherposer_model Boost::program_options)
 fisherposer_target_defaults(fisherposer)

@@ -14,6 +14,7 @@ const Command kCommands[] = {
      fisherposer::cli::RunDemo},
     {"retarget", "motion files (BVH) -> SMPL-22 at 60 fps -> a training cache",
      fisherposer::cli::RunRetarget},
+    {"train", "train a FisherPoser variant on motion caches (resumable)", fisherposer::cli::RunTrain},
     {"bench-model", "time the live streaming step for several batch sizes",
      fisherposer::cli::RunBenchModel},
 };

@@ -1,0 +1,74 @@
+#include "model/losses.h"
+
+#include <torch/torch.h>
+
+#include "model/kinematics.h"
+#include "model/matrix_fisher.h"
+#include "model/rotations.h"
+#include "model/skeleton.h"
+#include "model/tracker_features.h"
+
+namespace fisherposer {
+
+torch::Tensor FootContactLabels(const torch::Tensor& positions, double floor_height, double fps) {
+  const auto idx = torch::tensor({7, 8, 10, 11}, torch::kLong);
+  const auto feet = positions.index_select(-2, idx);  // [...,T,4,3]
+  const int64_t T = feet.size(-3);
+  auto vel = torch::zeros_like(feet);
+  if (T > 1) vel.narrow(-3, 1, T - 1).copy_((feet.narrow(-3, 1, T - 1) - feet.narrow(-3, 0, T - 1)) * fps);
+  if (T > 1) vel.narrow(-3, 0, 1).copy_(vel.narrow(-3, 1, 1));
+  const auto height = feet.select(-1, 1) - floor_height;
+  const auto limit = torch::tensor({0.12, 0.12, 0.06, 0.06}, positions.options());
+  return ((height < limit) & (vel.norm(2, -1) < 0.4)).to(positions.scalar_type());
+}
+
+torch::Tensor AlignedWorldPositions(const torch::Tensor& model_rotations, const torch::Tensor& yaw,
+                                    const torch::Tensor& head_position) {
+  const auto world = ModelToWorldRotations(model_rotations, yaw);
+  const auto pose = ForwardKinematics(world, torch::zeros_like(head_position), RestOffsets(model_rotations.options()));
+  return AlignToHead(pose.positions, head_position);
+}
+
+torch::Tensor VelocityLoss(const torch::Tensor& pred, const torch::Tensor& gt, int stride) {
+  const int64_t T = pred.size(-3);
+  if (T <= stride) return torch::zeros({}, pred.options());
+  const auto dp = pred.narrow(-3, stride, T - stride) - pred.narrow(-3, 0, T - stride);
+  const auto dg = gt.narrow(-3, stride, T - stride) - gt.narrow(-3, 0, T - stride);
+  return (dp - dg).abs().sum(-1).mean();
+}
+
+LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& tg, ModelVariant variant,
+                        const LossWeights& w) {
+  LossTerms r;
+  const auto& R = tg.model_rotations;
+  if (IsMatrixFisher(variant)) {
+    r.terms["nll"] = MatrixFisherNllFactored(out.rotation, out.concentration, R).mean();
+  } else if (variant == ModelVariant::kArGaussian) {
+    // Heteroscedastic Gaussian in axis-angle space, per component.
+    const auto aa = MatrixToAxisAngle(R);
+    const auto lv = out.axis_angle_log_var;
+    r.terms["nll"] = (0.5 * ((aa - out.axis_angle_mean).pow(2) * torch::exp(-lv) + lv)).sum(-1).mean();
+  }
+  r.terms["mode"] = GeodesicDistance(out.rotation, R).mean();
+
+  const auto head = tg.positions.select(-2, kHead);
+  const auto pred = AlignedWorldPositions(out.rotation, tg.yaw, head);
+  const auto hands = torch::tensor({kLeftWrist, kRightWrist}, torch::kLong).to(pred.device());
+  r.terms["hand"] = (pred.index_select(-2, hands) - tg.positions.index_select(-2, hands)).abs().sum(-1).mean();
+  for (int l : {1, 3, 5}) r.terms["vel" + std::to_string(l)] = VelocityLoss(pred, tg.positions, l);
+  const int64_t T = pred.size(-3);
+  const auto feet = pred.index_select(-2, torch::tensor({7, 8, 10, 11}, torch::kLong).to(pred.device()));
+  if (T > 1) {
+    const auto step = (feet.narrow(-3, 1, T - 1) - feet.narrow(-3, 0, T - 1)).abs().sum(-1);  // [B,T-1,4]
+    r.terms["fc"] = (step * tg.contact.narrow(-2, 0, T - 1)).sum(-1).mean();
+  } else {
+    r.terms["fc"] = torch::zeros({}, pred.options());
+  }
+  auto total = w.mode * r.terms["mode"] + w.hand * r.terms["hand"] +
+               w.velocity * (r.terms["vel1"] + r.terms["vel3"] + r.terms["vel5"]) + w.foot_contact * r.terms["fc"];
+  if (r.terms.count("nll")) total = total + w.likelihood * r.terms["nll"];
+  r.total = total;
+  return r;
+}
+
+}  // namespace fisherposer

@@ -1,0 +1,67 @@
+// Training and validation windows cut from SMPL-22 motions, with tracker signals synthesised
+// as the peers do and every target the losses need.
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <torch/types.h>
+
+#include "model/losses.h"
+#include "model/smpl_motion.h"
+
+namespace fisherposer {
+
+// Deterministic split by file name: a clip is in validation when a seeded hash of its name
+// falls below `fraction`.
+bool IsValidationClip(const std::string& name, uint64_t seed, double fraction);
+
+struct SampleOptions {
+  int64_t frames = 40;                 // T
+  double session_start_probability = 0.1;  // windows that start a session (rest-pose history)
+  double history_noise_deg = 0.0;      // per-joint random rotation added to the GT history
+};
+
+struct TrainingBatch {
+  torch::Tensor x, p;   // [B,T,45], [B,T,198]
+  LossTargets targets;
+  torch::Tensor clip_index;  // [B]
+  torch::Tensor start;       // [B]
+};
+
+class TrainingSet {
+ public:
+  // Clips shorter than min_frames are skipped.
+  TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames);
+
+  size_t size() const { return clips_.size(); }
+  int64_t total_frames() const { return total_frames_; }
+  const SmplMotion& clip(size_t i) const { return clips_[i].motion; }
+  const torch::Tensor& positions(size_t i) const { return clips_[i].positions; }
+  const torch::Tensor& tracker_positions(size_t i) const { return clips_[i].tracker_positions; }
+  const torch::Tensor& tracker_rotations(size_t i) const { return clips_[i].tracker_rotations; }
+
+  // B random windows (clip chosen in proportion to its length, uniform start).
+  TrainingBatch Sample(int64_t batch, const SampleOptions& options, std::mt19937_64& rng) const;
+  // Specific windows (for validation and tests).
+  TrainingBatch Windows(const std::vector<std::pair<size_t, int64_t>>& clip_and_start,
+                        const SampleOptions& options, std::mt19937_64& rng) const;
+
+ private:
+  struct Clip {
+    SmplMotion motion;
+    torch::Tensor positions;          // [F,22,3] world, from FK
+    torch::Tensor tracker_positions;  // [F,3,3]
+    torch::Tensor tracker_rotations;  // [F,3,3,3]
+    torch::Tensor x, yaw;             // [F,45], [F] features as the live path computes them
+    torch::Tensor contact;            // [F,4]
+  };
+  std::vector<Clip> clips_;
+  std::vector<int64_t> cumulative_;  // window starts per clip, cumulative
+  int64_t total_frames_ = 0;
+  int64_t min_frames_;
+};
+
+}  // namespace fisherposer
