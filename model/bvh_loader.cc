@@ -126,6 +126,8 @@ SourceMotion ParseBvh(const std::string& text, const std::string& path) {
   const double frame_time = tk.Number("Frame Time");
   if (!(frame_time > 0)) tk.Fail("Frame Time must be positive");
   m.fps = 1.0 / frame_time;
+  // Headers round the frame time (0.0333333, 0.0083333): snap to the integer rate it means.
+  if (std::abs(m.fps - std::round(m.fps)) < 1e-3 * m.fps) m.fps = std::round(m.fps);
 
   const size_t J = m.joints.size();
   m.local_rotations.resize(static_cast<size_t>(frames));

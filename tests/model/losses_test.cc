@@ -1,0 +1,115 @@
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <random>
+
+#include "model/kinematics.h"
+#include "model/losses.h"
+#include "model/rotations.h"
+#include "model/skeleton.h"
+#include "model/tracker_synthesis.h"
+#include "model/trainer.h"
+#include "model/training_data.h"
+
+namespace fisherposer {
+namespace {
+
+TEST(Losses, VelocityLossOnAHandComputedCase) {
+  // One joint moving 1 cm per frame in x; prediction still: stride-l error = l cm per pair.
+  auto gt = torch::zeros({1, 6, 22, 3});
+  for (int t = 0; t < 6; ++t) gt[0][t][0][0] = 0.01 * t;
+  const auto pred = torch::zeros_like(gt);
+  // Mean over (t, joint) of the per-joint L1: (l * 0.01) / 22.
+  EXPECT_NEAR(VelocityLoss(pred, gt, 1).item<float>(), 0.01 / 22, 1e-7);
+  EXPECT_NEAR(VelocityLoss(pred, gt, 3).item<float>(), 0.03 / 22, 1e-7);
+  EXPECT_NEAR(VelocityLoss(pred, gt, 5).item<float>(), 0.05 / 22, 1e-7);
+  EXPECT_NEAR(VelocityLoss(gt, gt, 1).item<float>(), 0.0, 1e-9);
+}
+
+TEST(Losses, FootContactLabelsFollowTheRule) {
+  auto p = torch::zeros({3, 22, 3});
+  p.select(-1, 1).fill_(1.0);  // everything high
+  p[0][10][1] = 0.02;          // left foot low and still for frames 0..1
+  p[1][10][1] = 0.02;
+  p[2][10][1] = 0.02;
+  p[2][10][0] = 0.1;  // then it slides 10 cm in one frame: 6 m/s
+  const auto c = FootContactLabels(p, 0.0, 60.0);
+  EXPECT_EQ(c[1][2].item<float>(), 1.0f);  // joint 10 is the third foot joint
+  EXPECT_EQ(c[2][2].item<float>(), 0.0f);
+  EXPECT_EQ(c[1][0].item<float>(), 0.0f);  // ankle high
+}
+
+TEST(Losses, PerfectPredictionHasZeroPositionAndModeTerms) {
+  const auto walk = ProceduralWalk(8, 60.0);
+  const TrainingSet set({SmplMotion{"walk", 60.0, walk.world_local_rotations, walk.root_positions}}, 8);
+  std::mt19937_64 rng(1);
+  SampleOptions so;
+  so.frames = 8;
+  const auto b = set.Windows({{0, 0}}, so, rng);
+  PoseOutput out;
+  out.rotation = b.targets.model_rotations;
+  out.concentration = torch::full({1, 8, 22, 3}, 50.0);
+  const auto terms = ComputeLosses(out, b.targets, ModelVariant::kFull);
+  EXPECT_LT(terms.terms.at("mode").item<float>(), 1e-3);
+  EXPECT_LT(terms.terms.at("hand").item<float>(), 1e-5);
+  EXPECT_LT(terms.terms.at("vel1").item<float>(), 1e-5);
+  // NLL at the mode: -tr(diag(k)) + log c(k) = log c(50,50,50) - 150 = 141.48 - 150.
+  EXPECT_NEAR(terms.terms.at("nll").item<float>(), 141.4839375 - 150.0, 1e-2);
+  // Hand loss for a 10 cm lateral offset of the whole pose in the model frame is not 0.
+  out.rotation = torch::matmul(AxisAngleToMatrix(torch::tensor({0.0f, 0.0f, 0.3f})), b.targets.model_rotations);
+  EXPECT_GT(ComputeLosses(out, b.targets, ModelVariant::kFull).terms.at("hand").item<float>(), 0.01);
+}
+
+TEST(Training, TinyTrainingLowersTheLossAndResumesExactly) {
+  std::vector<SmplMotion> clips;
+  for (int k = 0; k < 3; ++k) {
+    const auto w = ProceduralWalk(80, 60.0, 0.7 * k);
+    clips.push_back({"walk" + std::to_string(k), 60.0, w.world_local_rotations, w.root_positions});
+  }
+  const TrainingSet train(clips, 10), val({clips[0]}, 10);
+  const auto dir = std::filesystem::temp_directory_path() / ("fp_train_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  TrainOptions o;
+  o.model.model_dim = 32;
+  o.model.feedforward_dim = 64;
+  o.model.head_hidden_dim = 32;
+  o.model.refine_hidden_dim = 32;
+  o.model.region_token_dim = 32;
+  o.model.pooled_dim = 16;
+  o.model.window = 10;
+  o.sample.frames = 10;
+  o.batch = 8;
+  o.max_steps = 40;
+  o.warmup_epochs = 0.5;
+  o.learning_rate = 2e-3;
+  o.validate_every = 20;
+  o.validation_windows = 8;
+  o.log_every = 1000;
+  o.state_path = (dir / "state.fpts").string();
+  std::vector<double> val_losses;
+  const auto s = Train(o, train, val, [&](const std::string&) {});
+  EXPECT_TRUE(s.finished);
+  // Validation at step 20 and 40; a fresh untrained run gives the reference at step 0.
+  TrainOptions o0 = o;
+  o0.max_steps = 1;
+  o0.state_path = (dir / "zero.fpts").string();
+  o0.learning_rate = 1e-12;
+  o0.validate_every = 1;
+  const auto s0 = Train(o0, train, val, [&](const std::string&) {});
+  EXPECT_LT(s.last_validation_loss, s0.last_validation_loss - 0.1);
+
+  // Exact resume: 20 + 20 steps equal 40 straight.
+  TrainOptions a = o;
+  a.state_path = (dir / "a.fpts").string();
+  a.time_budget_seconds = 1e-9;  // stops after its first step
+  Train(a, train, val, [&](const std::string&) {});
+  a.time_budget_seconds = 0;
+  const auto resumed = Train(a, train, val, [&](const std::string&) {});
+  EXPECT_TRUE(resumed.finished);
+  EXPECT_NEAR(resumed.last_validation_loss, s.last_validation_loss, 1e-4);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace fisherposer

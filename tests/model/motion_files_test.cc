@@ -1,0 +1,164 @@
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "model/bvh_loader.h"
+#include "model/bvh_writer.h"
+#include "model/joint_map.h"
+#include "model/kinematics.h"
+#include "model/motion_loader.h"
+#include "model/retarget.h"
+#include "model/skeleton.h"
+#include "model/smpl_motion.h"
+#include "model/tracker_synthesis.h"
+
+namespace fisherposer {
+namespace {
+
+std::string Fixture(const std::string& name) { return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/" + name; }
+
+TEST(BvhLoader, ReadsBandaiChannelsAndPositionChannels) {
+  const auto m = LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"));
+  EXPECT_EQ(m.num_frames(), 30);
+  EXPECT_NEAR(m.fps, 30.0, 1e-3);
+  EXPECT_EQ(m.joints[0].name, "joint_Root");
+  const int hips = m.FindJoint("Hips");
+  ASSERT_GE(hips, 0);
+  // Hips position channels carry the translation (replacing the offset): ~80 cm high.
+  EXPECT_NEAR(m.local_translations[0][hips].y(), 88.7826, 1e-3);
+  // Frame 0 of Hips: "-3.129430 88.782600 534.439000 -86.024900 2.763960 176.001000" with
+  // Zrotation Xrotation Yrotation order: R = Rz Rx Ry.
+  const Eigen::Matrix3d expected = (Eigen::AngleAxisd(-86.0249 * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+                                    Eigen::AngleAxisd(2.76396 * M_PI / 180, Eigen::Vector3d::UnitX()) *
+                                    Eigen::AngleAxisd(176.001 * M_PI / 180, Eigen::Vector3d::UnitY()))
+                                       .toRotationMatrix();
+  EXPECT_TRUE(m.local_rotations[0][hips].isApprox(expected, 1e-5));
+}
+
+TEST(BvhLoader, MalformedFilesNameTheLine) {
+  const std::string good = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation Zrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n1 2 3\n";
+  EXPECT_NO_THROW(ParseBvh(good, "g.bvh"));
+  auto expect_error = [](const std::string& text, const std::string& fragment) {
+    try {
+      ParseBvh(text, "bad.bvh");
+      ADD_FAILURE() << "parsed";
+    } catch (const MotionFileError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect_error("HIERARCHY\nROOT a\n{\n OFFSET 0 0 x\n", "bad.bvh:4: expected a number");
+  expect_error("HIERARCHY\nROOT a\n{\n CHANNELS 1 Wrotation\n", "bad.bvh:4: unknown channel");
+  expect_error(good.substr(0, good.size() - 3), "unexpected end of file");
+  expect_error(good + "4\n", "more values than");
+  expect_error("HIERARCHY\nROOT a\n{\n}\nMOTION\nFrames: 1\nFrame Time: 0\n", "Frame Time must be positive");
+  EXPECT_THROW(LoadBvh("/nonexistent.bvh"), MotionFileError);
+}
+
+TEST(JointMaps, DetectionParsingAndErrors) {
+  EXPECT_EQ(DetectJointMap(LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"))).name, "bandai");
+  EXPECT_EQ(DetectJointMap(LoadBvh(Fixture("cmu_131_02_first60.bvh"))).name, "cmu-cgspeed-bvh");
+  EXPECT_EQ(DetectJointMap(LoadBvh(Fixture("cmu_daz_salsa_01_first30.bvh"))).name, "cmu-daz-bvh");
+  const auto m = JointMap::Parse(BuiltInJointMap("bandai").ToText(), "roundtrip");
+  EXPECT_EQ(m.source[kLeftWrist], "Hand_L");
+  EXPECT_THROW(JointMap::Parse("pelvis = a\n", "x.map"), std::invalid_argument);  // no head/wrists
+  EXPECT_THROW(JointMap::Parse("elbow_thing = a\n", "x.map"), std::invalid_argument);
+  EXPECT_THROW(JointMap::Parse("up_axis = x\n", "x.map"), std::invalid_argument);
+  // A map naming joints the file lacks is reported with the joint.
+  auto map = BuiltInJointMap("bandai");
+  map.source[kHead] = "NoSuchHead";
+  try {
+    Retarget(LoadBvh(Fixture("bandai_walk_active_024_first30.bvh")), map, nullptr);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("NoSuchHead"), std::string::npos);
+  }
+}
+
+// Retargeting fidelity: mean angle between corresponding bones, per clip.
+TEST(Retarget, FidelityOnEveryBuiltInBvhSkeleton) {
+  for (const auto& [file, limb_limit, all_limit] :
+       std::vector<std::tuple<std::string, double, double>>{{"bandai_walk_active_024_first30.bvh", 1.0, 6.0},
+                                                            {"cmu_131_02_first60.bvh", 5.0, 5.0},
+                                                            {"cmu_daz_salsa_01_first30.bvh", 1.0, 12.0}}) {
+    RetargetReport r;
+    const auto src = LoadBvh(Fixture(file));
+    const auto m = Retarget(src, DetectJointMap(src), &r);
+    EXPECT_LT(r.mean_limb_angle_deg, limb_limit) << file;
+    EXPECT_LT(r.mean_bone_angle_deg, all_limit) << file;
+    EXPECT_EQ(m.num_frames(), src.num_frames());
+    // Standing person: head 1.3-1.7 m above the floor, feet near it.
+    const auto pose = ForwardKinematics(m.world_local_rotations, m.root_positions, RestOffsets());
+    const double head = pose.positions.select(1, kHead).select(1, 1).mean().item<double>();
+    EXPECT_GT(head, 1.3) << file;
+    EXPECT_LT(head, 1.7) << file;
+    EXPECT_LT(pose.positions.select(1, kLeftFoot).select(1, 1).min().item<double>(), 0.15) << file;
+  }
+}
+
+TEST(Retarget, BandaiWalkFacesWhereItGoes) {
+  // Catches mirrored or backwards retargets: the body's forward axis (+Z of the pelvis)
+  // points along the walking direction.
+  const auto src = LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"));
+  const auto m = Retarget(src, DetectJointMap(src), nullptr);
+  auto disp = m.root_positions[29] - m.root_positions[0];
+  disp[1] = 0;
+  const auto forward = m.world_local_rotations.select(1, 0).select(-1, 2).mean(0);
+  EXPECT_GT((forward * disp).sum().item<double>() / disp.norm().item<double>(), 0.8);
+  // Left is +X of the body: the left hip is on the pelvis' +X side.
+  const auto pose = ForwardKinematics(m.world_local_rotations, m.root_positions, RestOffsets());
+  const auto local = torch::matmul(pose.global_rotations[0][0].t(), pose.positions[0][kLeftHip] - pose.positions[0][kPelvis]);
+  EXPECT_GT(local[0].item<double>(), 0.03);
+}
+
+TEST(Resample, IntegerRatioPicksFramesAndSlerpInterpolates) {
+  const auto src = LoadBvh(Fixture("cmu_131_02_first60.bvh"));  // 120 fps
+  const auto m = Retarget(src, DetectJointMap(src), nullptr);
+  const auto r = ResampleMotion(m, 60);
+  EXPECT_EQ(r.num_frames(), 30);
+  EXPECT_TRUE(torch::allclose(r.world_local_rotations[7], m.world_local_rotations[14], 1e-5, 1e-5));
+  EXPECT_TRUE(torch::allclose(r.root_positions[7], m.root_positions[14], 1e-6, 1e-6));
+  const auto up = ResampleMotion(m, 240);  // halfway frames lie between their neighbours
+  EXPECT_EQ(up.num_frames(), 119);  // the header's 0.0083333 s is snapped to 120 fps
+  EXPECT_TRUE(torch::allclose(up.root_positions[1], (m.root_positions[0] + m.root_positions[1]) / 2, 1e-5, 1e-5));
+}
+
+TEST(MotionCache, RoundTripAndBvhExportReloads) {
+  const auto dir = std::filesystem::temp_directory_path() / ("fp_motion_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  MotionLoadOptions opts;
+  const auto loaded = LoadMotionFile(Fixture("bandai_walk_active_024_first30.bvh"), opts);
+  EXPECT_EQ(loaded.motion.num_frames(), 59);  // 30 frames at 30 fps -> 59 at 60 fps
+  SaveMotionCache((dir / "c.fpmc").string(), {loaded.motion});
+  const auto back = LoadMotionCache((dir / "c.fpmc").string());
+  ASSERT_EQ(back.size(), 1u);
+  EXPECT_EQ(back[0].name, loaded.motion.name);
+  EXPECT_TRUE(torch::allclose(back[0].world_local_rotations, loaded.motion.world_local_rotations, 1e-5, 1e-5));
+  // The exported BVH, read back with our own loader, has the same joint positions.
+  WriteBvh((dir / "e.bvh").string(), loaded.motion);
+  const auto again = LoadBvh((dir / "e.bvh").string());
+  EXPECT_EQ(again.num_frames(), 59);
+  const auto p0 = SourceForwardKinematics(again, 10);
+  const auto ref = ForwardKinematics(loaded.motion.world_local_rotations[10], loaded.motion.root_positions[10], RestOffsets());
+  for (int j = 0; j < kNumJoints; ++j) {
+    const int i = again.FindJoint(std::string(kJointNames[j]));  // file order is depth-first
+    ASSERT_GE(i, 0);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(p0.positions[i][k] / 100.0, ref.positions[j][k].item<double>(), 1e-3) << j;
+  }
+  EXPECT_THROW(LoadMotionCache((dir / "e.bvh").string()), std::runtime_error);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(TrackerSynthesis, TrackersAreHeadAndWristsFromForwardKinematics) {
+  const auto walk = ProceduralWalk(20, 60.0);
+  const auto t = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
+  const auto pose = ForwardKinematics(walk.world_local_rotations, walk.root_positions, RestOffsets());
+  EXPECT_TRUE(torch::allclose(t.positions.select(1, 0), pose.positions.select(1, kHead)));
+  EXPECT_TRUE(torch::allclose(t.positions.select(1, 2), pose.positions.select(1, kRightWrist)));
+  EXPECT_TRUE(torch::allclose(t.rotations.select(1, 1), pose.global_rotations.select(1, kLeftWrist)));
+}
+
+}  // namespace
+}  // namespace fisherposer
