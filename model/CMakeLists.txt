@@ -17,6 +17,7 @@ add_library(fisherposer_model
   tracker_synthesis.cc
   source_motion.cc
   bvh_loader.cc
+  asf_amc_loader.cc
   joint_map.cc
   smpl_motion.cc
   retarget.cc
@@ -25,6 +26,8 @@ add_library(fisherposer_model
   losses.cc
   training_data.cc
   trainer.cc
+  metrics.cc
+  streaming_evaluation.cc
   torch_threads.cc
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "model/asf_amc_loader.h"
 #include "model/bvh_loader.h"
 
 namespace fisherposer {
@@ -21,8 +22,10 @@ LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& op
   SourceMotion source;
   if (ext == ".bvh") {
     source = LoadBvh(path);
+  } else if (ext == ".amc") {
+    source = LoadAsfAmc(FindAsfFor(path), path);
   } else {
-    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh)");
+    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh or .amc)");
   }
   if (options.fps_override > 0) source.fps = options.fps_override;
   if (source.num_frames() < 2) throw MotionFileError(path + ": fewer than 2 frames");

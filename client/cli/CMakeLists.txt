@@ -5,6 +5,7 @@ add_executable(fisherposer
   demo_command.cc
   retarget_command.cc
   train_command.cc
+  eval_command.cc
 )
 target_link_libraries(fisherposer PRIVATE fisherposer_model Boost::program_options)
 fisherposer_target_defaults(fisherposer)

@@ -15,6 +15,7 @@ const Command kCommands[] = {
     {"retarget", "motion files (BVH) -> SMPL-22 at 60 fps -> a training cache",
      fisherposer::cli::RunRetarget},
     {"train", "train a FisherPoser variant on motion caches (resumable)", fisherposer::cli::RunTrain},
+    {"eval", "stream motion through a model as the daemon does; the peers' metrics", fisherposer::cli::RunEval},
     {"bench-model", "time the live streaming step for several batch sizes",
      fisherposer::cli::RunBenchModel},
 };

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "model/asf_amc_loader.h"
 #include "model/bvh_loader.h"
 #include "model/bvh_writer.h"
 #include "model/joint_map.h"
@@ -148,6 +149,32 @@ TEST(MotionCache, RoundTripAndBvhExportReloads) {
       EXPECT_NEAR(p0.positions[i][k] / 100.0, ref.positions[j][k].item<double>(), 1e-3) << j;
   }
   EXPECT_THROW(LoadMotionCache((dir / "e.bvh").string()), std::runtime_error);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(AsfAmcLoader, CmuWalkRetargetsFacingForward) {
+  const auto src = LoadAsfAmc(Fixture("cmu_02.asf"), Fixture("cmu_02_01_first40.amc"));
+  EXPECT_EQ(src.num_frames(), 40);
+  EXPECT_EQ(src.joints[0].name, "root");
+  EXPECT_EQ(DetectJointMap(src).name, "cmu-asf");
+  RetargetReport r;
+  const auto m = Retarget(src, DetectJointMap(src), &r);
+  EXPECT_LT(r.mean_limb_angle_deg, 2.0);
+  EXPECT_LT(r.mean_bone_angle_deg, 5.0);
+  auto disp = m.root_positions[39] - m.root_positions[0];
+  disp[1] = 0;
+  const auto forward = m.world_local_rotations.select(1, 0).select(-1, 2).mean(0);
+  EXPECT_GT((forward * disp).sum().item<double>() / disp.norm().item<double>(), 0.7);
+  // Malformed AMC lines name the file and line.
+  const auto dir = std::filesystem::temp_directory_path() / ("fp_amc_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ofstream((dir / "bad.amc").string()) << ":FULLY-SPECIFIED\n1\nroot 1 2 3 4 5\n";
+  try {
+    LoadAsfAmc(Fixture("cmu_02.asf"), (dir / "bad.amc").string());
+    ADD_FAILURE();
+  } catch (const MotionFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.amc:3: root needs 6 values"), std::string::npos) << e.what();
+  }
   std::filesystem::remove_all(dir);
 }
 

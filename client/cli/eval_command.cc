@@ -1,0 +1,237 @@
+// fisherposer eval: stream motion through one or more models exactly as the daemon does and
+// report the peers' metrics (reference §2), a markdown table, an MPJPE box plot (SVG) and how
+// well the predicted concentration ranks the actual error.
+#include <boost/program_options.hpp>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <chrono>
+#include <iostream>
+#include <sstream>
+
+#include "client/cli/command.h"
+#include "model/checkpoint.h"
+#include "model/matrix_fisher.h"
+#include "model/metrics.h"
+#include "model/motion_loader.h"
+#include "model/rotations.h"
+#include "model/kinematics.h"
+#include "model/skeleton.h"
+#include "model/streaming_evaluation.h"
+#include "model/torch_threads.h"
+#include "model/tracker_features.h"
+#include "model/training_data.h"
+
+namespace fisherposer::cli {
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct ModelResult {
+  std::string name;
+  SequenceMetrics mean;
+  std::vector<double> frame_mpjpe_cm;
+  std::vector<double> spearman;                                 // per joint (Fisher only)
+  std::vector<std::pair<double, double>> calibration;           // (mean predicted, mean actual) deg
+};
+
+std::vector<SmplMotion> LoadData(const std::vector<std::string>& paths, const MotionLoadOptions& opts,
+                                 const std::string& split, uint64_t split_seed, double fraction) {
+  std::vector<SmplMotion> clips;
+  for (const auto& path : paths) {
+    if (fs::path(path).extension() == ".fpmc") {
+      for (auto& c : LoadMotionCache(path)) {
+        const bool is_val = IsValidationClip(c.name, split_seed, fraction);
+        if (split == "all" || (split == "validation") == is_val) clips.push_back(std::move(c));
+      }
+      continue;
+    }
+    for (const auto& file : FindMotionFiles(path)) clips.push_back(LoadMotionFile(file, opts).motion);
+  }
+  return clips;
+}
+
+void WriteBoxPlot(const std::string& path, const std::vector<ModelResult>& results) {
+  const double W = 160.0 * results.size() + 120, H = 420, top = 40, bottom = 360, left = 70;
+  double ymax = 1;
+  std::vector<std::array<double, 6>> stats;  // whisker lo, q1, median, q3, whisker hi, mean
+  for (const auto& r : results) {
+    auto v = r.frame_mpjpe_cm;
+    std::sort(v.begin(), v.end());
+    auto q = [&](double f) { return v.empty() ? 0.0 : v[std::min(v.size() - 1, static_cast<size_t>(f * (v.size() - 1)))]; };
+    double mean = 0;
+    for (double x : v) mean += x / std::max<size_t>(1, v.size());
+    const double iqr = q(0.75) - q(0.25);
+    stats.push_back({std::max(q(0.0), q(0.25) - 1.5 * iqr), q(0.25), q(0.5), q(0.75), std::min(q(1.0), q(0.75) + 1.5 * iqr), mean});
+    ymax = std::max(ymax, stats.back()[4] * 1.1);
+  }
+  auto y = [&](double v) { return bottom - (bottom - top) * v / ymax; };
+  std::ofstream os(path);
+  os << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H << "' font-family='sans-serif' font-size='13'>\n"
+     << "<rect width='100%' height='100%' fill='white'/>\n<text x='" << W / 2 << "' y='22' text-anchor='middle' font-size='15'>"
+     << "MPJPE per frame (cm). Black: mean; blue dashed: median</text>\n";
+  for (int k = 0; k <= 5; ++k) {
+    const double v = ymax * k / 5;
+    os << "<line x1='" << left << "' x2='" << W - 20 << "' y1='" << y(v) << "' y2='" << y(v) << "' stroke='#ddd'/>"
+       << "<text x='" << left - 8 << "' y='" << y(v) + 4 << "' text-anchor='end'>" << std::fixed << std::setprecision(1) << v << "</text>\n";
+  }
+  for (size_t i = 0; i < results.size(); ++i) {
+    const double cx = left + 80 + 160.0 * i, hw = 40;
+    const auto& s = stats[i];
+    os << "<line x1='" << cx << "' x2='" << cx << "' y1='" << y(s[0]) << "' y2='" << y(s[4]) << "' stroke='black'/>\n"
+       << "<rect x='" << cx - hw << "' y='" << y(s[3]) << "' width='" << 2 * hw << "' height='" << y(s[1]) - y(s[3])
+       << "' fill='#cfe2f3' stroke='black'/>\n"
+       << "<line x1='" << cx - hw << "' x2='" << cx + hw << "' y1='" << y(s[5]) << "' y2='" << y(s[5]) << "' stroke='black' stroke-width='2.5'/>\n"
+       << "<line x1='" << cx - hw << "' x2='" << cx + hw << "' y1='" << y(s[2]) << "' y2='" << y(s[2])
+       << "' stroke='#1f5fbf' stroke-width='2' stroke-dasharray='6,4'/>\n"
+       << "<text x='" << cx << "' y='" << bottom + 22 << "' text-anchor='middle'>" << results[i].name << "</text>\n";
+  }
+  os << "</svg>\n";
+}
+
+std::string Json(const ModelResult& r, int64_t sequences) {
+  const auto& m = r.mean;
+  std::ostringstream os;
+  os << std::setprecision(6) << "{\"model\": \"" << r.name << "\", \"mpjre_deg\": " << m.mpjre_deg
+     << ", \"mpjre_geodesic_deg\": " << m.mpjre_geodesic_deg << ", \"mpjpe_cm\": " << m.mpjpe_cm
+     << ", \"mpjve_cm_s\": " << m.mpjve_cm_s << ", \"jitter\": " << m.jitter << ", \"gt_jitter\": " << m.gt_jitter
+     << ", \"hand_pe_cm\": " << m.hand_pe_cm << ", \"upper_pe_cm\": " << m.upper_pe_cm
+     << ", \"lower_pe_cm\": " << m.lower_pe_cm << ", \"root_pe_cm\": " << m.root_pe_cm << ", \"sequences\": " << sequences
+     << ", \"frames\": " << m.frames;
+  if (!r.spearman.empty()) {
+    os << ", \"spearman_per_joint\": {";
+    for (int j = 0; j < kNumJoints; ++j) os << (j ? ", " : "") << "\"" << kJointNames[j] << "\": " << r.spearman[j];
+    os << "}, \"calibration_deg\": [";
+    for (size_t i = 0; i < r.calibration.size(); ++i)
+      os << (i ? ", " : "") << "{\"predicted\": " << r.calibration[i].first << ", \"actual\": " << r.calibration[i].second << "}";
+    os << "]";
+  }
+  os << "}";
+  return os.str();
+}
+
+}  // namespace
+
+int RunEval(int argc, char** argv) {
+  std::vector<std::string> data, models;
+  std::string json_path, markdown_path, plot_path, map_arg, split;
+  double fps_override = 0, fraction = 0.1;
+  uint64_t split_seed = 2026;
+  int threads = 0, max_sequences = 0;
+  po::options_description opts("fisherposer eval --data PATH... [options]");
+  opts.add_options()("help,h", "show this help")(
+      "data", po::value(&data)->multitoken()->required(), "motion files, folders, or caches (.fpmc)")(
+      "model", po::value(&models)->multitoken(), "checkpoints (default: the shipped model); several give several rows")(
+      "joint-map", po::value(&map_arg)->default_value(""), "built-in map name or map file (default: detect)")(
+      "fps-override", po::value(&fps_override)->default_value(0.0), "frame rate to use instead of the files'")(
+      "split", po::value(&split)->default_value("validation"), "for caches: validation, train or all")(
+      "split-seed", po::value(&split_seed)->default_value(2026), "seed of the train/validation split")(
+      "val-fraction", po::value(&fraction)->default_value(0.1), "validation fraction of the split")(
+      "max-sequences", po::value(&max_sequences)->default_value(0), "evaluate at most this many sequences (0 = all)")(
+      "json", po::value(&json_path)->default_value(""), "write metrics as JSON")(
+      "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
+      "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
+      "threads", po::value(&threads)->default_value(0), "CPU threads (0 = one per core)");
+  po::variables_map vm;
+  po::store(po::parse_command_line(argc, argv, opts), vm);
+  if (vm.count("help")) {
+    std::cout << opts << "\n";
+    return 0;
+  }
+  po::notify(vm);
+  ConfigureTorchThreads(threads);
+  if (models.empty()) models.push_back(DefaultModelPath());
+  MotionLoadOptions lo;
+  lo.fps_override = fps_override;
+  if (!map_arg.empty()) lo.joint_map = fs::exists(map_arg) ? JointMap::Load(map_arg) : BuiltInJointMap(map_arg);
+  auto clips = LoadData(data, lo, split, split_seed, fraction);
+  if (max_sequences > 0 && static_cast<int>(clips.size()) > max_sequences) clips.resize(max_sequences);
+  if (clips.empty()) throw std::invalid_argument("no sequences to evaluate");
+  std::vector<TrackerSignals> trackers;
+  std::vector<torch::Tensor> gt_positions;
+  int64_t total_frames = 0;
+  for (const auto& c : clips) {
+    trackers.push_back(SynthesizeTrackers(c.world_local_rotations, c.root_positions));
+    gt_positions.push_back(ForwardKinematics(c.world_local_rotations, c.root_positions, RestOffsets()).positions);
+    total_frames += c.num_frames();
+  }
+  std::cout << clips.size() << " sequences, " << total_frames << " frames (" << std::fixed << std::setprecision(1)
+            << total_frames / 3600.0 << " min at 60 fps)" << std::endl;
+
+  std::vector<ModelResult> results;
+  for (const auto& path : models) {
+    auto loaded = LoadCheckpoint(path);
+    ModelResult r;
+    r.name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) + ")";
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto streamed = StreamSequences(loaded.network, trackers);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::vector<SequenceMetrics> per_seq;
+    std::vector<torch::Tensor> pred_err, actual_err;
+    for (size_t i = 0; i < clips.size(); ++i) {
+      per_seq.push_back(ComputeSequenceMetrics(clips[i].world_local_rotations, streamed[i].world_rotations,
+                                               gt_positions[i], streamed[i].positions));
+      const auto e = (gt_positions[i] - streamed[i].positions).norm(2, -1).mean(-1) * 100;
+      for (int64_t f = 0; f < e.size(0); ++f) r.frame_mpjpe_cm.push_back(e[f].item<double>());
+      if (streamed[i].concentration.defined()) {
+        pred_err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg);
+        actual_err.push_back(GeodesicDistance(WorldToModelRotations(clips[i].world_local_rotations,
+                                                                    ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations).yaw),
+                                              streamed[i].model_rotations) * (180.0 / M_PI));
+      }
+    }
+    r.mean = AverageMetrics(per_seq);
+    if (!pred_err.empty()) {
+      const auto P = torch::cat(pred_err).to(torch::kFloat64), A = torch::cat(actual_err).to(torch::kFloat64);  // [N,22]
+      for (int j = 0; j < kNumJoints; ++j) r.spearman.push_back(SpearmanCorrelation(P.select(1, j), A.select(1, j)));
+      const auto order = P.flatten().argsort();
+      const auto Ps = P.flatten().index_select(0, order), As = A.flatten().index_select(0, order);
+      const int64_t n = Ps.size(0);
+      for (int b = 0; b < 10; ++b) {
+        const int64_t lo_i = n * b / 10, hi_i = n * (b + 1) / 10;
+        if (hi_i > lo_i)
+          r.calibration.emplace_back(Ps.slice(0, lo_i, hi_i).mean().item<double>(), As.slice(0, lo_i, hi_i).mean().item<double>());
+      }
+    }
+    std::cout << r.name << ": streamed " << total_frames << " frames in " << std::setprecision(1) << secs << " s" << std::endl;
+    results.push_back(std::move(r));
+  }
+
+  std::ostringstream md;
+  md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& r : results) {
+    const auto& m = r.mean;
+    md << std::fixed << std::setprecision(2) << "| " << r.name << " | " << m.mpjre_deg << " | " << m.mpjre_geodesic_deg << " | "
+       << m.mpjpe_cm << " | " << m.mpjve_cm_s << " | " << m.jitter << " | " << m.hand_pe_cm << " | " << m.upper_pe_cm << " | "
+       << m.lower_pe_cm << " | " << m.root_pe_cm << " |\n";
+  }
+  md << "\n" << clips.size() << " sequences, " << total_frames << " frames; ground-truth jitter "
+     << std::setprecision(2) << results[0].mean.gt_jitter << ".\n";
+  for (const auto& r : results) {
+    if (r.spearman.empty()) continue;
+    md << "\nConcentration vs. actual rotation error, " << r.name << " (Spearman per joint):";
+    for (int j = 0; j < kNumJoints; ++j) md << (j % 6 == 0 ? "\n" : "  ") << kJointNames[j] << " " << std::setprecision(2) << r.spearman[j];
+    md << "\n\nCalibration (deciles of predicted expected error): predicted -> actual mean geodesic error, deg\n";
+    for (const auto& [p, a] : r.calibration) md << "  " << std::setprecision(1) << p << " -> " << a << "\n";
+  }
+  std::cout << "\n" << md.str();
+  if (!markdown_path.empty()) std::ofstream(markdown_path) << md.str();
+  if (!plot_path.empty()) WriteBoxPlot(plot_path, results);
+  if (!json_path.empty()) {
+    std::ofstream os(json_path);
+    if (results.size() == 1) {
+      os << Json(results[0], static_cast<int64_t>(clips.size())) << "\n";
+    } else {
+      os << "[";
+      for (size_t i = 0; i < results.size(); ++i) os << (i ? ",\n " : "") << Json(results[i], static_cast<int64_t>(clips.size()));
+      os << "]\n";
+    }
+  }
+  return 0;
+}
+
+}  // namespace fisherposer::cli

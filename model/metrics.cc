@@ -1,0 +1,102 @@
+#include "model/metrics.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+
+#include "model/rotations.h"
+#include "model/skeleton.h"
+
+namespace fisherposer {
+namespace {
+
+double MeanJointError(const torch::Tensor& err, const std::vector<int64_t>& joints) {
+  return err.index_select(1, torch::tensor(joints)).mean().item<double>() * 100.0;
+}
+
+torch::Tensor Ranks(const torch::Tensor& v) {
+  const auto n = v.numel();
+  const auto sorted = v.to(torch::kFloat64).flatten().sort();
+  const auto vals = std::get<0>(sorted), idx = std::get<1>(sorted);
+  auto ranks = torch::empty({n}, torch::kFloat64);
+  auto va = vals.accessor<double, 1>();
+  auto ia = idx.accessor<int64_t, 1>();
+  auto ra = ranks.accessor<double, 1>();
+  for (int64_t i = 0; i < n;) {
+    int64_t j = i;
+    while (j + 1 < n && va[j + 1] == va[i]) ++j;
+    const double r = 0.5 * (i + j);
+    for (int64_t k = i; k <= j; ++k) ra[ia[k]] = r;
+    i = j + 1;
+  }
+  return ranks;
+}
+
+}  // namespace
+
+SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
+                                       const torch::Tensor& gt_pos, const torch::Tensor& pred_pos, double fps) {
+  SequenceMetrics m;
+  const int64_t F = gt_pos.size(0);
+  m.frames = F;
+  const auto g = gt_local.narrow(1, 1, kNumJoints - 1).to(torch::kFloat64);
+  const auto p = pred_local.narrow(1, 1, kNumJoints - 1).to(torch::kFloat64);
+  auto diff = MatrixToAxisAngle(g) - MatrixToAxisAngle(p);
+  diff = torch::remainder(diff + M_PI, 2 * M_PI) - M_PI;
+  m.mpjre_deg = diff.abs().mean().item<double>() * 180.0 / M_PI;
+  m.mpjre_geodesic_deg = GeodesicDistance(g, p).mean().item<double>() * 180.0 / M_PI;
+  const auto gp = gt_pos.to(torch::kFloat64), pp = pred_pos.to(torch::kFloat64);
+  const auto err = (gp - pp).norm(2, -1);  // [F,22]
+  m.mpjpe_cm = err.mean().item<double>() * 100.0;
+  m.hand_pe_cm = MeanJointError(err, {20, 21});
+  m.upper_pe_cm = MeanJointError(err, {3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21});
+  m.lower_pe_cm = MeanJointError(err, {0, 1, 2, 4, 5, 7, 8, 10, 11});
+  m.root_pe_cm = MeanJointError(err, {0});
+  if (F > 1) {
+    const auto vg = (gp.narrow(0, 1, F - 1) - gp.narrow(0, 0, F - 1)) * fps;
+    const auto vp = (pp.narrow(0, 1, F - 1) - pp.narrow(0, 0, F - 1)) * fps;
+    m.mpjve_cm_s = (vg - vp).norm(2, -1).mean().item<double>() * 100.0;
+  }
+  if (F > 3) {
+    auto jerk = [&](const torch::Tensor& x) {
+      return (x.narrow(0, 3, F - 3) - 3 * x.narrow(0, 2, F - 3) + 3 * x.narrow(0, 1, F - 3) - x.narrow(0, 0, F - 3)) *
+             (fps * fps * fps);
+    };
+    m.jitter = jerk(pp).norm(2, -1).mean().item<double>() / 100.0;
+    m.gt_jitter = jerk(gp).norm(2, -1).mean().item<double>() / 100.0;
+  }
+  return m;
+}
+
+SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& s) {
+  SequenceMetrics a;
+  if (s.empty()) return a;
+  for (const auto& m : s) {
+    a.mpjre_deg += m.mpjre_deg;
+    a.mpjre_geodesic_deg += m.mpjre_geodesic_deg;
+    a.mpjpe_cm += m.mpjpe_cm;
+    a.mpjve_cm_s += m.mpjve_cm_s;
+    a.jitter += m.jitter;
+    a.gt_jitter += m.gt_jitter;
+    a.hand_pe_cm += m.hand_pe_cm;
+    a.upper_pe_cm += m.upper_pe_cm;
+    a.lower_pe_cm += m.lower_pe_cm;
+    a.root_pe_cm += m.root_pe_cm;
+    a.frames += m.frames;
+  }
+  const double n = static_cast<double>(s.size());
+  for (double* v : {&a.mpjre_deg, &a.mpjre_geodesic_deg, &a.mpjpe_cm, &a.mpjve_cm_s, &a.jitter, &a.gt_jitter,
+                    &a.hand_pe_cm, &a.upper_pe_cm, &a.lower_pe_cm, &a.root_pe_cm})
+    *v /= n;
+  return a;
+}
+
+double SpearmanCorrelation(const torch::Tensor& a, const torch::Tensor& b) {
+  if (a.numel() < 2) return 0.0;
+  const auto ra = Ranks(a), rb = Ranks(b);
+  const auto da = ra - ra.mean(), db = rb - rb.mean();
+  const double denom = std::sqrt((da * da).sum().item<double>() * (db * db).sum().item<double>());
+  return denom > 0 ? (da * db).sum().item<double>() / denom : 0.0;
+}
+
+}  // namespace fisherposer

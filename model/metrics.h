@@ -1,0 +1,34 @@
+// Evaluation metrics exactly as the peers compute them (reference §2): positions in metres
+// after head alignment, 22 joints, 60 fps; each metric averaged within a sequence first.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <torch/types.h>
+
+namespace fisherposer {
+
+struct SequenceMetrics {
+  double mpjre_deg = 0;           // mean |aa_gt - aa_pred| over components, joints 1..21, wrapped
+  double mpjre_geodesic_deg = 0;  // mean geodesic angle, joints 1..21
+  double mpjpe_cm = 0, mpjve_cm_s = 0;
+  double jitter = 0;     // 10^2 m/s^3, of the prediction
+  double gt_jitter = 0;  // same for the ground truth
+  double hand_pe_cm = 0, upper_pe_cm = 0, lower_pe_cm = 0, root_pe_cm = 0;
+  int64_t frames = 0;
+};
+
+// local rotations [F,22,3,3] (world, joint 0 global), positions [F,22,3] after head alignment.
+SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
+                                       const torch::Tensor& gt_positions, const torch::Tensor& pred_positions,
+                                       double fps = 60.0);
+
+// Unweighted mean over sequences (frames summed).
+SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& sequences);
+
+// Spearman rank correlation of two equally long vectors (ties get average ranks).
+double SpearmanCorrelation(const torch::Tensor& a, const torch::Tensor& b);
+
+}  // namespace fisherposer

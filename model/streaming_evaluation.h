@@ -1,0 +1,27 @@
+// Runs the model exactly as the live daemon will: frame by frame, pose history from its own
+// predictions, sliding windows of W frames, many sequences batched into each step (as the
+// daemon batches sessions).
+#pragma once
+
+#include <vector>
+
+#include <torch/types.h>
+
+#include "model/fisherposer_network.h"
+#include "model/smpl_motion.h"
+#include "model/tracker_synthesis.h"
+
+namespace fisherposer {
+
+struct StreamedSequence {
+  torch::Tensor model_rotations;  // [F,22,3,3] predictions in each frame's model frame
+  torch::Tensor world_rotations;  // [F,22,3,3] local rotations, root in world
+  torch::Tensor positions;        // [F,22,3] world, head-aligned to the measured head
+  torch::Tensor concentration;    // [F,22,3] (Matrix-Fisher variants) else undefined
+};
+
+// trackers[i]: the sequence's tracker signals [F,3,3] / [F,3,3,3] at 60 fps.
+std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers,
+                                              int64_t max_batch = 64);
+
+}  // namespace fisherposer
