@@ -35,6 +35,9 @@ endfunction()
 find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
+# Debian's libzip CMake config insists on the zipcmp tool; pkg-config needs nothing extra.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
 enable_testing()

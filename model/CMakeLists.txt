@@ -18,6 +18,7 @@ add_library(fisherposer_model
   source_motion.cc
   bvh_loader.cc
   asf_amc_loader.cc
+  amass_loader.cc
   joint_map.cc
   smpl_motion.cc
   retarget.cc
@@ -32,5 +33,5 @@ add_library(fisherposer_model
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(fisherposer_model PUBLIC ${TORCH_CXX_FLAGS})
-target_link_libraries(fisherposer_model PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})
+target_link_libraries(fisherposer_model PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB PkgConfig::LIBZIP ${CMAKE_DL_LIBS})
 fisherposer_target_defaults(fisherposer_model)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "model/amass_loader.h"
 #include "model/asf_amc_loader.h"
 #include "model/bvh_loader.h"
 
@@ -19,13 +20,22 @@ std::string Extension(const std::string& path) {
 
 LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& options) {
   const auto ext = Extension(path);
+  if (ext == ".npz") {  // already SMPL: no retargeting
+    LoadedMotion out;
+    auto m = LoadAmassNpz(path);
+    if (options.fps_override > 0) m.fps = options.fps_override;
+    out.report.skeleton = "amass-smpl";
+    out.report.frames = static_cast<int>(m.num_frames());
+    out.motion = ResampleMotion(m, options.target_fps);
+    return out;
+  }
   SourceMotion source;
   if (ext == ".bvh") {
     source = LoadBvh(path);
   } else if (ext == ".amc") {
     source = LoadAsfAmc(FindAsfFor(path), path);
   } else {
-    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh or .amc)");
+    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh, .amc or .npz)");
   }
   if (options.fps_override > 0) source.fps = options.fps_override;
   if (source.num_frames() < 2) throw MotionFileError(path + ": fewer than 2 frames");
