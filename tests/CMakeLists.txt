@@ -8,3 +8,4 @@ function(fisherposer_add_test name label)
 endfunction()
 
 add_subdirectory(model)
+add_subdirectory(cli)

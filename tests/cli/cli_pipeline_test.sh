@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# End to end through the real program and real files: retarget a fixture into a cache,
+# train two steps, evaluate the checkpoint, check the JSON has every documented key.
+set -euo pipefail
+bin="$1"
+data="$2"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+# (output goes to files first: grep -q closing a pipe early would fail under pipefail)
+"$bin" --help > "$work/help.txt"
+grep -q "bench-model" "$work/help.txt"
+for c in demo retarget train eval bench-model; do
+  "$bin" "$c" --help > "$work/help-$c.txt"
+  grep -q -- "--help" "$work/help-$c.txt"
+done
+
+"$bin" retarget --input "$data/bandai_walk_active_024_first30.bvh" "$data/cmu_131_02_first60.bvh" \
+  "$data/cmu_02_01_first40.amc" --out "$work/cache.fpmc" --bvh-dir "$work/bvh" | tee "$work/retarget.log"
+grep -q "3 clips" "$work/retarget.log"
+test -s "$work/bvh/bandai_walk_active_024_first30.smpl.bvh"
+
+"$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
+  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.34 --validate-every 1 --log-every 1 | tee "$work/train.log"
+grep -q "finished at step 2/2" "$work/train.log"
+test -s "$work/model.fpck"
+# Resuming a finished run is a no-op that still reports the step.
+"$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
+  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.34 --validate-every 1 > "$work/resume.log"
+grep -q "resumed" "$work/resume.log"
+
+"$bin" eval --data "$work/cache.fpmc" --split all --model "$work/model.fpck" --json "$work/m.json" \
+  --plot "$work/box.svg" --markdown "$work/m.md"
+for key in mpjre_deg mpjre_geodesic_deg mpjpe_cm mpjve_cm_s jitter hand_pe_cm upper_pe_cm lower_pe_cm \
+           root_pe_cm sequences frames spearman_per_joint calibration_deg; do
+  grep -q "\"$key\"" "$work/m.json" || { echo "missing key $key"; cat "$work/m.json"; exit 1; }
+done
+grep -q '"sequences": 3' "$work/m.json"
+grep -q "<svg" "$work/box.svg"
+grep -q "| MPJPE (cm) |" "$work/m.md" || grep -q "MPJPE (cm)" "$work/m.md"
+
+# Bad input is a clear error, not a crash.
+if "$bin" eval --data "$work/nothing-here" --model "$work/model.fpck" 2> "$work/err.txt"; then exit 1; fi
+grep -q "no such file or folder" "$work/err.txt"
+echo "truncated" > "$work/bad.fpck"
+if "$bin" bench-model --model "$work/bad.fpck" 2> "$work/err2.txt"; then exit 1; fi
+grep -q "not a FisherPoser checkpoint" "$work/err2.txt"
+echo OK
