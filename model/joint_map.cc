@@ -1,17 +1,13 @@
 #include "model/joint_map.h"
 
+#include "model/text_format.h"
+
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 
 namespace fisherposer {
 namespace {
-
-std::string Trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t\r");
-  if (b == std::string::npos) return "";
-  return s.substr(b, s.find_last_not_of(" \t\r") - b + 1);
-}
 
 int SmplIndex(const std::string& name) {
   for (int j = 0; j < kNumJoints; ++j)

@@ -1,5 +1,7 @@
 #include "model/model_config.h"
 
+#include "model/text_format.h"
+
 #include <functional>
 #include <sstream>
 #include <vector>
@@ -86,12 +88,6 @@ const std::vector<Field>& Fields() {
   return fields;
 }
 
-std::string Trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t\r");
-  if (b == std::string::npos) return "";
-  const auto e = s.find_last_not_of(" \t\r");
-  return s.substr(b, e - b + 1);
-}
 }  // namespace
 
 std::string ModelConfig::ToText() const {

@@ -1,6 +1,8 @@
 # The `fisherposer` command-line program: one subcommand per file, wired in main.cc.
 add_executable(fisherposer
   main.cc
+  default_model.cc
+  options.cc
   bench_model_command.cc
   demo_command.cc
   retarget_command.cc

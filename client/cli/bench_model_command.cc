@@ -11,16 +11,13 @@
 #include <sstream>
 
 #include "client/cli/command.h"
+#include "client/cli/options.h"
 #include "model/checkpoint.h"
 #include "model/torch_threads.h"
 #include "model/tracker_features.h"
 
 namespace fisherposer::cli {
 namespace po = boost::program_options;
-
-std::string DefaultModelPath() {
-  return std::string(FISHERPOSER_SOURCE_DIR) + "/model/weights/fisherposer-default.fpck";
-}
 
 namespace {
 std::vector<int64_t> ParseList(const std::string& s) {
@@ -48,29 +45,13 @@ int RunBenchModel(int argc, char** argv) {
       "batches", po::value(&batches_text)->default_value("1,8,32,128"), "comma-separated batch sizes")(
       "iterations", po::value(&iterations)->default_value(30), "timed steps per batch size")(
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)");
-  po::variables_map vm;
-  po::store(po::parse_command_line(argc, argv, opts), vm);
-  if (vm.count("help")) {
-    std::cout << opts << "\n";
-    return 0;
-  }
-  po::notify(vm);
+  if (!ParseOptions(argc, argv, opts)) return 0;
   if (iterations < 1) throw std::invalid_argument("--iterations must be >= 1");
 
   ConfigureTorchThreads(threads);
   torch::NoGradGuard no_grad;
-  FisherPoserNetwork net{nullptr};
   std::string source;
-  if (model_path.empty() && std::filesystem::exists(DefaultModelPath())) model_path = DefaultModelPath();
-  if (!model_path.empty()) {
-    net = LoadCheckpoint(model_path).network;
-    source = model_path;
-  } else {
-    ModelConfig config;
-    config.variant = ParseVariant(variant);
-    net = FisherPoserNetwork(config);
-    source = "randomly initialised (" + variant + ")";
-  }
+  FisherPoserNetwork net = LoadModelOrRandom(model_path, ParseVariant(variant), &source);
   net->eval();
   const auto& cfg = net->config();
   const int64_t W = cfg.window;

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "client/cli/command.h"
+#include "client/cli/options.h"
 #include "model/checkpoint.h"
 #include "model/kinematics.h"
 #include "model/matrix_fisher.h"
@@ -36,28 +37,14 @@ int RunDemo(int argc, char** argv) {
       "print-every", po::value(&print_every)->default_value(15), "print one pose line every N frames")(
       "realtime", po::bool_switch(&realtime), "pace frames at 60 Hz instead of as fast as possible")(
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)");
-  po::variables_map vm;
-  po::store(po::parse_command_line(argc, argv, opts), vm);
-  if (vm.count("help")) {
-    std::cout << opts << "\n";
-    return 0;
-  }
-  po::notify(vm);
+  if (!ParseOptions(argc, argv, opts)) return 0;
   if (frames < 1 || print_every < 1) throw std::invalid_argument("--frames and --print-every must be >= 1");
 
   ConfigureTorchThreads(threads);
   torch::NoGradGuard no_grad;
-  FisherPoserNetwork net{nullptr};
-  if (model_path.empty() && std::filesystem::exists(DefaultModelPath())) model_path = DefaultModelPath();
-  if (!model_path.empty()) {
-    net = LoadCheckpoint(model_path).network;
-    std::cout << "model: " << model_path << "\n";
-  } else {
-    torch::manual_seed(0);
-    net = FisherPoserNetwork(ModelConfig{});
-    std::cout << "model: no shipped checkpoint yet -- using a randomly initialised network "
-                 "(poses will not look like the walk)\n";
-  }
+  std::string source;
+  FisherPoserNetwork net = LoadModelOrRandom(model_path, ModelVariant::kFull, &source);
+  std::cout << "model: " << source << "\n";
   net->eval();
   std::cout << "variant " << VariantName(net->config().variant) << ", " << net->ParameterCount()
             << " parameters, " << DescribeTorchThreads() << "\n";

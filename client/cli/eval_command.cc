@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "client/cli/command.h"
+#include "client/cli/options.h"
 #include "model/checkpoint.h"
 #include "model/matrix_fisher.h"
 #include "model/metrics.h"
@@ -135,13 +136,7 @@ int RunEval(int argc, char** argv) {
       "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
       "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
       "threads", po::value(&threads)->default_value(0), "CPU threads (0 = one per core)");
-  po::variables_map vm;
-  po::store(po::parse_command_line(argc, argv, opts), vm);
-  if (vm.count("help")) {
-    std::cout << opts << "\n";
-    return 0;
-  }
-  po::notify(vm);
+  if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
   if (models.empty()) models.push_back(DefaultModelPath());
   MotionLoadOptions lo;

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "client/cli/command.h"
+#include "client/cli/options.h"
 #include "model/bvh_writer.h"
 #include "model/motion_loader.h"
 
@@ -33,13 +34,7 @@ int RunRetarget(int argc, char** argv) {
       "use this frame rate instead of the file's (CMU salsa BVH says 120 but is 60)")(
       "bvh-dir", po::value(&bvh_dir)->default_value(""), "also write each retargeted clip as BVH here")(
       "jobs", po::value(&jobs)->default_value(0), "parallel files (0 = one per core)");
-  po::variables_map vm;
-  po::store(po::parse_command_line(argc, argv, opts), vm);
-  if (vm.count("help")) {
-    std::cout << opts << "\n";
-    return 0;
-  }
-  po::notify(vm);
+  if (!ParseOptions(argc, argv, opts)) return 0;
   torch::set_num_threads(1);
 
   MotionLoadOptions options;

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "client/cli/command.h"
+#include "client/cli/options.h"
 #include "model/torch_threads.h"
 #include "model/trainer.h"
 
@@ -46,13 +47,7 @@ int RunTrain(int argc, char** argv) {
       "time-budget-min", po::value(&budget_min)->default_value(0), "stop and save after this many minutes (0 = none)")(
       "device", po::value(&o.device)->default_value("cpu"), "cpu or cuda")(
       "threads", po::value(&threads)->default_value(0), "CPU threads (0 = one per core)");
-  po::variables_map vm;
-  po::store(po::parse_command_line(argc, argv, opts), vm);
-  if (vm.count("help")) {
-    std::cout << opts << "\n";
-    return 0;
-  }
-  po::notify(vm);
+  if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
   o.model.variant = ParseVariant(variant);
   o.time_budget_seconds = budget_min * 60;

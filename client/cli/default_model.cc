@@ -1,0 +1,10 @@
+#include "client/cli/command.h"
+
+namespace fisherposer::cli {
+
+// The shipped model lives in the source tree (model/weights/); the build records where.
+std::string DefaultModelPath() {
+  return std::string(FISHERPOSER_SOURCE_DIR) + "/model/weights/fisherposer-default.fpck";
+}
+
+}  // namespace fisherposer::cli
