@@ -2,11 +2,14 @@
 
 #include <torch/torch.h>
 
+#include <ATen/CPUGeneratorImpl.h>
+
 #include <cmath>
 
 #include "model/kinematics.h"
 #include "model/rotations.h"
 #include "model/skeleton.h"
+#include "model/tracker_features.h"
 
 namespace fisherposer {
 
@@ -17,6 +20,48 @@ TrackerSignals SynthesizeTrackers(const torch::Tensor& world_local_rotations,
   const auto idx = torch::tensor({kHead, kLeftWrist, kRightWrist}, torch::kLong)
                        .to(world_local_rotations.device());
   return {pose.positions.index_select(-2, idx), pose.global_rotations.index_select(-3, idx)};
+}
+
+TrackerSignals ApplyTrackerRealism(const TrackerSignals& clean, const TrackerRealism& r) {
+  torch::NoGradGuard no_grad;
+  auto pos = clean.positions.clone();
+  auto rot = clean.rotations.clone();
+  const int64_t T = pos.size(0);
+  if (r.device_offsets) {
+    const auto offsets = torch::tensor({{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}}, pos.options());
+    pos = pos + torch::matmul(rot, offsets.unsqueeze(-1)).squeeze(-1);
+  }
+  if (r.height_scale != 1.0) {
+    auto pivot = pos[0][0].clone();
+    pivot[1] = 0.0;  // the floor below the first head sample
+    pos = (pos - pivot) * r.height_scale + pivot;
+  }
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(r.seed);
+  if (r.position_noise_m > 0)
+    pos = pos + torch::randn(pos.sizes(), gen, pos.options()) * r.position_noise_m;
+  if (r.rotation_noise_deg > 0) {
+    const auto aa = torch::randn({T, kNumTrackers, 3}, gen, rot.options()) * (r.rotation_noise_deg * M_PI / 180.0);
+    rot = torch::matmul(rot, AxisAngleToMatrix(aa));
+  }
+  if (r.dropouts_per_minute > 0) {
+    const double p_start = r.dropouts_per_minute / (60.0 * 60.0);  // per frame at 60 fps
+    const auto u = torch::rand({T, kNumTrackers}, gen, torch::kFloat64);
+    const auto len = torch::randint(1, r.dropout_max_frames + 1, {T, kNumTrackers}, gen, torch::kLong);
+    auto ua = u.accessor<double, 2>();
+    auto la = len.accessor<int64_t, 2>();
+    for (int d = 0; d < kNumTrackers; ++d) {
+      for (int64_t t = 1; t < T; ++t) {
+        if (ua[t][d] >= p_start) continue;
+        const int64_t end = std::min(T, t + la[t][d]);
+        for (int64_t k = t; k < end; ++k) {
+          pos[k][d].copy_(pos[t - 1][d]);
+          rot[k][d].copy_(rot[t - 1][d]);
+        }
+        t = end;
+      }
+    }
+  }
+  return {pos, rot};
 }
 
 ProceduralMotion ProceduralWalk(int64_t frames, double fps, double phase) {

@@ -187,5 +187,33 @@ TEST(TrackerSynthesis, TrackersAreHeadAndWristsFromForwardKinematics) {
   EXPECT_TRUE(torch::allclose(t.rotations.select(1, 1), pose.global_rotations.select(1, kLeftWrist)));
 }
 
+TEST(TrackerSynthesis, RealismOptionsDoWhatTheySay) {
+  const auto walk = ProceduralWalk(600, 60.0);
+  const auto clean = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
+  TrackerRealism none;
+  EXPECT_TRUE(torch::equal(ApplyTrackerRealism(clean, none).positions, clean.positions));
+  TrackerRealism offsets;
+  offsets.device_offsets = true;
+  const auto o = ApplyTrackerRealism(clean, offsets);
+  EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][0].item<float>(), std::hypot(0.09, 0.08), 1e-5);
+  EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][1].item<float>(), 0.08, 1e-5);
+  TrackerRealism noise;
+  noise.position_noise_m = 0.01;
+  noise.seed = 3;
+  const auto n = ApplyTrackerRealism(clean, noise);
+  EXPECT_NEAR((n.positions - clean.positions).std().item<float>(), 0.01, 1e-3);
+  EXPECT_TRUE(torch::equal(ApplyTrackerRealism(clean, noise).positions, n.positions));  // seeded
+  TrackerRealism drop;
+  drop.dropouts_per_minute = 60;  // about 10 per device in 10 s
+  drop.dropout_max_frames = 10;
+  const auto d = ApplyTrackerRealism(clean, drop);
+  const auto frozen = ((d.positions.narrow(0, 1, 599) - d.positions.narrow(0, 0, 599)).norm(2, -1) == 0).sum().item<int64_t>();
+  EXPECT_GT(frozen, 5);
+  EXPECT_LT(frozen, 400);
+  TrackerRealism tall;
+  tall.height_scale = 1.1;
+  EXPECT_NEAR(ApplyTrackerRealism(clean, tall).positions[0][0][1].item<float>(), clean.positions[0][0][1].item<float>() * 1.1, 1e-5);
+}
+
 }  // namespace
 }  // namespace fisherposer
