@@ -8,4 +8,5 @@ function(fisherposer_add_test name label)
 endfunction()
 
 add_subdirectory(model)
+add_subdirectory(proto)
 add_subdirectory(cli)

@@ -1,0 +1,4 @@
+add_executable(tracking_proto_test tracking_proto_test.cc)
+target_link_libraries(tracking_proto_test PRIVATE fisherposer_proto GTest::gtest GTest::gtest_main)
+fisherposer_target_defaults(tracking_proto_test)
+gtest_discover_tests(tracking_proto_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
