@@ -48,5 +48,6 @@ add_compile_definitions(FISHERPOSER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_subdirectory(model)
 add_subdirectory(proto)
+add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(tests)

@@ -9,4 +9,5 @@ endfunction()
 
 add_subdirectory(model)
 add_subdirectory(proto)
+add_subdirectory(server)
 add_subdirectory(cli)

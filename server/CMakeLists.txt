@@ -1,0 +1,10 @@
+# server/ core: sessions, clocks, batching, replay protection. Knows nothing of protobuf,
+# sockets or LibTorch (the link line enforces it); server/net's protocol edge comes later.
+add_library(fisherposer_server_core
+  session/tracker_history.cc
+  session/model_clock.cc
+  net/anti_replay_window.cc
+)
+target_include_directories(fisherposer_server_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fisherposer_server_core PUBLIC Eigen3::Eigen)
+fisherposer_target_defaults(fisherposer_server_core)

@@ -1,0 +1,4 @@
+add_executable(server_core_test server_core_test.cc)
+target_link_libraries(server_core_test PRIVATE fisherposer_server_core GTest::gtest GTest::gtest_main)
+fisherposer_target_defaults(server_core_test)
+gtest_discover_tests(server_core_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
