@@ -3,6 +3,7 @@
 add_library(fisherposer_server_core
   session/tracker_history.cc
   session/model_clock.cc
+  session/sample_validation.cc
   net/anti_replay_window.cc
 )
 target_include_directories(fisherposer_server_core PUBLIC ${PROJECT_SOURCE_DIR})

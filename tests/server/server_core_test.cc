@@ -1,11 +1,15 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <atomic>
 #include <thread>
 
 #include "server/inference/dynamic_batcher.h"
 #include "server/net/anti_replay_window.h"
+#include "server/publish/subscriber_queue.h"
 #include "server/session/model_clock.h"
+#include "server/session/sample_validation.h"
+#include "server/session/session_registry.h"
 #include "server/session/tracker_history.h"
 
 namespace fisherposer::server {
@@ -112,6 +116,90 @@ TEST(DynamicBatcher, FullBatchesLatestWinsBackpressureAndClose) {
   EXPECT_EQ(c.superseded, 1u);
   EXPECT_EQ(c.rejected_full, 1u);
   EXPECT_EQ(c.batched_requests, 4u);
+}
+
+TEST(SessionRegistry, LifecycleResumeReapAndCapacity) {
+  ManualClock clock;
+  SessionRegistry<int> reg(clock, 5'000'000'000ull, 3);
+  auto a = reg.Open("room-1", 1.75f), b = reg.Open("room-1", 0), c = reg.Open("room-2", 0);
+  ASSERT_TRUE(a && b && c);
+  EXPECT_EQ(reg.Open("room-1", 0), nullptr);  // full
+  EXPECT_NE(a->info.id, b->info.id);
+  EXPECT_EQ(reg.InRoom("room-1").size(), 2u);
+  EXPECT_EQ(reg.Resume(a->info.id, a->info.secret), a);
+  auto wrong = a->info.secret;
+  wrong[0] ^= 1;
+  EXPECT_EQ(reg.Resume(a->info.id, wrong), nullptr);
+  clock.Advance(4'000'000'000ull);
+  reg.Touch(a->info.id);
+  clock.Advance(2'000'000'000ull);  // b and c idle for 6 s > 5 s; a for 2 s
+  const auto reaped = reg.ReapIdle();
+  EXPECT_EQ(reaped.size(), 2u);
+  EXPECT_EQ(reg.size(), 1u);
+  EXPECT_EQ(reg.Touch(b->info.id), nullptr);
+  EXPECT_EQ(reg.Close(a->info.id), a);
+  EXPECT_EQ(reg.Close(a->info.id), nullptr);  // second close: nothing to release
+}
+
+TEST(SessionRegistry, CloseRacingTheReaperReleasesOnce) {
+  ManualClock clock;
+  SessionRegistry<int> reg(clock, 1, 10'000);
+  std::vector<std::string> ids;
+  for (int k = 0; k < 2000; ++k) ids.push_back(reg.Open("r", 0)->info.id);
+  clock.Advance(10);  // all idle
+  std::atomic<int> released{0};
+  std::thread closer([&] {
+    for (const auto& id : ids)
+      if (reg.Close(id)) ++released;
+  });
+  std::thread reaper([&] {
+    for (int k = 0; k < 50; ++k) released += static_cast<int>(reg.ReapIdle().size());
+  });
+  closer.join();
+  reaper.join();
+  EXPECT_EQ(released.load(), 2000);
+  EXPECT_EQ(reg.size(), 0u);
+}
+
+TEST(SampleValidation, EveryKindOfBadInputHasItsReason) {
+  auto good = Sample(2'000'000'000, 0.1);
+  good.sequence = 7;
+  EXPECT_FALSE(ValidateSample(good, nullptr));
+  auto with = [&](auto edit) {
+    auto s = Sample(2'010'000'000, 0.1);
+    s.sequence = 8;
+    edit(s);
+    return ValidateSample(s, &good);
+  };
+  EXPECT_FALSE(with([](TrackerSample&) {}));
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[1].position.x() = NAN; }), RejectReason::kNotFinite);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[2].orientation.coeffs().setConstant(INFINITY); }), RejectReason::kNotFinite);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs().setZero(); }), RejectReason::kBadQuaternion);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs() *= 2.0; }), RejectReason::kBadQuaternion);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].position.y() = 1e4; }), RejectReason::kPositionOutOfRange);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sequence = 7; }), RejectReason::kDuplicateSequence);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 1'999'000'000; }), RejectReason::kTimeBackwards);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 60'000'000'000; }), RejectReason::kTimeLeap);
+  // Slightly off-unit quaternions are accepted and renormalised.
+  auto s = Sample(2'020'000'000, 0.1);
+  s.sequence = 9;
+  s.devices[0].orientation.coeffs() *= 1.05;
+  EXPECT_FALSE(ValidateSample(s, &good));
+  EXPECT_NEAR(s.devices[0].orientation.norm(), 1.0, 1e-12);
+  EXPECT_EQ(RejectReasonName(RejectReason::kTimeLeap), "time_leap");
+}
+
+TEST(SubscriberQueue, SlowSubscriberLosesOldestFramesCounted) {
+  SubscriberQueue<int> q(3);
+  for (int k = 0; k < 10; ++k) q.Push(k);  // never blocks
+  EXPECT_EQ(q.dropped(), 7u);
+  EXPECT_EQ(q.Pop(std::chrono::milliseconds(0)), 7);
+  EXPECT_EQ(q.Pop(std::chrono::milliseconds(0)), 8);
+  EXPECT_EQ(q.Pop(std::chrono::milliseconds(0)), 9);
+  EXPECT_FALSE(q.Pop(std::chrono::milliseconds(1)));
+  q.Close();
+  q.Push(11);
+  EXPECT_FALSE(q.Pop(std::chrono::milliseconds(0)));
 }
 
 }  // namespace
