@@ -6,6 +6,7 @@
 
 #include "server/inference/dynamic_batcher.h"
 #include "server/net/anti_replay_window.h"
+#include "server/net/udp_datagram.h"
 #include "server/publish/subscriber_queue.h"
 #include "server/session/model_clock.h"
 #include "server/session/sample_validation.h"
@@ -200,6 +201,36 @@ TEST(SubscriberQueue, SlowSubscriberLosesOldestFramesCounted) {
   q.Close();
   q.Push(11);
   EXPECT_FALSE(q.Pop(std::chrono::milliseconds(0)));
+}
+
+TEST(UdpDatagram, RoundTripAndEveryDropReason) {
+  SessionSecret secret{};
+  for (size_t k = 0; k < secret.size(); ++k) secret[k] = static_cast<uint8_t>(k * 7 + 1);
+  auto lookup = [&](const std::string& id) -> std::optional<SessionSecret> {
+    if (id == "0123456789abcdef") return secret;
+    return std::nullopt;
+  };
+  const std::string payload = "tracker-frame-bytes";
+  const auto d = EncodeUdpDatagram("0123456789abcdef", 0x0102030405060708ull, payload, secret);
+  auto r = DecodeUdpDatagram(d, lookup);
+  ASSERT_TRUE(r.datagram);
+  EXPECT_EQ(r.datagram->sequence, 0x0102030405060708ull);
+  EXPECT_EQ(r.datagram->payload, payload);
+  auto tampered = d;
+  tampered[30] ^= 1;
+  EXPECT_EQ(DecodeUdpDatagram(tampered, lookup).reason, UdpDropReason::kBadMac);
+  auto forged_seq = d;
+  forged_seq[20] ^= 1;
+  EXPECT_EQ(DecodeUdpDatagram(forged_seq, lookup).reason, UdpDropReason::kBadMac);
+  SessionSecret other = secret;
+  other[0] ^= 0xff;
+  EXPECT_EQ(DecodeUdpDatagram(EncodeUdpDatagram("0123456789abcdef", 1, payload, other), lookup).reason,
+            UdpDropReason::kBadMac);
+  EXPECT_EQ(DecodeUdpDatagram(EncodeUdpDatagram("ffffffffffffffff", 1, payload, secret), lookup).reason,
+            UdpDropReason::kUnknownSession);
+  EXPECT_EQ(DecodeUdpDatagram("short", lookup).reason, UdpDropReason::kTooShort);
+  EXPECT_EQ(DecodeUdpDatagram(std::string(2000, 'x'), lookup).reason, UdpDropReason::kTooLong);
+  EXPECT_EQ(DecodeUdpDatagram(std::string(100, 'x'), lookup).reason, UdpDropReason::kBadMagic);
 }
 
 }  // namespace
