@@ -12,7 +12,7 @@
 namespace fisherposer {
 
 std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers,
-                                              int64_t max_batch) {
+                                              int64_t max_batch, const std::vector<torch::Tensor>* ground_truth_history) {
   torch::NoGradGuard no_grad;
   net->eval();
   const int W = net->config().window;
@@ -43,7 +43,13 @@ std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std
       }
       const auto step = net->Step(x, p, lengths);
       for (int64_t k = 0; k < n; ++k) {
-        windows[active[k]].SetPrediction(step.rotation[k]);
+        const int64_t b = active[k];
+        if (ground_truth_history) {
+          windows[b].SetPrediction(
+              WorldToModelRotations((*ground_truth_history)[first + b][t], feats[b].yaw[t]));
+        } else {
+          windows[b].SetPrediction(step.rotation[k]);
+        }
         rot[active[k]].push_back(step.rotation[k]);
         if (step.concentration.defined()) conc[active[k]].push_back(step.concentration[k]);
       }

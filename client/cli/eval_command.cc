@@ -118,7 +118,7 @@ std::string Json(const ModelResult& r, int64_t sequences) {
 
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
-  std::string json_path, markdown_path, plot_path, map_arg, split;
+  std::string json_path, markdown_path, plot_path, map_arg, split, history;
   double fps_override = 0, fraction = 0.1;
   uint64_t split_seed = 2026;
   int threads = 0, max_sequences = 0;
@@ -132,6 +132,8 @@ int RunEval(int argc, char** argv) {
       "split-seed", po::value(&split_seed)->default_value(2026), "seed of the train/validation split")(
       "val-fraction", po::value(&fraction)->default_value(0.1), "validation fraction of the split")(
       "max-sequences", po::value(&max_sequences)->default_value(0), "evaluate at most this many sequences (0 = all)")(
+      "history", po::value(&history)->default_value("own"),
+      "pose history: own (the model's predictions, as live) or ground-truth (teacher forcing)")(
       "json", po::value(&json_path)->default_value(""), "write metrics as JSON")(
       "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
       "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
@@ -139,6 +141,7 @@ int RunEval(int argc, char** argv) {
   if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
   if (models.empty()) models.push_back(DefaultModelPath());
+  if (history != "own" && history != "ground-truth") throw std::invalid_argument("--history must be own or ground-truth");
   MotionLoadOptions lo;
   lo.fps_override = fps_override;
   if (!map_arg.empty()) lo.joint_map = fs::exists(map_arg) ? JointMap::Load(map_arg) : BuiltInJointMap(map_arg);
@@ -160,9 +163,12 @@ int RunEval(int argc, char** argv) {
   for (const auto& path : models) {
     auto loaded = LoadCheckpoint(path);
     ModelResult r;
-    r.name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) + ")";
+    r.name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) +
+             (history == "own" ? ")" : ", ground-truth history)");
     const auto t0 = std::chrono::steady_clock::now();
-    const auto streamed = StreamSequences(loaded.network, trackers);
+    std::vector<torch::Tensor> gt_history;
+    for (const auto& c : clips) gt_history.push_back(c.world_local_rotations);
+    const auto streamed = StreamSequences(loaded.network, trackers, 64, history == "ground-truth" ? &gt_history : nullptr);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::vector<SequenceMetrics> per_seq;
     std::vector<torch::Tensor> pred_err, actual_err;

@@ -2,6 +2,8 @@
 #include <torch/torch.h>
 
 #include "model/fisherposer_network.h"
+#include "model/streaming_evaluation.h"
+#include "model/tracker_synthesis.h"
 #include "model/skeleton.h"
 #include "model/tracker_features.h"
 
@@ -121,6 +123,32 @@ INSTANTIATE_TEST_SUITE_P(AllVariants, NetworkVariants, ::testing::ValuesIn(kAllV
                              if (ch == '-') ch = '_';
                            return n;
                          });
+
+// The frame-by-frame live loop (StreamingWindow + Step), fed ground-truth history, computes
+// exactly what the training clip forward computes with teacher forcing.
+TEST(StreamingEvaluation, GroundTruthHistoryStreamEqualsTeacherForcedClip) {
+  torch::manual_seed(5);
+  FisherPoserNetwork net(SmallConfig(ModelVariant::kFull));
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const int64_t T = 12;  // = window
+  const auto walk = ProceduralWalk(T, 60.0);
+  const auto trackers = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
+  const auto f = ComputeTrackerFeatures(trackers.positions, trackers.rotations);
+  const auto p = PoseHistoryFromWorldSequence(walk.world_local_rotations, f.yaw);
+  const auto clip = net->forward(f.x.unsqueeze(0), p.unsqueeze(0));
+  const std::vector<torch::Tensor> two = {walk.world_local_rotations, walk.world_local_rotations};
+  const auto s2 = StreamSequences(net, {trackers, trackers}, 2, &two);
+  for (int64_t t = 0; t < T; ++t) {
+    EXPECT_TRUE(torch::allclose(s2[0].model_rotations[t], clip.rotation[0][t], 1e-5, 1e-5)) << t;
+    EXPECT_TRUE(torch::allclose(s2[1].model_rotations[t], clip.rotation[0][t], 1e-5, 1e-5)) << t;
+  }
+  // With its own predictions as history the first frame is the same (rest-pose history)...
+  const auto own = StreamSequences(net, {trackers}, 1);
+  EXPECT_TRUE(torch::allclose(own[0].model_rotations[0], clip.rotation[0][0], 1e-5, 1e-5));
+  // ...and the world output is the model output turned by the heading.
+  EXPECT_TRUE(torch::allclose(own[0].world_rotations, ModelToWorldRotations(own[0].model_rotations, f.yaw), 1e-6, 1e-6));
+}
 
 TEST(Network, PaperSizedParameterCountsAndRejectsBadShapes) {
   ModelConfig c;  // the supplement's numbers
