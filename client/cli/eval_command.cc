@@ -122,6 +122,7 @@ int RunEval(int argc, char** argv) {
   double fps_override = 0, fraction = 0.1;
   uint64_t split_seed = 2026;
   int threads = 0, max_sequences = 0;
+  TrackerRealism realism;
   po::options_description opts("fisherposer eval --data PATH... [options]");
   opts.add_options()("help,h", "show this help")(
       "data", po::value(&data)->multitoken()->required(), "motion files, folders, or caches (.fpmc)")(
@@ -134,6 +135,12 @@ int RunEval(int argc, char** argv) {
       "max-sequences", po::value(&max_sequences)->default_value(0), "evaluate at most this many sequences (0 = all)")(
       "history", po::value(&history)->default_value("own"),
       "pose history: own (the model's predictions, as live) or ground-truth (teacher forcing)")(
+      "device-offsets", po::bool_switch(&realism.device_offsets), "realism: HMD and controller offsets from the joints, not removed (an uncalibrated adapter)")(
+      "tracker-noise-m", po::value(&realism.position_noise_m)->default_value(0.0), "realism: position noise (m)")(
+      "rotation-noise-deg", po::value(&realism.rotation_noise_deg)->default_value(0.0), "realism: rotation noise (deg)")(
+      "dropouts-per-minute", po::value(&realism.dropouts_per_minute)->default_value(0.0),
+      "realism: tracking losses per device and minute (pose freezes up to 30 frames)")(
+      "height-scale", po::value(&realism.height_scale)->default_value(1.0), "realism: scale tracker heights (calibration error)")(
       "json", po::value(&json_path)->default_value(""), "write metrics as JSON")(
       "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
       "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
@@ -152,7 +159,8 @@ int RunEval(int argc, char** argv) {
   std::vector<torch::Tensor> gt_positions;
   int64_t total_frames = 0;
   for (const auto& c : clips) {
-    trackers.push_back(SynthesizeTrackers(c.world_local_rotations, c.root_positions));
+    realism.seed = trackers.size();
+    trackers.push_back(ApplyTrackerRealism(SynthesizeTrackers(c.world_local_rotations, c.root_positions), realism));
     gt_positions.push_back(ForwardKinematics(c.world_local_rotations, c.root_positions, RestOffsets()).positions);
     total_frames += c.num_frames();
   }
