@@ -1,5 +1,6 @@
-// Core (protobuf-free) tracker sample of one session, in the model's world frame
-// conversion's input convention: OpenXR (+Y up, -Z forward, metres), client clock.
+// Core (protobuf-free) tracker sample of one session: client clock, and poses already in the
+// model's world frame (SMPL: +Y up, metres; the network edge converts from OpenXR and scales
+// by the user's height) with the head and hands at the head and wrist joints.
 #pragma once
 
 #include <array>

@@ -1,0 +1,58 @@
+// The model-side state of one session: its last W model frames (plus the one before, for
+// velocities and the first frame's history) and the prediction made for each. Plain data
+// (Eigen), so the session core stays free of LibTorch; the pose solver turns it into the
+// network's inputs exactly as StreamingWindow does offline.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <optional>
+
+#include <Eigen/Core>
+
+namespace fisherposer::server {
+
+inline constexpr int kBodyJoints = 22;
+
+struct ModelFrame {
+  uint64_t index = 0;           // 60 Hz model frame number
+  uint64_t sample_time_ns = 0;  // client time it solves
+  uint64_t received_ns = 0;     // server time its newest input arrived
+  std::array<Eigen::Vector3f, 3> position;  // head, left hand, right hand
+  std::array<Eigen::Matrix3f, 3> rotation;
+};
+
+struct PosePrediction {
+  uint64_t frame_index = 0;
+  std::array<Eigen::Matrix3f, kBodyJoints> model_rotations;  // local, in the frame's model frame
+  std::array<Eigen::Vector3f, kBodyJoints> concentration;    // Matrix-Fisher variants
+  bool has_concentration = false;
+};
+
+class ModelWindow {
+ public:
+  explicit ModelWindow(int window) : window_(window) {}
+
+  // Appends a frame. A frame that does not follow the previous one (a tracking gap) starts
+  // the window afresh, as a new session start: zero velocity, rest-pose history.
+  void Push(const ModelFrame& frame);
+  // The prediction for the newest frame.
+  void SetPrediction(const PosePrediction& prediction);
+
+  struct Entry {
+    ModelFrame frame;
+    std::optional<PosePrediction> prediction;
+  };
+  // Up to window + 1 entries, oldest first; the last `window` are the network's window.
+  const std::deque<Entry>& entries() const { return entries_; }
+  int window() const { return window_; }
+  uint64_t restarts() const { return restarts_; }
+
+ private:
+  int window_;
+  std::deque<Entry> entries_;
+  uint64_t restarts_ = 0;
+};
+
+}  // namespace fisherposer::server
