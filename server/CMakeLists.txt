@@ -5,6 +5,7 @@ add_library(fisherposer_server_core
   session/model_clock.cc
   session/sample_validation.cc
   session/model_window.cc
+  session/openxr_conversion.cc
   net/anti_replay_window.cc
   net/udp_datagram.cc
 )

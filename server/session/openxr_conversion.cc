@@ -1,0 +1,49 @@
+#include "server/session/openxr_conversion.h"
+
+namespace fisherposer::server {
+namespace {
+const Eigen::Matrix3d kYawPi = (Eigen::Matrix3d() << -1, 0, 0, 0, 1, 0, 0, 0, -1).finished();
+// The canonical skeleton's head joint height (model/skeleton.cc RestHeadHeight) and an
+// assumed ratio of standing head-joint height to stature (not measured here; estimating the
+// height from the standing head, planned for the daemon, avoids relying on it).
+constexpr double kCanonicalHeadHeight = 1.535;
+constexpr double kHeadJointPerStature = 0.90;
+}  // namespace
+
+Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p) { return kYawPi * p; }
+Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p) { return kYawPi * p; }
+
+Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device) {
+  Eigen::Matrix3d M;
+  switch (device) {
+    case kHeadDevice:  // HMD X = -X_head, Y = Y_head, Z = -Z_head
+      M = kYawPi;
+      break;
+    case kLeftHandDevice:  // grip X = -Y_wrist, Y = Z_wrist, Z = -X_wrist (columns)
+      M << 0, 0, -1, -1, 0, 0, 0, 1, 0;
+      break;
+    case kRightHandDevice:  // grip X = +Y_wrist, Y = Z_wrist, Z = +X_wrist
+      M << 0, 0, 1, 1, 0, 0, 0, 1, 0;
+      break;
+  }
+  return M;
+}
+
+void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
+  static const Eigen::Vector3d kOffsets[3] = {{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}};
+  for (int d = 0; d < kNumDevices; ++d) {
+    auto& dev = s.devices[d];
+    const Eigen::Matrix3d R = kYawPi * dev.orientation.toRotationMatrix() * DeviceToJointAxes(static_cast<TrackerDevice>(d)).transpose();
+    const Eigen::Vector3d device_pos = XrToModelPosition(dev.position);
+    dev.position = cal.scale * (device_pos - R * kOffsets[d]);
+    dev.orientation = Eigen::Quaterniond(R).normalized();
+  }
+}
+
+XrCalibration CalibrationForUserHeight(double user_height_m) {
+  XrCalibration c;
+  if (user_height_m > 0.5 && user_height_m < 2.8) c.scale = kCanonicalHeadHeight / (kHeadJointPerStature * user_height_m);
+  return c;
+}
+
+}  // namespace fisherposer::server
