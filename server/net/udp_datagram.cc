@@ -12,8 +12,8 @@ namespace {
 std::array<uint8_t, kUdpMacBytes> Mac(const SessionSecret& secret, const char* data, size_t n) {
   std::array<uint8_t, kUdpMacBytes> out{};
   unsigned int len = 0;
-  HMAC(EVP_sha256(), secret.data(), static_cast<int>(secret.size()), reinterpret_cast<const unsigned char*>(data), n,
-       out.data(), &len);
+  HMAC(EVP_sha256(), secret.data(), static_cast<int>(secret.size()),
+       reinterpret_cast<const unsigned char*>(data), n, out.data(), &len);
   return out;
 }
 
@@ -21,17 +21,22 @@ std::array<uint8_t, kUdpMacBytes> Mac(const SessionSecret& secret, const char* d
 
 std::string_view UdpDropReasonName(UdpDropReason r) {
   switch (r) {
-    case UdpDropReason::kTooShort: return "too_short";
-    case UdpDropReason::kTooLong: return "too_long";
-    case UdpDropReason::kBadMagic: return "bad_magic";
-    case UdpDropReason::kUnknownSession: return "unknown_session";
-    case UdpDropReason::kBadMac: return "bad_mac";
+    case UdpDropReason::kTooShort:
+      return "too_short";
+    case UdpDropReason::kTooLong:
+      return "too_long";
+    case UdpDropReason::kBadMagic:
+      return "bad_magic";
+    case UdpDropReason::kUnknownSession:
+      return "unknown_session";
+    case UdpDropReason::kBadMac:
+      return "bad_mac";
   }
   return "unknown";
 }
 
-std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence, std::string_view payload,
-                              const SessionSecret& secret) {
+std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence,
+                              std::string_view payload, const SessionSecret& secret) {
   std::string out(kUdpHeaderBytes, '\0');
   std::memcpy(out.data(), "FPT1", 4);
   std::memcpy(out.data() + 4, session_id.data(), std::min<size_t>(16, session_id.size()));
@@ -42,8 +47,9 @@ std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence, 
   return out;
 }
 
-UdpDecodeResult DecodeUdpDatagram(std::string_view bytes,
-                                  const std::function<std::optional<SessionSecret>(const std::string&)>& lookup) {
+UdpDecodeResult DecodeUdpDatagram(
+    std::string_view bytes,
+    const std::function<std::optional<SessionSecret>(const std::string&)>& lookup) {
   UdpDecodeResult r;
   if (bytes.size() < kUdpHeaderBytes + kUdpMacBytes) {
     r.reason = UdpDropReason::kTooShort;
@@ -72,7 +78,8 @@ UdpDecodeResult DecodeUdpDatagram(std::string_view bytes,
   }
   UdpDatagram d;
   d.session_id = id;
-  for (int k = 0; k < 8; ++k) d.sequence |= static_cast<uint64_t>(static_cast<uint8_t>(bytes[20 + k])) << (8 * k);
+  for (int k = 0; k < 8; ++k)
+    d.sequence |= static_cast<uint64_t>(static_cast<uint8_t>(bytes[20 + k])) << (8 * k);
   d.payload.assign(bytes.data() + kUdpHeaderBytes, signed_len - kUdpHeaderBytes);
   r.datagram = std::move(d);
   return r;

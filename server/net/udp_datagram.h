@@ -25,8 +25,8 @@ inline constexpr size_t kUdpHeaderBytes = 28, kUdpMacBytes = 32, kUdpMaxDatagram
 
 using SessionSecret = std::array<uint8_t, 32>;
 
-std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence, std::string_view payload,
-                              const SessionSecret& secret);
+std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence,
+                              std::string_view payload, const SessionSecret& secret);
 
 enum class UdpDropReason { kTooShort, kTooLong, kBadMagic, kUnknownSession, kBadMac };
 std::string_view UdpDropReasonName(UdpDropReason r);
@@ -42,7 +42,8 @@ struct UdpDecodeResult {
   std::optional<UdpDatagram> datagram;
   UdpDropReason reason = UdpDropReason::kTooShort;  // when !datagram
 };
-UdpDecodeResult DecodeUdpDatagram(std::string_view bytes,
-                                  const std::function<std::optional<SessionSecret>(const std::string&)>& lookup);
+UdpDecodeResult DecodeUdpDatagram(
+    std::string_view bytes,
+    const std::function<std::optional<SessionSecret>(const std::string&)>& lookup);
 
 }  // namespace fisherposer::server

@@ -5,7 +5,9 @@
 namespace fisherposer::server {
 
 ModelClock::ModelClock(double fps, uint64_t max_catch_up_frames)
-    : fps_(fps), period_ns_(static_cast<uint64_t>(std::llround(1e9 / fps))), max_catch_up_(max_catch_up_frames) {}
+    : fps_(fps),
+      period_ns_(static_cast<uint64_t>(std::llround(1e9 / fps))),
+      max_catch_up_(max_catch_up_frames) {}
 
 uint64_t ModelClock::FrameTime(uint64_t k) const {
   return t0_ns_ + static_cast<uint64_t>(std::llround(static_cast<double>(k) * 1e9 / fps_));

@@ -12,7 +12,8 @@ void ModelWindow::Push(const ModelFrame& frame) {
 }
 
 void ModelWindow::SetPrediction(const PosePrediction& prediction) {
-  if (!entries_.empty() && entries_.back().frame.index == prediction.frame_index) entries_.back().prediction = prediction;
+  if (!entries_.empty() && entries_.back().frame.index == prediction.frame_index)
+    entries_.back().prediction = prediction;
 }
 
 }  // namespace fisherposer::server

@@ -16,9 +16,9 @@ namespace fisherposer::server {
 inline constexpr int kBodyJoints = 22;
 
 struct ModelFrame {
-  uint64_t index = 0;           // 60 Hz model frame number
-  uint64_t sample_time_ns = 0;  // client time it solves
-  uint64_t received_ns = 0;     // server time its newest input arrived
+  uint64_t index = 0;                       // 60 Hz model frame number
+  uint64_t sample_time_ns = 0;              // client time it solves
+  uint64_t received_ns = 0;                 // server time its newest input arrived
   std::array<Eigen::Vector3f, 3> position;  // head, left hand, right hand
   std::array<Eigen::Matrix3f, 3> rotation;
 };

@@ -30,10 +30,12 @@ Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device) {
 }
 
 void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
-  static const Eigen::Vector3d kOffsets[3] = {{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}};
+  static const Eigen::Vector3d kOffsets[3] = {
+      {0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}};
   for (int d = 0; d < kNumDevices; ++d) {
     auto& dev = s.devices[d];
-    const Eigen::Matrix3d R = kYawPi * dev.orientation.toRotationMatrix() * DeviceToJointAxes(static_cast<TrackerDevice>(d)).transpose();
+    const Eigen::Matrix3d R = kYawPi * dev.orientation.toRotationMatrix() *
+                              DeviceToJointAxes(static_cast<TrackerDevice>(d)).transpose();
     const Eigen::Vector3d device_pos = XrToModelPosition(dev.position);
     dev.position = cal.scale * (device_pos - R * kOffsets[d]);
     dev.orientation = Eigen::Quaterniond(R).normalized();
@@ -42,7 +44,8 @@ void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
 
 XrCalibration CalibrationForUserHeight(double user_height_m) {
   XrCalibration c;
-  if (user_height_m > 0.5 && user_height_m < 2.8) c.scale = kCanonicalHeadHeight / (kHeadJointPerStature * user_height_m);
+  if (user_height_m > 0.5 && user_height_m < 2.8)
+    c.scale = kCanonicalHeadHeight / (kHeadJointPerStature * user_height_m);
   return c;
 }
 

@@ -38,7 +38,10 @@ class SessionRegistry {
   using Handle = std::shared_ptr<Entry>;
 
   SessionRegistry(const Clock& clock, uint64_t idle_timeout_ns, size_t max_sessions)
-      : clock_(clock), idle_timeout_ns_(idle_timeout_ns), max_sessions_(max_sessions), rng_(std::random_device{}()) {}
+      : clock_(clock),
+        idle_timeout_ns_(idle_timeout_ns),
+        max_sessions_(max_sessions),
+        rng_(std::random_device{}()) {}
 
   // nullptr when max_sessions are open.
   Handle Open(const std::string& room, float user_height_m) {

@@ -4,7 +4,8 @@
 
 namespace fisherposer::server {
 
-TrackerHistory::TrackerHistory(size_t capacity, uint64_t max_gap_ns) : capacity_(capacity), max_gap_ns_(max_gap_ns) {}
+TrackerHistory::TrackerHistory(size_t capacity, uint64_t max_gap_ns)
+    : capacity_(capacity), max_gap_ns_(max_gap_ns) {}
 
 TrackerHistory::AddResult TrackerHistory::Add(const TrackerSample& s) {
   if (!samples_.empty()) {
@@ -17,9 +18,11 @@ TrackerHistory::AddResult TrackerHistory::Add(const TrackerSample& s) {
 }
 
 std::optional<TrackerSample> TrackerHistory::At(uint64_t t) const {
-  if (samples_.empty() || t < samples_.front().sample_time_ns || t > samples_.back().sample_time_ns) return std::nullopt;
-  const auto hi = std::lower_bound(samples_.begin(), samples_.end(), t,
-                                   [](const TrackerSample& s, uint64_t v) { return s.sample_time_ns < v; });
+  if (samples_.empty() || t < samples_.front().sample_time_ns || t > samples_.back().sample_time_ns)
+    return std::nullopt;
+  const auto hi =
+      std::lower_bound(samples_.begin(), samples_.end(), t,
+                       [](const TrackerSample& s, uint64_t v) { return s.sample_time_ns < v; });
   if (hi->sample_time_ns == t) return *hi;
   const auto lo = hi - 1;
   const uint64_t span = hi->sample_time_ns - lo->sample_time_ns;

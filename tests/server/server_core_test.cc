@@ -1,7 +1,7 @@
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <atomic>
+#include <cmath>
 #include <thread>
 
 #include "server/inference/dynamic_batcher.h"
@@ -31,7 +31,7 @@ TEST(AntiReplayWindow, AcceptsEachNumberOnceWithinTheWindow) {
   AntiReplayWindow w;
   EXPECT_EQ(w.CheckAndUpdate(100), AntiReplayWindow::Verdict::kAccept);
   EXPECT_EQ(w.CheckAndUpdate(100), AntiReplayWindow::Verdict::kReplay);
-  EXPECT_EQ(w.CheckAndUpdate(98), AntiReplayWindow::Verdict::kAccept);   // reordered: fine
+  EXPECT_EQ(w.CheckAndUpdate(98), AntiReplayWindow::Verdict::kAccept);  // reordered: fine
   EXPECT_EQ(w.CheckAndUpdate(98), AntiReplayWindow::Verdict::kReplay);
   EXPECT_EQ(w.CheckAndUpdate(400), AntiReplayWindow::Verdict::kAccept);
   EXPECT_EQ(w.CheckAndUpdate(100), AntiReplayWindow::Verdict::kTooOld);  // 300 behind > 256
@@ -65,13 +65,15 @@ TEST(ModelClock, SixtyHertzFromJitteryNinetyHertzWithGapsAndLeaps) {
   uint64_t produced = 0, last_index = 0;
   // 2 s of 90 Hz input with +-2 ms jitter (deterministic pattern).
   for (int k = 0; k < 180; ++k) {
-    const uint64_t t = 5'000'000'000ull + static_cast<uint64_t>(k * 1e9 / 90.0) + (k % 3) * 1'000'000;
+    const uint64_t t =
+        5'000'000'000ull + static_cast<uint64_t>(k * 1e9 / 90.0) + (k % 3) * 1'000'000;
     h.Add(Sample(t, k * 0.01));
     for (const auto& f : clock.DueFrames(h)) {
       if (produced > 0) {
         EXPECT_EQ(f.frame_index, last_index + 1);
       }
-      EXPECT_EQ(f.sample_time_ns, 5'000'000'000ull + static_cast<uint64_t>(std::llround(f.frame_index * 1e9 / 60.0)));
+      EXPECT_EQ(f.sample_time_ns,
+                5'000'000'000ull + static_cast<uint64_t>(std::llround(f.frame_index * 1e9 / 60.0)));
       last_index = f.frame_index;
       ++produced;
     }
@@ -174,14 +176,21 @@ TEST(SampleValidation, EveryKindOfBadInputHasItsReason) {
     return ValidateSample(s, &good);
   };
   EXPECT_FALSE(with([](TrackerSample&) {}));
-  EXPECT_EQ(with([](TrackerSample& s) { s.devices[1].position.x() = NAN; }), RejectReason::kNotFinite);
-  EXPECT_EQ(with([](TrackerSample& s) { s.devices[2].orientation.coeffs().setConstant(INFINITY); }), RejectReason::kNotFinite);
-  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs().setZero(); }), RejectReason::kBadQuaternion);
-  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs() *= 2.0; }), RejectReason::kBadQuaternion);
-  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].position.y() = 1e4; }), RejectReason::kPositionOutOfRange);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[1].position.x() = NAN; }),
+            RejectReason::kNotFinite);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[2].orientation.coeffs().setConstant(INFINITY); }),
+            RejectReason::kNotFinite);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs().setZero(); }),
+            RejectReason::kBadQuaternion);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs() *= 2.0; }),
+            RejectReason::kBadQuaternion);
+  EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].position.y() = 1e4; }),
+            RejectReason::kPositionOutOfRange);
   EXPECT_EQ(with([](TrackerSample& s) { s.sequence = 7; }), RejectReason::kDuplicateSequence);
-  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 1'999'000'000; }), RejectReason::kTimeBackwards);
-  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 60'000'000'000; }), RejectReason::kTimeLeap);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 1'999'000'000; }),
+            RejectReason::kTimeBackwards);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 60'000'000'000; }),
+            RejectReason::kTimeLeap);
   // Slightly off-unit quaternions are accepted and renormalised.
   auto s = Sample(2'020'000'000, 0.1);
   s.sequence = 9;
@@ -225,10 +234,12 @@ TEST(UdpDatagram, RoundTripAndEveryDropReason) {
   EXPECT_EQ(DecodeUdpDatagram(forged_seq, lookup).reason, UdpDropReason::kBadMac);
   SessionSecret other = secret;
   other[0] ^= 0xff;
-  EXPECT_EQ(DecodeUdpDatagram(EncodeUdpDatagram("0123456789abcdef", 1, payload, other), lookup).reason,
-            UdpDropReason::kBadMac);
-  EXPECT_EQ(DecodeUdpDatagram(EncodeUdpDatagram("ffffffffffffffff", 1, payload, secret), lookup).reason,
-            UdpDropReason::kUnknownSession);
+  EXPECT_EQ(
+      DecodeUdpDatagram(EncodeUdpDatagram("0123456789abcdef", 1, payload, other), lookup).reason,
+      UdpDropReason::kBadMac);
+  EXPECT_EQ(
+      DecodeUdpDatagram(EncodeUdpDatagram("ffffffffffffffff", 1, payload, secret), lookup).reason,
+      UdpDropReason::kUnknownSession);
   EXPECT_EQ(DecodeUdpDatagram("short", lookup).reason, UdpDropReason::kTooShort);
   EXPECT_EQ(DecodeUdpDatagram(std::string(2000, 'x'), lookup).reason, UdpDropReason::kTooLong);
   EXPECT_EQ(DecodeUdpDatagram(std::string(100, 'x'), lookup).reason, UdpDropReason::kBadMagic);
@@ -243,8 +254,10 @@ TEST(OpenXrConversion, AxesAndOffsetsLandOnTheJoints) {
   s.devices[kLeftHandDevice].position = Eigen::Vector3d(-0.2, 1.2, -0.4);
   s.devices[kRightHandDevice].position = Eigen::Vector3d(0.2, 1.2, -0.4);
   // Grip +X: away from the left palm = toward -X (palms facing each other); -Z forward.
-  s.devices[kLeftHandDevice].orientation = Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
-  s.devices[kRightHandDevice].orientation = Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
+  s.devices[kLeftHandDevice].orientation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
+  s.devices[kRightHandDevice].orientation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
   ConvertXrSampleToModel(s, {});
   const Eigen::Matrix3d head = s.devices[kHeadDevice].orientation.toRotationMatrix();
   EXPECT_TRUE(head.isApprox(Eigen::Matrix3d::Identity(), 1e-9));  // looks along SMPL +Z
@@ -259,7 +272,8 @@ TEST(OpenXrConversion, AxesAndOffsetsLandOnTheJoints) {
   EXPECT_GT((-R.col(0)).z(), 0.99);
   // Wrist = grip moved 8 cm back along the fingers.
   EXPECT_NEAR(s.devices[kLeftHandDevice].position.z(), 0.4 - 0.08, 1e-9);
-  EXPECT_TRUE(ModelToXrPosition(XrToModelPosition(Eigen::Vector3d(1, 2, 3))).isApprox(Eigen::Vector3d(1, 2, 3)));
+  EXPECT_TRUE(ModelToXrPosition(XrToModelPosition(Eigen::Vector3d(1, 2, 3)))
+                  .isApprox(Eigen::Vector3d(1, 2, 3)));
   EXPECT_DOUBLE_EQ(CalibrationForUserHeight(0).scale, 1.0);
   EXPECT_NEAR(CalibrationForUserHeight(1.535 / 0.9).scale, 1.0, 1e-12);
   EXPECT_GT(CalibrationForUserHeight(1.5).scale, 1.0);
