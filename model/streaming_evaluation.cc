@@ -11,12 +11,20 @@
 
 namespace fisherposer {
 
-std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers,
-                                              int64_t max_batch, const std::vector<torch::Tensor>* ground_truth_history) {
+std::vector<StreamedSequence> StreamSequences(
+    FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers, int64_t max_batch,
+    const std::vector<torch::Tensor>* ground_truth_history) {
   torch::NoGradGuard no_grad;
   net->eval();
   const int W = net->config().window;
   std::vector<StreamedSequence> out(trackers.size());
+  // Longest first, so each batch holds sequences of similar length (less time spent on
+  // batches where most sessions have ended).
+  std::vector<size_t> order(trackers.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return trackers[a].positions.size(0) > trackers[b].positions.size(0);
+  });
   for (size_t first = 0; first < trackers.size(); first += max_batch) {
     const size_t last = std::min(trackers.size(), first + static_cast<size_t>(max_batch));
     const int64_t B = static_cast<int64_t>(last - first);
@@ -25,8 +33,9 @@ std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std
     std::vector<std::vector<torch::Tensor>> rot(B), conc(B);
     int64_t max_frames = 0;
     for (size_t i = first; i < last; ++i) {
-      feats.push_back(ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations));
-      max_frames = std::max(max_frames, trackers[i].positions.size(0));
+      const auto& tr = trackers[order[i]];
+      feats.push_back(ComputeTrackerFeatures(tr.positions, tr.rotations));
+      max_frames = std::max(max_frames, tr.positions.size(0));
     }
     for (int64_t t = 0; t < max_frames; ++t) {
       std::vector<int64_t> active;
@@ -46,7 +55,7 @@ std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std
         const int64_t b = active[k];
         if (ground_truth_history) {
           windows[b].SetPrediction(
-              WorldToModelRotations((*ground_truth_history)[first + b][t], feats[b].yaw[t]));
+              WorldToModelRotations((*ground_truth_history)[order[first + b]][t], feats[b].yaw[t]));
         } else {
           windows[b].SetPrediction(step.rotation[k]);
         }
@@ -55,11 +64,12 @@ std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std
       }
     }
     for (int64_t b = 0; b < B; ++b) {
-      auto& s = out[first + b];
+      auto& s = out[order[first + b]];
       s.model_rotations = torch::stack(rot[b]);
       if (!conc[b].empty()) s.concentration = torch::stack(conc[b]);
       s.world_rotations = ModelToWorldRotations(s.model_rotations, feats[b].yaw);
-      s.positions = AlignedWorldPositions(s.model_rotations, feats[b].yaw, trackers[first + b].positions.select(1, 0));
+      s.positions = AlignedWorldPositions(s.model_rotations, feats[b].yaw,
+                                          trackers[order[first + b]].positions.select(1, 0));
     }
   }
   return out;

@@ -68,7 +68,9 @@ TEST(PipelineEquivalence, SessionCoreMatchesOfflineStreaming) {
   const auto walk_a = ProceduralWalk(30, 60.0), walk_b = ProceduralWalk(20, 60.0, 1.3);
   const auto ta = SynthesizeTrackers(walk_a.world_local_rotations, walk_a.root_positions);
   const auto tb = SynthesizeTrackers(walk_b.world_local_rotations, walk_b.root_positions);
-  const auto reference = StreamSequences(net, {ta, tb});
+  // Listed shortest first: the evaluator reorders by length internally and must not mix them up.
+  const auto reference_ba = StreamSequences(net, {tb, ta});
+  const std::vector<StreamedSequence> reference = {reference_ba[1], reference_ba[0]};
 
   PoseSolver solver(net);
   Session a, b;
