@@ -22,7 +22,13 @@ std::string OptionsFingerprint(const TrainOptions& o, int64_t total_steps) {
   std::ostringstream os;
   os << "batch=" << o.batch << " steps=" << total_steps << " lr=" << o.learning_rate << " wd=" << o.weight_decay
      << " seed=" << o.seed << " T=" << o.sample.frames << " noise=" << o.sample.history_noise_deg
-     << " start=" << o.sample.session_start_probability << " selffeed=" << o.self_feed_probability << "\n"
+     << " start=" << o.sample.session_start_probability << " selffeed=" << o.self_feed_probability;
+  if (o.sample.realism) {
+    const auto& r = o.sample.realism_options;
+    os << " realism=" << r.device_offsets << "," << r.position_noise_m << "," << r.rotation_noise_deg << ","
+       << r.dropouts_per_minute << "," << r.height_scale;
+  }
+  os << "\n"
      << o.model.ToText();
   return os.str();
 }

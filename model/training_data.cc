@@ -64,7 +64,7 @@ TrainingBatch TrainingSet::Sample(int64_t batch, const SampleOptions& options, s
 }
 
 TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>& picks,
-                                   const SampleOptions& options, std::mt19937_64& /*rng*/) const {
+                                   const SampleOptions& options, std::mt19937_64& rng) const {
   torch::NoGradGuard no_grad;
   const int64_t T = options.frames;
   std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact;
@@ -88,7 +88,16 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
     ps.push_back(PoseHistoryFromWorldSequence(hist_world, yaw, prev));
     // Velocity of the first frame: from the previous frame, or zero when the window starts
     // the session, exactly as the live path does.
-    if (start > 0) {
+    if (options.realism) {
+      const int64_t from = start > 0 ? start - 1 : 0, n = T + (start > 0 ? 1 : 0);
+      TrackerRealism r = options.realism_options;
+      r.seed = rng();
+      const auto noisy = ApplyTrackerRealism(
+          {c.tracker_positions.narrow(0, from, n), c.tracker_rotations.narrow(0, from, n)}, r);
+      const auto pos_w = noisy.positions.narrow(0, n - T, T), rot_w = noisy.rotations.narrow(0, n - T, T);
+      xs.push_back(start > 0 ? ComputeTrackerFeatures(pos_w, rot_w, noisy.positions[0]).x
+                             : ComputeTrackerFeatures(pos_w, rot_w).x);
+    } else if (start > 0) {
       xs.push_back(c.x.narrow(0, start, T));
     } else {
       xs.push_back(ComputeTrackerFeatures(c.tracker_positions.narrow(0, 0, T), c.tracker_rotations.narrow(0, 0, T)).x);

@@ -11,6 +11,7 @@
 
 #include "model/losses.h"
 #include "model/smpl_motion.h"
+#include "model/tracker_synthesis.h"
 
 namespace fisherposer {
 
@@ -20,6 +21,9 @@ bool IsValidationClip(const std::string& name, uint64_t seed, double fraction);
 
 struct SampleOptions {
   int64_t frames = 40;                 // T
+  // Tracker realism applied to each window's inputs (targets stay clean); seeded per window.
+  bool realism = false;
+  TrackerRealism realism_options;
   double session_start_probability = 0.1;  // windows that start a session (rest-pose history)
   double history_noise_deg = 0.0;      // per-joint random rotation added to the GT history
 };

@@ -39,6 +39,12 @@ int RunTrain(int argc, char** argv) {
       "scheduled sampling: final probability that a frame's history is the model's own prediction")(
       "session-start", po::value(&o.sample.session_start_probability)->default_value(0.1),
       "fraction of clips that start a session (rest-pose history, zero velocity)")(
+      "tracker-noise-m", po::value(&o.sample.realism_options.position_noise_m)->default_value(0.0),
+      "realism: tracker position noise (m)")(
+      "rotation-noise-deg", po::value(&o.sample.realism_options.rotation_noise_deg)->default_value(0.0),
+      "realism: tracker rotation noise (deg)")(
+      "dropouts-per-minute", po::value(&o.sample.realism_options.dropouts_per_minute)->default_value(0.0),
+      "realism: tracking losses per device and minute")(
       "val-fraction", po::value(&val_fraction)->default_value(0.1), "clips held out for validation (by file)")(
       "split-seed", po::value(&split_seed)->default_value(2026), "seed of the train/validation split")(
       "seed", po::value(&o.seed)->default_value(1), "training seed")(
@@ -50,6 +56,8 @@ int RunTrain(int argc, char** argv) {
   if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
   o.model.variant = ParseVariant(variant);
+  const auto& r = o.sample.realism_options;
+  o.sample.realism = r.position_noise_m > 0 || r.rotation_noise_deg > 0 || r.dropouts_per_minute > 0;
   o.time_budget_seconds = budget_min * 60;
 
   std::vector<SmplMotion> train_clips, val_clips;

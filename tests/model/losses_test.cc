@@ -61,6 +61,24 @@ TEST(Losses, PerfectPredictionHasZeroPositionAndModeTerms) {
   EXPECT_GT(ComputeLosses(out, b.targets, ModelVariant::kFull).terms.at("hand").item<float>(), 0.01);
 }
 
+TEST(TrainingData, RealismPerturbsInputsNotTargets) {
+  const auto walk = ProceduralWalk(60, 60.0);
+  const TrainingSet set({SmplMotion{"walk", 60.0, walk.world_local_rotations, walk.root_positions}}, 20);
+  SampleOptions clean;
+  clean.frames = 20;
+  SampleOptions noisy = clean;
+  noisy.realism = true;
+  noisy.realism_options.position_noise_m = 0.01;
+  std::mt19937_64 r1(5), r2(5), r3(5);
+  const auto a = set.Windows({{0, 10}}, clean, r1);
+  const auto b = set.Windows({{0, 10}}, noisy, r2);
+  const auto c = set.Windows({{0, 10}}, noisy, r3);
+  EXPECT_FALSE(torch::allclose(a.x, b.x, 1e-4, 1e-4));
+  EXPECT_TRUE(torch::equal(b.x, c.x));  // seeded by the sampler
+  EXPECT_TRUE(torch::equal(a.targets.positions, b.targets.positions));
+  EXPECT_TRUE(torch::equal(a.p, b.p));
+}
+
 TEST(Training, TinyTrainingLowersTheLossAndResumesExactly) {
   std::vector<SmplMotion> clips;
   for (int k = 0; k < 3; ++k) {
