@@ -15,18 +15,19 @@ for c in demo retarget train eval bench-model; do
   grep -q -- "--help" "$work/help-$c.txt"
 done
 
-"$bin" retarget --input "$data/bandai_walk_active_024_first30.bvh" "$data/cmu_131_02_first60.bvh" \
-  "$data/cmu_02_01_first40.amc" --out "$work/cache.fpmc" --bvh-dir "$work/bvh" | tee "$work/retarget.log"
+# Relative inputs: clip names (which the split hashes) must not depend on the checkout's path.
+(cd "$data" && "$bin" retarget --input bandai_walk_active_024_first30.bvh cmu_131_02_first60.bvh \
+  cmu_02_01_first40.amc --out "$work/cache.fpmc" --bvh-dir "$work/bvh") | tee "$work/retarget.log"
 grep -q "3 clips" "$work/retarget.log"
 test -s "$work/bvh/bandai_walk_active_024_first30.smpl.bvh"
 
 "$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
-  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.34 --validate-every 1 --log-every 1 | tee "$work/train.log"
+  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.9 --validate-every 1 --log-every 1 | tee "$work/train.log"
 grep -q "finished at step 2/2" "$work/train.log"
 test -s "$work/model.fpck"
 # Resuming a finished run is a no-op that still reports the step.
 "$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
-  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.34 --validate-every 1 > "$work/resume.log"
+  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.9 --validate-every 1 > "$work/resume.log"
 grep -q "resumed" "$work/resume.log"
 
 "$bin" eval --data "$work/cache.fpmc" --split all --model "$work/model.fpck" --json "$work/m.json" \
