@@ -9,6 +9,7 @@
 
 #include "model/checkpoint.h"
 #include "model/tracker_features.h"
+#include "tests/support/small_model_config.h"
 
 namespace fisherposer {
 namespace {
@@ -16,15 +17,7 @@ namespace {
 namespace fs = std::filesystem;
 
 ModelConfig Small(ModelVariant v) {
-  ModelConfig c;
-  c.variant = v;
-  c.model_dim = 16;
-  c.feedforward_dim = 32;
-  c.head_hidden_dim = 16;
-  c.refine_hidden_dim = 16;
-  c.region_token_dim = 16;
-  c.pooled_dim = 8;
-  c.window = 8;
+  ModelConfig c = testing::SmallModelConfig(v, 16, 8);
   c.metadata["trained_steps"] = "123";
   return c;
 }

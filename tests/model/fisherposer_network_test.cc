@@ -6,6 +6,7 @@
 #include "model/tracker_synthesis.h"
 #include "model/skeleton.h"
 #include "model/tracker_features.h"
+#include "tests/support/small_model_config.h"
 
 namespace fisherposer {
 namespace {
@@ -14,19 +15,7 @@ const ModelVariant kAllVariants[] = {ModelVariant::kAr, ModelVariant::kArGaussia
                                      ModelVariant::kFisher, ModelVariant::kFisherPart,
                                      ModelVariant::kFull};
 
-// A small config keeps the tests fast; the architecture is the same code path.
-ModelConfig SmallConfig(ModelVariant v) {
-  ModelConfig c;
-  c.variant = v;
-  c.model_dim = 32;
-  c.feedforward_dim = 64;
-  c.head_hidden_dim = 32;
-  c.refine_hidden_dim = 32;
-  c.region_token_dim = 32;
-  c.pooled_dim = 16;
-  c.window = 12;
-  return c;
-}
+ModelConfig SmallConfig(ModelVariant v) { return testing::SmallModelConfig(v); }
 
 struct Inputs {
   torch::Tensor x, p;

@@ -12,21 +12,12 @@
 #include "server/session/model_clock.h"
 #include "server/session/model_window.h"
 #include "server/session/tracker_history.h"
+#include "tests/support/small_model_config.h"
 
 namespace fisherposer::server {
 namespace {
 
-ModelConfig Small() {
-  ModelConfig c;
-  c.model_dim = 32;
-  c.feedforward_dim = 64;
-  c.head_hidden_dim = 32;
-  c.refine_hidden_dim = 32;
-  c.region_token_dim = 32;
-  c.pooled_dim = 16;
-  c.window = 12;
-  return c;
-}
+ModelConfig Small() { return fisherposer::testing::SmallModelConfig(); }
 
 struct Session {
   TrackerHistory history{4096};
