@@ -1,20 +1,49 @@
-# server/ core: sessions, clocks, batching, replay protection, the UDP datagram format.
-# Knows nothing of protobuf, sockets or LibTorch (the link line enforces it).
+# server/ core: sessions, clocks, batching, replay protection, the UDP datagram format,
+# publishing, metrics and the config. Knows nothing of protobuf, sockets or LibTorch (the link
+# line enforces it).
+find_package(OpenSSL REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+
 add_library(fisherposer_server_core
   session/tracker_history.cc
   session/model_clock.cc
   session/sample_validation.cc
   session/model_window.cc
   session/openxr_conversion.cc
+  session/live_session.cc
   net/anti_replay_window.cc
   net/udp_datagram.cc
+  publish/pose_hub.cc
+  metrics/metrics_registry.cc
+  config/daemon_config.cc
 )
 target_include_directories(fisherposer_server_core PUBLIC ${PROJECT_SOURCE_DIR})
-find_package(OpenSSL REQUIRED)
-target_link_libraries(fisherposer_server_core PUBLIC Eigen3::Eigen PRIVATE OpenSSL::Crypto)
+target_link_libraries(fisherposer_server_core PUBLIC Eigen3::Eigen PRIVATE OpenSSL::Crypto yaml-cpp)
 fisherposer_target_defaults(fisherposer_server_core)
 
-# server/inference: where the server meets the model (LibTorch).
-add_library(fisherposer_server_inference inference/pose_solver.cc)
-target_link_libraries(fisherposer_server_inference PUBLIC fisherposer_server_core fisherposer_model)
+# server/inference: where the server meets the model (LibTorch): solver, workers, the core.
+add_library(fisherposer_server_inference
+  inference/pose_solver.cc
+  inference/pose_result_builder.cc
+  inference/worker_pool.cc
+  tracking_core.cc
+)
+target_link_libraries(fisherposer_server_inference PUBLIC fisherposer_server_core fisherposer_model spdlog::spdlog)
 fisherposer_target_defaults(fisherposer_server_inference)
+
+# The wire conversions (protobuf <-> core), shared by the server edge and the client tools.
+add_library(fisherposer_wire edge/proto_conversion.cc)
+target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherposer_proto)
+fisherposer_target_defaults(fisherposer_wire)
+
+# server/edge + the daemon: gRPC, UDP (Asio), HTTP (Beast), wiring.
+add_library(fisherposer_server
+  edge/tracking_service.cc
+  edge/udp_listener.cc
+  edge/http_endpoint.cc
+  daemon.cc
+)
+target_link_libraries(fisherposer_server PUBLIC fisherposer_server_inference fisherposer_wire Boost::boost
+                      PRIVATE OpenSSL::Crypto)
+fisherposer_target_defaults(fisherposer_server)

@@ -8,6 +8,11 @@ add_executable(fisherposer
   retarget_command.cc
   train_command.cc
   eval_command.cc
+  connection_options.cc
+  serve_command.cc
+  replay_command.cc
+  subscribe_command.cc
+  bench_command.cc
 )
-target_link_libraries(fisherposer PRIVATE fisherposer_model Boost::program_options)
+target_link_libraries(fisherposer PRIVATE fisherposer_model fisherposer_server fisherposer_client Boost::program_options)
 fisherposer_target_defaults(fisherposer)

@@ -18,6 +18,10 @@ int RunDemo(int argc, char** argv);
 int RunRetarget(int argc, char** argv);
 int RunTrain(int argc, char** argv);
 int RunEval(int argc, char** argv);
+int RunServe(int argc, char** argv);
+int RunReplay(int argc, char** argv);
+int RunSubscribe(int argc, char** argv);
+int RunBench(int argc, char** argv);
 
 // Where the default shipped model lives (relative to the executable or the source tree).
 std::string DefaultModelPath();

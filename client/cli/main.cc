@@ -10,6 +10,11 @@ namespace {
 using fisherposer::cli::Command;
 
 const Command kCommands[] = {
+    {"serve", "the live-tracking daemon (gRPC + UDP in, poses out to subscribers)", fisherposer::cli::RunServe},
+    {"replay", "the replay adapter: motion files -> fake HMD/controller sessions -> a daemon",
+     fisherposer::cli::RunReplay},
+    {"subscribe", "watch sessions or a room: pose lines or JSON lines", fisherposer::cli::RunSubscribe},
+    {"bench", "load generator: latency percentiles and the most sessions at 60 Hz", fisherposer::cli::RunBench},
     {"demo", "stream a synthetic walk through the model and print poses as they come out",
      fisherposer::cli::RunDemo},
     {"retarget", "motion files (BVH) -> SMPL-22 at 60 fps -> a training cache",

@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 
+#include "model/matrix_fisher.h"
 #include "model/tracker_features.h"
 
 namespace fisherposer::server {
@@ -18,7 +19,11 @@ torch::Tensor ToTensor(const Eigen::Matrix3f& m) {
 
 }  // namespace
 
-PoseSolver::PoseSolver(FisherPoserNetwork network) : network_(std::move(network)) { network_->eval(); }
+PoseSolver::PoseSolver(FisherPoserNetwork network, torch::Device device)
+    : network_(std::move(network)), device_(device) {
+  network_->to(device_);
+  network_->eval();
+}
 
 std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindow*>& windows) {
   torch::NoGradGuard no_grad;
@@ -59,9 +64,10 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindo
     lengths[b] = L;
     newest[b] = entries.back().frame.index;
   }
-  const auto out = network_->Step(x, p, lengths);
-  const auto rot_out = out.rotation.contiguous();
-  const auto conc = out.concentration.defined() ? out.concentration.contiguous() : torch::Tensor();
+  const auto out = network_->Step(x.to(device_), p.to(device_), lengths.to(device_));
+  const auto rot_out = out.rotation.cpu().contiguous();
+  const auto conc = out.concentration.defined() ? out.concentration.cpu().contiguous() : torch::Tensor();
+  const auto error_deg = conc.defined() ? SummarizeConcentration(conc).expected_error_deg.contiguous() : torch::Tensor();
   std::vector<PosePrediction> result(B);
   for (int64_t b = 0; b < B; ++b) {
     auto& r = result[b];
@@ -75,7 +81,12 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindo
       r.has_concentration = true;
       const torch::Tensor cb = conc[b];
       const auto ca = cb.accessor<float, 2>();
-      for (int j = 0; j < kBodyJoints; ++j) r.concentration[j] = Eigen::Vector3f(ca[j][0], ca[j][1], ca[j][2]);
+      const torch::Tensor eb = error_deg[b];
+      const auto ea = eb.accessor<float, 1>();
+      for (int j = 0; j < kBodyJoints; ++j) {
+        r.concentration[j] = Eigen::Vector3f(ca[j][0], ca[j][1], ca[j][2]);
+        r.expected_error_deg[j] = ea[j];
+      }
     }
   }
   return result;

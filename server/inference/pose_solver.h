@@ -14,13 +14,15 @@ namespace fisherposer::server {
 
 class PoseSolver {
  public:
-  explicit PoseSolver(FisherPoserNetwork network);
+  // The network is moved to `device` (cpu or cuda); inputs are built on the CPU.
+  explicit PoseSolver(FisherPoserNetwork network, torch::Device device = torch::kCPU);
   // windows must be non-empty (each has at least one frame).
   std::vector<PosePrediction> Solve(const std::vector<const ModelWindow*>& windows);
   const ModelConfig& config() const { return network_->config(); }
 
  private:
   FisherPoserNetwork network_;
+  torch::Device device_;
 };
 
 }  // namespace fisherposer::server

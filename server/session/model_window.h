@@ -27,6 +27,7 @@ struct PosePrediction {
   uint64_t frame_index = 0;
   std::array<Eigen::Matrix3f, kBodyJoints> model_rotations;  // local, in the frame's model frame
   std::array<Eigen::Vector3f, kBodyJoints> concentration;    // Matrix-Fisher variants
+  std::array<float, kBodyJoints> expected_error_deg{};       // their readable summary
   bool has_concentration = false;
 };
 

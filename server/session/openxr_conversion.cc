@@ -29,9 +29,10 @@ Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device) {
   return M;
 }
 
+// Device origin relative to its joint, in the joint's frame.
+static const Eigen::Vector3d kOffsets[3] = {{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}};
+
 void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
-  static const Eigen::Vector3d kOffsets[3] = {
-      {0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}};
   for (int d = 0; d < kNumDevices; ++d) {
     auto& dev = s.devices[d];
     const Eigen::Matrix3d R = kYawPi * dev.orientation.toRotationMatrix() *
@@ -40,6 +41,24 @@ void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
     dev.position = cal.scale * (device_pos - R * kOffsets[d]);
     dev.orientation = Eigen::Quaterniond(R).normalized();
   }
+}
+
+void ConvertModelSampleToXr(TrackerSample& s, const XrCalibration& cal) {
+  for (int d = 0; d < kNumDevices; ++d) {
+    auto& dev = s.devices[d];
+    const Eigen::Matrix3d R = dev.orientation.toRotationMatrix();
+    const Eigen::Vector3d device_pos = dev.position / cal.scale + R * kOffsets[d];
+    dev.position = ModelToXrPosition(device_pos);
+    dev.orientation =
+        Eigen::Quaterniond(kYawPi.transpose() * R * DeviceToJointAxes(static_cast<TrackerDevice>(d)))
+            .normalized();
+  }
+}
+
+XrCalibration CalibrationForHeadJointHeight(double head_joint_height_m) {
+  XrCalibration c;
+  if (head_joint_height_m > 0.5 && head_joint_height_m < 2.6) c.scale = kCanonicalHeadHeight / head_joint_height_m;
+  return c;
 }
 
 XrCalibration CalibrationForUserHeight(double user_height_m) {

@@ -29,11 +29,18 @@ Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p);
 // A sample whose device poses are OpenXR HMD/grip poses -> the model convention, in place.
 void ConvertXrSampleToModel(TrackerSample& sample, const XrCalibration& calibration);
 
+// The inverse: model-convention joint poses -> the OpenXR device poses that produce them
+// (the replay adapter and the tests build client input with it).
+void ConvertModelSampleToXr(TrackerSample& sample, const XrCalibration& calibration);
+
 // The device-to-joint rotation R_joint = R_device * M^T for each device (M's columns are the
 // device axes in the joint's frame).
 Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device);
 
 // Calibration from the user's height (m): 0 or unknown -> scale 1.
 XrCalibration CalibrationForUserHeight(double user_height_m);
+// Calibration from the measured standing head-joint height (m, unscaled model convention):
+// the estimate used when the user's height is not given. Implausible heights -> scale 1.
+XrCalibration CalibrationForHeadJointHeight(double head_joint_height_m);
 
 }  // namespace fisherposer::server

@@ -66,6 +66,13 @@ class SessionRegistry {
     return it->second;
   }
 
+  // Looks a session up without marking activity (e.g. before a datagram is authenticated).
+  Handle Find(const std::string& id) const {
+    std::lock_guard<std::mutex> lock(mu_);
+    const auto it = sessions_.find(id);
+    return it == sessions_.end() ? nullptr : it->second;
+  }
+
   // Resume after a dropped connection: needs the session's secret.
   Handle Resume(const std::string& id, const std::array<uint8_t, 32>& secret) {
     auto h = Touch(id);

@@ -1,0 +1,127 @@
+#include "client/lib/replay_runner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include "client/lib/udp_tracker_sender.h"
+#include "server/edge/proto_conversion.h"
+
+namespace fisherposer::client {
+namespace {
+using SteadyTime = std::chrono::steady_clock;
+
+uint64_t NowNs() {
+  return static_cast<uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyTime::now().time_since_epoch()).count());
+}
+
+}  // namespace
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t rank = static_cast<size_t>(std::ceil(p / 100.0 * v.size()));
+  return v[std::min(v.size() - 1, rank == 0 ? 0 : rank - 1)];
+}
+
+ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips, const ReplayRunOptions& o,
+                      const std::atomic<bool>* stop) {
+  ReplayStats stats;
+  if (clips.empty()) {
+    stats.errors.push_back("no clips to replay");
+    return stats;
+  }
+  std::mutex mu;
+  const auto start = SteadyTime::now();
+  auto session_main = [&](int k) {
+    const ReplayClip& clip = clips[k % clips.size()];
+    SessionTicket ticket;
+    if (auto s = client.Open(o.room, o.user_height_m, &ticket); !s.ok()) {
+      std::lock_guard<std::mutex> lock(mu);
+      ++stats.sessions_failed;
+      stats.errors.push_back("open: " + s.error_message());
+      return;
+    }
+    std::vector<double> latencies;
+    std::atomic<uint64_t> poses{0};
+    std::mutex lat_mu;
+    auto on_pose = [&](const v1::PoseFrame& f) {
+      ++poses;
+      const auto& t = f.times();
+      {
+        std::lock_guard<std::mutex> lock(lat_mu);
+        if (t.published_ns() >= t.received_ns()) latencies.push_back((t.published_ns() - t.received_ns()) * 1e-6);
+      }
+      if (o.on_pose) o.on_pose(k, f);
+    };
+    std::unique_ptr<TrackerStream> stream;
+    std::unique_ptr<Subscription> subscription;
+    std::unique_ptr<UdpTrackerSender> udp;
+    if (o.transport == "udp") {
+      subscription = client.Subscribe({ticket.id}, "", on_pose);
+      udp = std::make_unique<UdpTrackerSender>(o.udp_host, static_cast<uint16_t>(ticket.udp_port), ticket);
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));  // let the subscription attach
+    } else {
+      stream = client.Stream(on_pose);
+    }
+    const double duration = clip.samples.back().sample_time_ns * 1e-9 + 1.0 / clip.rate_hz;
+    const uint64_t t0 = NowNs();
+    const auto pace0 = SteadyTime::now();
+    uint64_t sent = 0, failures = 0, seq = 0;
+    v1::TrackerFrame frame;
+    for (int loop = 0;; ++loop) {
+      bool done = false;
+      for (const auto& sample : clip.samples) {
+        if (stop && *stop) {
+          done = true;
+          break;
+        }
+        const double t = loop * duration + sample.sample_time_ns * 1e-9;
+        if (o.seconds > 0 && t >= o.seconds) {
+          done = true;
+          break;
+        }
+        if (o.realtime) std::this_thread::sleep_until(pace0 + std::chrono::nanoseconds(static_cast<int64_t>(t * 1e9)));
+        server::TrackerSample s = sample;
+        s.sample_time_ns = t0 + static_cast<uint64_t>(t * 1e9);
+        s.sequence = ++seq;
+        frame.Clear();
+        server::ToProto(s, ticket.id, &frame);
+        const bool ok = udp ? udp->Send(frame) : stream->Send(frame);
+        ok ? ++sent : ++failures;
+        if (!ok && !udp) {
+          done = true;
+          break;
+        }
+      }
+      if (done || o.seconds <= 0) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(o.drain_s * 1000)));
+    grpc::Status status;
+    if (stream) {
+      stream->CloseSending();
+      status = stream->Finish();
+    }
+    client.Close(ticket.id);
+    if (subscription) {
+      subscription->Cancel();
+      subscription->Wait();
+    }
+    std::lock_guard<std::mutex> lock(mu);
+    stats.sent += sent;
+    stats.send_failures += failures;
+    stats.poses += poses;
+    stats.latency_ms.insert(stats.latency_ms.end(), latencies.begin(), latencies.end());
+    if (!status.ok()) stats.errors.push_back("session " + ticket.id + ": " + status.error_message());
+  };
+  std::vector<std::thread> threads;
+  for (int k = 0; k < o.sessions; ++k) threads.emplace_back(session_main, k);
+  for (auto& t : threads) t.join();
+  stats.wall_s = std::chrono::duration<double>(SteadyTime::now() - start).count();
+  return stats;
+}
+
+}  // namespace fisherposer::client

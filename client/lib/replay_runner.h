@@ -1,0 +1,44 @@
+// Drives N concurrent fake sessions from replay clips: each session opens, streams its clip's
+// tracker frames over gRPC (or UDP, with its poses received through a subscription) at the
+// clip's real-time pace or as fast as possible, and collects its poses and the daemon's
+// stage times. The replay command and the load generator (bench) both run on it.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "client/lib/replay_source.h"
+#include "client/lib/tracking_client.h"
+
+namespace fisherposer::client {
+
+struct ReplayRunOptions {
+  int sessions = 1;
+  std::string transport = "grpc";  // grpc or udp
+  std::string udp_host = "127.0.0.1";
+  bool realtime = true;
+  double seconds = 0;  // > 0: loop clips until this long; 0: each session plays its clip once
+  std::string room = "replay";
+  float user_height_m = 0;  // 0: the daemon estimates it
+  double drain_s = 1.0;     // wait this long for the last poses after sending
+  // Called from stream reader threads (keep it short and thread-safe).
+  std::function<void(int session, const v1::PoseFrame&)> on_pose;
+};
+
+struct ReplayStats {
+  uint64_t sent = 0, send_failures = 0, poses = 0, sessions_failed = 0;
+  std::vector<double> latency_ms;  // received -> published, per pose (server stage times)
+  double wall_s = 0;
+  std::vector<std::string> errors;
+};
+
+ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips, const ReplayRunOptions& options,
+                      const std::atomic<bool>* stop = nullptr);
+
+// p in [0, 100] of unsorted values (nearest rank); 0 for none.
+double Percentile(std::vector<double> values, double p);
+
+}  // namespace fisherposer::client

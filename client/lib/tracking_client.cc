@@ -1,0 +1,207 @@
+#include "client/lib/tracking_client.h"
+
+#include <grpcpp/generic/generic_stub.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace fisherposer::client {
+namespace {
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::shared_ptr<grpc::Channel> MakeChannel(const ClientOptions& o) {
+  grpc::ChannelArguments args;
+  if (!o.tls_server_name.empty()) args.SetSslTargetNameOverride(o.tls_server_name);
+  if (o.ca_file.empty()) return grpc::CreateCustomChannel(o.target, grpc::InsecureChannelCredentials(), args);
+  grpc::SslCredentialsOptions ssl;
+  ssl.pem_root_certs = ReadFile(o.ca_file);
+  if (!o.cert_file.empty()) {
+    ssl.pem_cert_chain = ReadFile(o.cert_file);
+    ssl.pem_private_key = ReadFile(o.key_file);
+  }
+  return grpc::CreateCustomChannel(o.target, grpc::SslCredentials(ssl), args);
+}
+
+}  // namespace
+
+TrackerStream::~TrackerStream() {
+  if (!finished_) {
+    Cancel();
+    Finish();
+  }
+}
+
+bool TrackerStream::Send(const v1::TrackerFrame& frame) {
+  std::lock_guard<std::mutex> lock(write_mu_);
+  if (writes_done_) return false;
+  return stream_->Write(frame);
+}
+
+void TrackerStream::CloseSending() {
+  std::lock_guard<std::mutex> lock(write_mu_);
+  if (writes_done_) return;
+  writes_done_ = true;
+  stream_->WritesDone();
+}
+
+grpc::Status TrackerStream::Finish() {
+  if (finished_) return status_;
+  if (reader_.joinable()) reader_.join();
+  status_ = stream_->Finish();
+  finished_ = true;
+  return status_;
+}
+
+void TrackerStream::Cancel() { context_.TryCancel(); }
+
+Subscription::~Subscription() {
+  if (!finished_) {
+    Cancel();
+    Wait();
+  }
+}
+
+void Subscription::Cancel() { context_.TryCancel(); }
+
+grpc::Status Subscription::Wait() {
+  if (finished_) return status_;
+  if (thread_.joinable()) thread_.join();
+  status_ = reader_->Finish();
+  finished_ = true;
+  return status_;
+}
+
+TrackingClient::TrackingClient(const ClientOptions& options)
+    : options_(options), channel_(MakeChannel(options)), stub_(v1::Tracking::NewStub(channel_)) {}
+
+void TrackingClient::Prepare(grpc::ClientContext* ctx) const {
+  if (!options_.token.empty()) ctx->AddMetadata("authorization", "Bearer " + options_.token);
+}
+
+bool TrackingClient::WaitForConnected(int timeout_ms) {
+  return channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::milliseconds(timeout_ms));
+}
+
+grpc::Status TrackingClient::Open(const std::string& room, float user_height_m, SessionTicket* out) {
+  grpc::ClientContext ctx;
+  Prepare(&ctx);
+  v1::OpenSessionRequest req;
+  req.set_room(room);
+  req.set_user_height_m(user_height_m);
+  v1::OpenSessionResponse resp;
+  const auto s = stub_->OpenSession(&ctx, req, &resp);
+  if (!s.ok()) return s;
+  out->id = resp.session_id();
+  if (resp.udp_secret().size() == out->secret.size())
+    std::memcpy(out->secret.data(), resp.udp_secret().data(), out->secret.size());
+  out->udp_port = resp.udp_port();
+  out->model_fps = resp.model_fps();
+  return s;
+}
+
+grpc::Status TrackingClient::Resume(const SessionTicket& ticket, SessionTicket* out) {
+  grpc::ClientContext ctx;
+  Prepare(&ctx);
+  v1::OpenSessionRequest req;
+  req.set_resume_session_id(ticket.id);
+  req.set_resume_secret(std::string(reinterpret_cast<const char*>(ticket.secret.data()), ticket.secret.size()));
+  v1::OpenSessionResponse resp;
+  const auto s = stub_->OpenSession(&ctx, req, &resp);
+  if (!s.ok()) return s;
+  *out = ticket;
+  out->udp_port = resp.udp_port();
+  return s;
+}
+
+grpc::Status TrackingClient::Close(const std::string& session_id) {
+  grpc::ClientContext ctx;
+  Prepare(&ctx);
+  v1::CloseSessionRequest req;
+  req.set_session_id(session_id);
+  v1::CloseSessionResponse resp;
+  return stub_->CloseSession(&ctx, req, &resp);
+}
+
+grpc::Status TrackingClient::Info(v1::ServerInfo* out) {
+  grpc::ClientContext ctx;
+  Prepare(&ctx);
+  return stub_->GetServerInfo(&ctx, v1::ServerInfoRequest(), out);
+}
+
+std::unique_ptr<TrackerStream> TrackingClient::Stream(PoseCallback on_pose) {
+  std::unique_ptr<TrackerStream> s(new TrackerStream());
+  Prepare(&s->context_);
+  s->stream_ = stub_->Stream(&s->context_);
+  auto* raw = s.get();
+  s->reader_ = std::thread([raw, on_pose = std::move(on_pose)] {
+    v1::PoseFrame f;
+    while (raw->stream_->Read(&f))
+      if (on_pose) on_pose(f);
+  });
+  return s;
+}
+
+std::unique_ptr<Subscription> TrackingClient::Subscribe(const std::vector<std::string>& session_ids,
+                                                        const std::string& room, PoseCallback on_pose) {
+  std::unique_ptr<Subscription> s(new Subscription());
+  Prepare(&s->context_);
+  v1::SubscribeRequest req;
+  for (const auto& id : session_ids) req.add_session_ids(id);
+  req.set_room(room);
+  s->reader_ = stub_->Subscribe(&s->context_, req);
+  auto* raw = s.get();
+  s->thread_ = std::thread([raw, on_pose = std::move(on_pose)] {
+    v1::PoseFrame f;
+    while (raw->reader_->Read(&f))
+      if (on_pose) on_pose(f);
+  });
+  return s;
+}
+
+std::string TrackingClient::Health() {
+  // grpc.health.v1.Health/Check by hand (generic stub): request field 1 = service name.
+  grpc::GenericStub generic(channel_);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+  const std::string service = "";
+  std::string request;
+  request.push_back(0x0a);
+  request.push_back(static_cast<char>(service.size()));
+  request += service;
+  grpc::Slice slice(request);
+  grpc::ByteBuffer req_buf(&slice, 1), resp_buf;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  grpc::Status status;
+  generic.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &req_buf, &resp_buf,
+                    [&](grpc::Status s) {
+                      std::lock_guard<std::mutex> lock(mu);
+                      status = s;
+                      done = true;
+                      cv.notify_all();
+                    });
+  std::unique_lock<std::mutex> lock(mu);
+  cv.wait(lock, [&] { return done; });
+  if (!status.ok()) return "error: " + status.error_message();
+  std::vector<grpc::Slice> slices;
+  resp_buf.Dump(&slices);
+  std::string bytes;
+  for (const auto& sl : slices) bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+  // HealthCheckResponse { ServingStatus status = 1; }: 1 SERVING, 2 NOT_SERVING.
+  const int code = bytes.size() >= 2 && bytes[0] == 0x08 ? bytes[1] : 0;
+  return code == 1 ? "SERVING" : code == 2 ? "NOT_SERVING" : "UNKNOWN";
+}
+
+}  // namespace fisherposer::client

@@ -1,0 +1,99 @@
+// C++ client of the FisherPoser Live daemon (gRPC, sync API with a reader thread per stream):
+// open/resume/close sessions, stream tracker frames and receive the session's poses,
+// subscribe to sessions or rooms, server info. TLS and mutual TLS by file paths; a bearer
+// token is attached to every call when given. Used by the CLI tools and the tests.
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "fisherposer/v1/tracking.grpc.pb.h"
+
+namespace fisherposer::client {
+
+struct ClientOptions {
+  std::string target = "127.0.0.1:50051";
+  std::string token;  // bearer token ("" = none)
+  // TLS: ca_file set -> TLS with that root; cert_file + key_file -> mutual TLS.
+  std::string ca_file, cert_file, key_file;
+  std::string tls_server_name;  // override the name checked in the server certificate
+};
+
+struct SessionTicket {
+  std::string id;
+  std::array<uint8_t, 32> secret{};
+  uint32_t udp_port = 0;
+  float model_fps = 60;
+};
+
+using PoseCallback = std::function<void(const v1::PoseFrame&)>;
+
+// A tracker stream: Send frames from one thread; poses arrive on the callback (reader thread).
+class TrackerStream {
+ public:
+  ~TrackerStream();
+  bool Send(const v1::TrackerFrame& frame);  // false once the stream is broken
+  void CloseSending();                       // half-close; poses keep arriving until the end
+  grpc::Status Finish();                     // waits for the last pose and the status
+  void Cancel();
+
+ private:
+  friend class TrackingClient;
+  TrackerStream() = default;
+  grpc::ClientContext context_;
+  std::unique_ptr<grpc::ClientReaderWriter<v1::TrackerFrame, v1::PoseFrame>> stream_;
+  std::thread reader_;
+  std::mutex write_mu_;
+  bool writes_done_ = false, finished_ = false;
+  grpc::Status status_;
+};
+
+// A subscription: poses on the callback until Cancel or the server ends it.
+class Subscription {
+ public:
+  ~Subscription();
+  void Cancel();
+  grpc::Status Wait();
+
+ private:
+  friend class TrackingClient;
+  Subscription() = default;
+  grpc::ClientContext context_;
+  std::unique_ptr<grpc::ClientReader<v1::PoseFrame>> reader_;
+  std::thread thread_;
+  bool finished_ = false;
+  grpc::Status status_;
+};
+
+class TrackingClient {
+ public:
+  explicit TrackingClient(const ClientOptions& options);
+
+  // Waits up to `timeout_ms` for the channel to connect.
+  bool WaitForConnected(int timeout_ms);
+  grpc::Status Open(const std::string& room, float user_height_m, SessionTicket* out);
+  grpc::Status Resume(const SessionTicket& ticket, SessionTicket* out);
+  grpc::Status Close(const std::string& session_id);
+  grpc::Status Info(v1::ServerInfo* out);
+  std::unique_ptr<TrackerStream> Stream(PoseCallback on_pose);
+  std::unique_ptr<Subscription> Subscribe(const std::vector<std::string>& session_ids, const std::string& room,
+                                          PoseCallback on_pose);
+  // Health (grpc.health.v1) of the tracking service: "SERVING", "NOT_SERVING", or the error.
+  std::string Health();
+
+ private:
+  void Prepare(grpc::ClientContext* ctx) const;
+  ClientOptions options_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::Tracking::Stub> stub_;
+};
+
+}  // namespace fisherposer::client

@@ -1,0 +1,67 @@
+// Configuration of `fisherposer serve`: every option with its default and documentation in one
+// table (so the YAML loader, the --set overrides, `serve --print-config` and
+// docs/configuration.md cannot disagree). Keys are `section.name`; YAML nests them:
+//
+//   grpc:
+//     listen: 0.0.0.0:50051
+//   auth:
+//     tokens: [secret-a, secret-b]
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace fisherposer::server {
+
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct DaemonConfig {
+  std::string grpc_listen = "0.0.0.0:50051";
+  int64_t grpc_max_message_bytes = 64 * 1024;
+  std::string tls_cert, tls_key, tls_client_ca;
+  bool udp_enabled = true;
+  std::string udp_listen = "0.0.0.0";
+  int64_t udp_port = 50052;
+  bool metrics_enabled = true;
+  std::string metrics_listen = "0.0.0.0";
+  int64_t metrics_port = 9464;
+  std::vector<std::string> auth_tokens;
+  std::string model_path;  // empty: the shipped model
+  std::string model_device = "cpu";
+  int64_t model_workers = 1;
+  int64_t model_threads = 0;
+  int64_t batch_max = 32;
+  int64_t batch_max_queue_delay_us = 2000;
+  int64_t batch_max_queue = 1024;
+  int64_t sessions_max = 256;
+  double sessions_idle_timeout_s = 30;
+  double sessions_rate_limit_hz = 300;
+  double sessions_rate_burst = 60;
+  int64_t sessions_max_pending_frames = 8;
+  int64_t sessions_calibration_samples = 15;
+  double sessions_max_position_m = 100;
+  double sessions_max_time_leap_s = 10;
+  int64_t subscribers_queue = 120;
+  double confidence_tracked_deg = 15;
+  double confidence_valid_deg = 45;
+  std::string log_level = "info";
+
+  // Sets one option from text ("section.name", value); throws ConfigError naming the key.
+  void Set(const std::string& key, const std::string& value);
+  // Loads a YAML file over the current values; throws ConfigError with file and key.
+  void LoadYamlFile(const std::string& path);
+  void LoadYamlText(const std::string& text, const std::string& origin = "<text>");
+  // Cross-option checks (TLS key without cert, ports, ranges).
+  void Validate() const;
+  // The effective configuration as YAML.
+  std::string ToYaml() const;
+  // Markdown table of every option: key, default, meaning.
+  static std::string ReferenceMarkdown();
+};
+
+}  // namespace fisherposer::server

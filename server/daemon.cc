@@ -1,0 +1,180 @@
+#include "server/daemon.h"
+
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "model/checkpoint.h"
+#include "model/torch_threads.h"
+#include "server/edge/http_endpoint.h"
+#include "server/edge/tracking_service.h"
+#include "server/edge/udp_listener.h"
+#include "server/tracking_core.h"
+
+#ifndef FISHERPOSER_VERSION
+#define FISHERPOSER_VERSION "0.1.0"
+#endif
+
+namespace fisherposer::server {
+namespace {
+
+std::string ReadFile(const std::string& path, const char* what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(std::string(what) + ": cannot read " + path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::shared_ptr<grpc::ServerCredentials> Credentials(const DaemonConfig& c) {
+  if (c.tls_cert.empty()) return grpc::InsecureServerCredentials();
+  grpc::SslServerCredentialsOptions o(c.tls_client_ca.empty()
+                                          ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                          : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  o.pem_key_cert_pairs.push_back({ReadFile(c.tls_key, "tls.key"), ReadFile(c.tls_cert, "tls.cert")});
+  if (!c.tls_client_ca.empty()) o.pem_root_certs = ReadFile(c.tls_client_ca, "tls.client_ca");
+  return grpc::SslServerCredentials(o);
+}
+
+}  // namespace
+
+void SetUpLogging(const std::string& level) {
+  for (const char* name : {"daemon", "session", "inference", "net"}) {
+    auto logger = spdlog::get(name);
+    if (!logger) logger = spdlog::stderr_color_mt(name);
+    logger->set_level(spdlog::level::from_str(level));
+  }
+}
+
+Daemon::Daemon(DaemonConfig config, std::string default_model_path)
+    : config_(std::move(config)), default_model_path_(std::move(default_model_path)) {}
+
+Daemon::~Daemon() { Shutdown(); }
+
+void Daemon::Start() {
+  config_.Validate();
+  SetUpLogging(config_.log_level);
+  auto log = spdlog::get("daemon");
+
+  // 1. The network edge first, answering UNAVAILABLE / NOT_SERVING while the model loads.
+  service_ = std::make_unique<TrackingService>(BearerAuth(config_.auth_tokens),
+                                               static_cast<size_t>(config_.subscribers_queue));
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(config_.grpc_listen, Credentials(config_), &grpc_port_);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(config_.grpc_max_message_bytes));
+  builder.RegisterService(service_.get());
+  server_ = builder.BuildAndStart();
+  if (!server_ || grpc_port_ == 0) throw std::runtime_error("cannot listen for gRPC on " + config_.grpc_listen);
+  server_->GetHealthCheckService()->SetServingStatus(false);
+  if (config_.metrics_enabled) {
+    http_ = std::make_unique<HttpEndpoint>(
+        config_.metrics_listen, static_cast<uint16_t>(config_.metrics_port), [this] { return metrics_.RenderText(); },
+        [this] { return serving_.load(); });
+    metrics_port_ = http_->port();
+  }
+  log->info("gRPC on port {} ({}), metrics on {}", grpc_port_, config_.tls_cert.empty() ? "plaintext" :
+            config_.tls_client_ca.empty() ? "TLS" : "mutual TLS", metrics_port_ ? std::to_string(metrics_port_) : "off");
+
+  // 2. The model: one replica per worker, threads chosen once for the process.
+  ConfigureTorchThreads(static_cast<int>(config_.model_threads));
+  const std::string path = config_.model_path.empty() ? default_model_path_ : config_.model_path;
+  auto loaded = LoadCheckpoint(path);
+  const auto& mc = loaded.config;
+  int64_t parameters = 0;
+  for (const auto& p : loaded.network->parameters()) parameters += p.numel();
+  model_description_ = path + " (" + VariantName(mc.variant) + ", " + std::to_string(parameters) + " parameters)";
+  log->info("model {}; {}", model_description_, DescribeTorchThreads());
+
+  TrackingCoreOptions o;
+  o.session.window = mc.window;
+  o.session.limits.max_abs_position_m = config_.sessions_max_position_m;
+  o.session.limits.max_time_leap_ns = static_cast<uint64_t>(config_.sessions_max_time_leap_s * 1e9);
+  o.session.rate_limit_hz = config_.sessions_rate_limit_hz;
+  o.session.rate_burst = config_.sessions_rate_burst;
+  o.session.max_pending_frames = static_cast<size_t>(config_.sessions_max_pending_frames);
+  o.session.calibration_samples = static_cast<int>(config_.sessions_calibration_samples);
+  o.workers.workers = static_cast<int>(config_.model_workers);
+  o.workers.device = config_.model_device;
+  o.workers.batcher.max_batch = static_cast<size_t>(config_.batch_max);
+  o.workers.batcher.max_queue_delay = std::chrono::microseconds(config_.batch_max_queue_delay_us);
+  o.workers.batcher.max_queue = static_cast<size_t>(config_.batch_max_queue);
+  o.workers.thresholds.tracked_deg = static_cast<float>(config_.confidence_tracked_deg);
+  o.workers.thresholds.valid_deg = static_cast<float>(config_.confidence_valid_deg);
+  o.max_sessions = static_cast<size_t>(config_.sessions_max);
+  o.idle_timeout_s = config_.sessions_idle_timeout_s;
+  bool first = true;
+  auto make_replica = [&]() {
+    if (first) {
+      first = false;
+      return loaded.network;
+    }
+    return LoadCheckpoint(path).network;
+  };
+  core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_);
+  core_->Start();  // warm-up
+
+  // 3. UDP, then serving.
+  if (config_.udp_enabled) {
+    udp_ = std::make_unique<UdpListener>(*core_, config_.udp_listen, static_cast<uint16_t>(config_.udp_port));
+    udp_port_ = udp_->port();
+  }
+  ServiceInfo info;
+  info.version = FISHERPOSER_VERSION;
+  info.model_variant = VariantName(mc.variant);
+  info.model_parameters = parameters;
+  info.model_fps = 60.0f;
+  info.window = mc.window;
+  info.udp_port = static_cast<uint32_t>(udp_port_);
+  service_->Attach(core_.get(), info);
+  reaper_ = std::thread([this] { ReaperLoop(); });
+  server_->GetHealthCheckService()->SetServingStatus(true);
+  serving_ = true;
+  log->info("serving: {} workers on {}, UDP port {}", config_.model_workers, config_.model_device,
+            udp_port_ ? std::to_string(udp_port_) : "off");
+}
+
+void Daemon::ReaperLoop() {
+  std::unique_lock<std::mutex> lock(mu_);
+  while (!stop_reaper_) {
+    cv_.wait_for(lock, std::chrono::milliseconds(500));
+    if (stop_reaper_) break;
+    lock.unlock();
+    core_->ReapIdle();
+    lock.lock();
+  }
+}
+
+void Daemon::Shutdown() {
+  std::call_once(shutdown_once_, [this] {
+    auto log = spdlog::get("daemon");
+    if (log) log->info("shutting down");
+    serving_ = false;
+    if (server_) server_->GetHealthCheckService()->SetServingStatus(false);
+    if (udp_) udp_->Stop();            // no new samples
+    if (core_) core_->Stop();          // flush: queued frames are solved and published
+    if (service_) service_->BeginShutdown();  // streams end with UNAVAILABLE after their last write
+    if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_reaper_ = true;
+      cv_.notify_all();
+    }
+    if (reaper_.joinable()) reaper_.join();
+    if (http_) http_->Stop();
+    std::lock_guard<std::mutex> lock(mu_);
+    shut_down_ = true;
+    cv_.notify_all();
+    if (log) log->info("stopped");
+  });
+}
+
+void Daemon::Wait() {
+  std::unique_lock<std::mutex> lock(mu_);
+  cv_.wait(lock, [&] { return shut_down_; });
+}
+
+}  // namespace fisherposer::server

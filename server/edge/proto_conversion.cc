@@ -1,0 +1,83 @@
+#include "server/edge/proto_conversion.h"
+
+namespace fisherposer::server {
+namespace {
+
+void FromProto(const v1::DeviceSample& in, DevicePose* out) {
+  const auto& p = in.pose().position();
+  const auto& q = in.pose().orientation();
+  out->position = Eigen::Vector3d(p.x(), p.y(), p.z());
+  out->orientation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());  // not normalised: validated later
+  const uint32_t need = v1::ORIENTATION_VALID | v1::POSITION_VALID;
+  out->tracked = (in.flags() & need) == need;
+}
+
+template <typename V>
+void SetVec(const V& v, v1::Vec3* out) {
+  out->set_x(static_cast<float>(v.x()));
+  out->set_y(static_cast<float>(v.y()));
+  out->set_z(static_cast<float>(v.z()));
+}
+
+template <typename Q>
+void SetQuat(const Q& q, v1::Quat* out) {
+  out->set_x(static_cast<float>(q.x()));
+  out->set_y(static_cast<float>(q.y()));
+  out->set_z(static_cast<float>(q.z()));
+  out->set_w(static_cast<float>(q.w()));
+}
+
+void ToProto(const DevicePose& d, v1::DeviceSample* out) {
+  SetVec(d.position, out->mutable_pose()->mutable_position());
+  SetQuat(d.orientation, out->mutable_pose()->mutable_orientation());
+  out->set_flags(d.tracked ? (v1::ORIENTATION_VALID | v1::POSITION_VALID | v1::ORIENTATION_TRACKED |
+                              v1::POSITION_TRACKED)
+                           : 0);
+}
+
+}  // namespace
+
+TrackerSample FromProto(const v1::TrackerFrame& f) {
+  TrackerSample s;
+  s.sample_time_ns = f.sample_time_ns();
+  s.sequence = f.sequence();
+  FromProto(f.head(), &s.devices[kHeadDevice]);
+  FromProto(f.left_hand(), &s.devices[kLeftHandDevice]);
+  FromProto(f.right_hand(), &s.devices[kRightHandDevice]);
+  return s;
+}
+
+void ToProto(const TrackerSample& s, const std::string& session_id, v1::TrackerFrame* out) {
+  out->set_session_id(session_id);
+  out->set_sequence(s.sequence);
+  out->set_sample_time_ns(s.sample_time_ns);
+  ToProto(s.devices[kHeadDevice], out->mutable_head());
+  ToProto(s.devices[kLeftHandDevice], out->mutable_left_hand());
+  ToProto(s.devices[kRightHandDevice], out->mutable_right_hand());
+}
+
+void ToProto(const PoseResult& p, v1::PoseFrame* out) {
+  out->set_session_id(p.session_id);
+  out->set_model_frame(p.model_frame);
+  out->set_sample_time_ns(p.sample_time_ns);
+  SetVec(p.root_translation, out->mutable_root_translation());
+  for (int j = 0; j < kBodyJoints; ++j) {
+    SetQuat(p.local_rotations[j], out->add_local_rotations());
+    SetVec(p.joint_positions[j], out->add_joint_positions());
+    if (p.has_confidence) {
+      auto* c = out->add_confidence();
+      c->set_expected_error_deg(p.confidence[j].expected_error_deg);
+      for (int a = 0; a < 3; ++a) c->add_axis_concentration(p.confidence[j].axis_concentration[a]);
+      c->set_flags(p.confidence[j].flags);
+    }
+  }
+  SetVec(p.head_position, out->mutable_head_used()->mutable_position());
+  SetQuat(p.head_orientation, out->mutable_head_used()->mutable_orientation());
+  auto* t = out->mutable_times();
+  t->set_received_ns(p.received_ns);
+  t->set_inference_start_ns(p.inference_start_ns);
+  t->set_inference_end_ns(p.inference_end_ns);
+  t->set_published_ns(p.published_ns);
+}
+
+}  // namespace fisherposer::server

@@ -1,0 +1,143 @@
+#include "server/inference/worker_pool.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include "server/inference/pose_result_builder.h"
+#include "server/inference/pose_solver.h"
+
+namespace fisherposer::server {
+
+struct WorkerPool::Replica {
+  PoseSolver solver;
+};
+
+WorkerPool::WorkerPool(const WorkerPoolOptions& options, const std::function<FisherPoserNetwork()>& make_replica,
+                       const Clock& clock, MetricsRegistry& metrics, PublishFn publish)
+    : options_(options),
+      clock_(clock),
+      publish_(std::move(publish)),
+      batcher_(options.batcher),
+      batches_(metrics.GetCounter("fisherposer_batches_total", "Network steps run by the workers")),
+      failures_(metrics.GetCounter("fisherposer_inference_failures_total", "Batches whose network step threw")),
+      refused_(metrics.GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
+                                  "reason=\"queue_full\"")),
+      batch_size_(metrics.GetHistogram("fisherposer_batch_size", "Sessions per network step",
+                                       {1, 2, 4, 8, 16, 32, 64, 128, 256})),
+      queue_delay_(metrics.GetHistogram("fisherposer_queue_delay_seconds",
+                                        "Newest input received to inference start", MetricsRegistry::LatencyBuckets())),
+      inference_time_(metrics.GetHistogram("fisherposer_inference_seconds", "Network step wall time",
+                                           MetricsRegistry::LatencyBuckets())) {
+  const torch::Device device(options.device);
+  for (int w = 0; w < std::max(1, options.workers); ++w)
+    replicas_.push_back(std::make_unique<Replica>(Replica{PoseSolver(make_replica(), device)}));
+  metrics.AddGauge("fisherposer_batcher_queued", "Sessions waiting for a worker",
+                   [this] { return static_cast<double>(batcher_.queued()); });
+}
+
+WorkerPool::~WorkerPool() { Stop(); }
+
+void WorkerPool::WarmUp(int window) {
+  ModelWindow w(window);
+  ModelFrame f;
+  for (int d = 0; d < 3; ++d) {
+    f.position[d] = Eigen::Vector3f(0, 1.5f - 0.4f * (d > 0), 0);
+    f.rotation[d].setIdentity();
+  }
+  for (int k = 0; k < window; ++k) {
+    f.index = k;
+    w.Push(f);
+  }
+  for (auto& r : replicas_)
+    for (int rep = 0; rep < 3; ++rep) r->solver.Solve({&w});
+}
+
+void WorkerPool::Start() {
+  for (size_t w = 0; w < replicas_.size(); ++w) threads_.emplace_back([this, w] { Run(w); });
+}
+
+bool WorkerPool::Submit(const LiveSessionHandle& session) {
+  const auto r = batcher_.Submit(session->info.id, session);
+  if (r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kQueueFull ||
+      r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kClosed) {
+    refused_.Inc();
+    return false;
+  }
+  return true;
+}
+
+void WorkerPool::Stop() {
+  batcher_.Close();
+  for (auto& t : threads_)
+    if (t.joinable()) t.join();
+  threads_.clear();
+}
+
+void WorkerPool::Run(size_t worker) {
+  for (;;) {
+    auto batch = batcher_.NextBatch();
+    if (batch.empty()) return;  // closed and drained
+    SolveBatch(worker, batch);
+  }
+}
+
+void WorkerPool::SolveBatch(size_t worker, std::vector<std::pair<std::string, LiveSessionHandle>>& batch) {
+  struct Item {
+    LiveSessionHandle session;
+    ModelWindow window{1};
+    XrCalibration calibration;
+  };
+  std::vector<Item> items;
+  items.reserve(batch.size());
+  for (auto& [id, h] : batch) {
+    std::lock_guard<std::mutex> lock(h->mu);
+    if (!h->state || !h->state->in_flight()) continue;
+    items.push_back({h, h->state->window(), h->state->calibration()});
+  }
+  if (items.empty()) return;
+  std::vector<const ModelWindow*> windows;
+  for (const auto& it : items) windows.push_back(&it.window);
+
+  const uint64_t start = clock_.NowNs();
+  std::vector<PosePrediction> predictions;
+  try {
+    predictions = replicas_[worker]->solver.Solve(windows);
+  } catch (const std::exception& e) {
+    failures_.Inc();
+    spdlog::get("inference")->error("network step failed for {} sessions: {}", items.size(), e.what());
+  }
+  const uint64_t end = clock_.NowNs();
+  batches_.Inc();
+  batch_size_.Observe(static_cast<double>(items.size()));
+  inference_time_.Observe((end - start) * 1e-9);
+
+  for (size_t i = 0; i < items.size(); ++i) {
+    auto& h = items[i].session;
+    const ModelFrame& frame = items[i].window.entries().back().frame;
+    queue_delay_.Observe(start > frame.received_ns ? (start - frame.received_ns) * 1e-9 : 0.0);
+    bool resubmit;
+    std::shared_ptr<PoseResult> result;
+    if (!predictions.empty()) {
+      result = std::make_shared<PoseResult>(BuildPoseResult(frame, predictions[i], items[i].calibration,
+                                                            options_.thresholds));
+      result->session_id = h->info.id;
+      result->room = h->info.room;
+      result->inference_start_ns = start;
+      result->inference_end_ns = end;
+    }
+    {
+      std::lock_guard<std::mutex> lock(h->mu);
+      resubmit = result ? h->state->Complete(predictions[i]) : h->state->Abandon();
+    }
+    if (result) {
+      result->published_ns = clock_.NowNs();
+      publish_(result);
+    }
+    if (resubmit && !Submit(h)) {
+      std::lock_guard<std::mutex> lock(h->mu);
+      h->state->CancelInFlight();
+    }
+  }
+}
+
+}  // namespace fisherposer::server

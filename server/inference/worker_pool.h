@@ -1,0 +1,62 @@
+// The inference workers: N threads, each with its own replica of the network (cpu or cuda),
+// fed by one dynamic batcher across sessions. A worker takes a batch of sessions whose newest
+// window frame awaits a pose, copies their windows under each session's lock, solves them in
+// one network step without any lock held, then records the predictions, publishes the poses
+// and resubmits sessions that have another frame pending.
+#pragma once
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "model/fisherposer_network.h"
+#include "server/inference/dynamic_batcher.h"
+#include "server/metrics/metrics_registry.h"
+#include "server/publish/pose_result.h"
+#include "server/session/clock.h"
+#include "server/session/live_sessions.h"
+
+namespace fisherposer::server {
+
+struct WorkerPoolOptions {
+  int workers = 1;
+  std::string device = "cpu";  // cpu or cuda (cuda:N)
+  BatcherOptions batcher;
+  ConfidenceThresholds thresholds;
+};
+
+class WorkerPool {
+ public:
+  using PublishFn = std::function<void(SharedPoseResult)>;
+  // make_replica is called once per worker (each gets its own copy of the weights).
+  WorkerPool(const WorkerPoolOptions& options, const std::function<FisherPoserNetwork()>& make_replica,
+             const Clock& clock, MetricsRegistry& metrics, PublishFn publish);
+  ~WorkerPool();
+
+  // Runs one batch through every replica (first calls are slow: allocator, kernels).
+  void WarmUp(int window);
+  void Start();
+  // Queues a session whose newest window frame awaits its pose; false when refused.
+  bool Submit(const LiveSessionHandle& session);
+  // Stops taking work, finishes what is queued, joins the threads.
+  void Stop();
+
+ private:
+  void Run(size_t worker);
+  void SolveBatch(size_t worker, std::vector<std::pair<std::string, LiveSessionHandle>>& batch);
+
+  WorkerPoolOptions options_;
+  const Clock& clock_;
+  PublishFn publish_;
+  DynamicBatcher<LiveSessionHandle> batcher_;
+  struct Replica;
+  std::vector<std::unique_ptr<Replica>> replicas_;
+  std::vector<std::thread> threads_;
+  Counter &batches_, &failures_, &refused_;
+  Histogram &batch_size_, &queue_delay_, &inference_time_;
+};
+
+}  // namespace fisherposer::server

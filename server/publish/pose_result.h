@@ -1,0 +1,62 @@
+// A solved body pose as the daemon publishes it (protobuf-free; the network edge converts it
+// to fisherposer.v1.PoseFrame). OpenXR convention: right-handed, +Y up, -Z forward, metres,
+// at the user's own scale.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include <Eigen/Geometry>
+
+#include "server/session/model_window.h"
+
+namespace fisherposer::server {
+
+// OpenXR XrSpaceLocationFlags bits.
+enum LocationFlagBits : uint32_t {
+  kOrientationValid = 1,
+  kPositionValid = 2,
+  kOrientationTracked = 4,
+  kPositionTracked = 8,
+};
+
+struct JointConfidenceSummary {
+  float expected_error_deg = 0;  // arccos E[cos angle to the mode]; 0 = certain, 120 = uniform
+  Eigen::Vector3f axis_concentration = Eigen::Vector3f::Zero();
+  uint32_t flags = 0;
+};
+
+struct PoseResult {
+  std::string session_id;
+  std::string room;
+  uint64_t model_frame = 0;
+  uint64_t sample_time_ns = 0;  // client clock
+  Eigen::Vector3f root_translation = Eigen::Vector3f::Zero();  // pelvis, OpenXR world
+  // SMPL local rotations; joint 0 is the pelvis orientation in the OpenXR world.
+  std::array<Eigen::Quaternionf, kBodyJoints> local_rotations;
+  std::array<Eigen::Vector3f, kBodyJoints> joint_positions;  // OpenXR world
+  std::array<JointConfidenceSummary, kBodyJoints> confidence;
+  bool has_confidence = false;
+  Eigen::Vector3f head_position = Eigen::Vector3f::Zero();  // head joint the solve used (OpenXR)
+  Eigen::Quaternionf head_orientation = Eigen::Quaternionf::Identity();
+  uint64_t received_ns = 0, inference_start_ns = 0, inference_end_ns = 0, published_ns = 0;  // server clock
+};
+
+using SharedPoseResult = std::shared_ptr<const PoseResult>;
+
+// Flags from the expected error: <= tracked_deg -> orientation and position VALID|TRACKED;
+// <= valid_deg -> VALID only (usable, not trustworthy); beyond -> none.
+struct ConfidenceThresholds {
+  float tracked_deg = 15.0f;
+  float valid_deg = 45.0f;
+};
+inline uint32_t ConfidenceFlags(float expected_error_deg, const ConfidenceThresholds& t = {}) {
+  if (expected_error_deg <= t.tracked_deg)
+    return kOrientationValid | kPositionValid | kOrientationTracked | kPositionTracked;
+  if (expected_error_deg <= t.valid_deg) return kOrientationValid | kPositionValid;
+  return 0;
+}
+
+}  // namespace fisherposer::server

@@ -1,0 +1,118 @@
+#include "server/session/live_session.h"
+
+#include <algorithm>
+
+namespace fisherposer::server {
+namespace {
+// Consecutive time leaps after which the client's clock is taken to have restarted (a
+// headset resuming from sleep): the session's timeline starts afresh instead of refusing
+// every later sample.
+constexpr int kLeapsBeforeNewTimeline = 30;
+}  // namespace
+
+LiveSession::LiveSession(const LiveSessionOptions& options, float user_height_m)
+    : options_(options),
+      rate_limiter_(options.rate_limit_hz, options.rate_burst),
+      history_(512),
+      clock_(options.model_fps),
+      window_(options.window) {
+  if (user_height_m > 0) {
+    calibration_ = CalibrationForUserHeight(user_height_m);
+    calibrated_ = true;
+  }
+}
+
+LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t received_ns) {
+  IngestResult r;
+  if (!rate_limiter_.Allow(received_ns)) {
+    r.drop_reason = "rate_limited";
+    return r;
+  }
+  if (const auto reject = ValidateSample(sample, last_accepted_ ? &*last_accepted_ : nullptr, options_.limits)) {
+    r.drop_reason = RejectReasonName(*reject);
+    if (*reject == RejectReason::kTimeLeap && ++consecutive_leaps_ >= kLeapsBeforeNewTimeline) {
+      last_accepted_.reset();
+      history_ = TrackerHistory(512);
+      clock_ = ModelClock(options_.model_fps);
+      consecutive_leaps_ = 0;
+    }
+    return r;
+  }
+  consecutive_leaps_ = 0;
+  last_accepted_ = sample;
+  for (const auto& d : sample.devices) {
+    if (!d.tracked) {  // a device lost tracking: no sample (short gaps are interpolated over)
+      r.drop_reason = "not_tracked";
+      return r;
+    }
+  }
+  if (!calibrated_) {
+    calibration_buffer_.emplace_back(sample, received_ns);
+    if (static_cast<int>(calibration_buffer_.size()) < options_.calibration_samples) return r;
+    Calibrate();
+    for (auto& [s, t] : calibration_buffer_) {
+      ConvertXrSampleToModel(s, calibration_);
+      r.frames_lost += Accept(s, t);
+    }
+    calibration_buffer_.clear();
+  } else {
+    ConvertXrSampleToModel(sample, calibration_);
+    r.frames_lost += Accept(sample, received_ns);
+  }
+  r.submit = StartNext();
+  return r;
+}
+
+void LiveSession::Calibrate() {
+  // Median standing head-joint height of the first samples, before any scaling.
+  std::vector<double> heights;
+  for (auto s : calibration_buffer_) {
+    ConvertXrSampleToModel(s.first, XrCalibration{});
+    heights.push_back(s.first.devices[kHeadDevice].position.y());
+  }
+  std::nth_element(heights.begin(), heights.begin() + heights.size() / 2, heights.end());
+  calibration_ = CalibrationForHeadJointHeight(heights[heights.size() / 2]);
+  calibrated_ = true;
+}
+
+size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns) {
+  if (history_.Add(model_sample) != TrackerHistory::AddResult::kAdded) return 0;
+  size_t lost = 0;
+  for (const auto& due : clock_.DueFrames(history_)) {
+    ModelFrame f;
+    f.index = due.frame_index;
+    f.sample_time_ns = due.sample_time_ns;
+    f.received_ns = received_ns;
+    for (int d = 0; d < kNumDevices; ++d) {
+      f.position[d] = due.trackers.devices[d].position.cast<float>();
+      f.rotation[d] = due.trackers.devices[d].orientation.toRotationMatrix().cast<float>();
+    }
+    pending_.push_back(f);
+    if (pending_.size() > options_.max_pending_frames) {
+      pending_.pop_front();
+      ++lost;
+    }
+  }
+  return lost;
+}
+
+bool LiveSession::StartNext() {
+  if (in_flight_ || pending_.empty()) return false;
+  window_.Push(pending_.front());
+  pending_.pop_front();
+  in_flight_ = true;
+  return true;
+}
+
+bool LiveSession::Complete(const PosePrediction& prediction) {
+  window_.SetPrediction(prediction);
+  in_flight_ = false;
+  return StartNext();
+}
+
+bool LiveSession::Abandon() {
+  in_flight_ = false;
+  return StartNext();
+}
+
+}  // namespace fisherposer::server

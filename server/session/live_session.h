@@ -1,0 +1,91 @@
+// One live session's ingest pipeline, from an OpenXR tracker sample to model frames ready to
+// solve: validation against the last accepted sample, the per-session rate limit, height
+// calibration (given at open, or estimated from the standing head height of the first
+// samples), conversion to the model convention, the timestamped history, the 60 Hz model
+// clock and the model window. Plain data, no locking and no LibTorch: the daemon holds the
+// session's lock around every call.
+//
+// At most one solve per session is in flight: a due frame enters the window only once the
+// previous frame's prediction is back (so every frame sees its predecessor's pose as history,
+// exactly as offline streaming does); frames due meanwhile wait in a short pending queue and
+// an overloaded session loses its oldest pending frames (counted) instead of falling behind.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "server/net/anti_replay_window.h"
+#include "server/session/model_clock.h"
+#include "server/session/model_window.h"
+#include "server/session/openxr_conversion.h"
+#include "server/session/rate_limiter.h"
+#include "server/session/sample_validation.h"
+#include "server/session/tracker_history.h"
+
+namespace fisherposer::server {
+
+struct LiveSessionOptions {
+  int window = 40;
+  double model_fps = 60.0;
+  ValidationLimits limits;
+  double rate_limit_hz = 300.0;  // samples/s sustained (headsets send <= 120)
+  double rate_burst = 60.0;
+  size_t max_pending_frames = 8;
+  int calibration_samples = 15;  // standing head samples averaged (median) for the height
+};
+
+class LiveSession {
+ public:
+  LiveSession(const LiveSessionOptions& options, float user_height_m);
+
+  struct IngestResult {
+    // Why the sample was dropped (a counter label), or empty when accepted.
+    std::string_view drop_reason;
+    bool submit = false;  // a frame entered the window: hand the session to the batcher
+    size_t frames_lost = 0;  // pending frames dropped for overload by this call
+  };
+  // `sample` in OpenXR convention; received_ns on the server clock.
+  IngestResult Ingest(TrackerSample sample, uint64_t received_ns);
+
+  // The window to solve (its newest frame has no prediction yet) while a solve is in flight.
+  const ModelWindow& window() const { return window_; }
+  const ModelFrame& solving() const { return window_.entries().back().frame; }
+  // The prediction for the frame in flight is back; true when the next pending frame entered
+  // the window and must be submitted.
+  bool Complete(const PosePrediction& prediction);
+  // The solve failed (an exception in the worker): the frame is given up; same return.
+  bool Abandon();
+  // The batcher refused the frame in flight (queue full): it stays unsolved and the next
+  // ingest starts the following frame.
+  void CancelInFlight() { in_flight_ = false; }
+
+  const XrCalibration& calibration() const { return calibration_; }
+  bool calibrated() const { return calibrated_; }
+  AntiReplayWindow& anti_replay() { return anti_replay_; }
+  bool in_flight() const { return in_flight_; }
+  uint64_t restarts() const { return window_.restarts(); }
+
+ private:
+  void Calibrate();
+  size_t Accept(TrackerSample model_sample, uint64_t received_ns);  // returns frames lost
+  bool StartNext();
+
+  LiveSessionOptions options_;
+  RateLimiter rate_limiter_;
+  XrCalibration calibration_;
+  bool calibrated_ = false;
+  std::vector<std::pair<TrackerSample, uint64_t>> calibration_buffer_;  // raw, until calibrated
+  std::optional<TrackerSample> last_accepted_;  // raw (OpenXR), for validation
+  TrackerHistory history_;
+  ModelClock clock_;
+  ModelWindow window_;
+  std::deque<ModelFrame> pending_;
+  bool in_flight_ = false;
+  int consecutive_leaps_ = 0;
+  AntiReplayWindow anti_replay_;
+};
+
+}  // namespace fisherposer::server

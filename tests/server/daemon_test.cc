@@ -1,0 +1,397 @@
+// Integration tests of the real daemon: gRPC, UDP and HTTP on 127.0.0.1 port 0, driven with
+// the client library. Every wait is bounded (polling with a deadline).
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <boost/asio.hpp>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include "client/lib/replay_source.h"
+#include "client/lib/tracking_client.h"
+#include "client/lib/udp_tracker_sender.h"
+#include "model/checkpoint.h"
+#include "model/streaming_evaluation.h"
+#include "model/tracker_synthesis.h"
+#include "server/edge/proto_conversion.h"
+#include "server/tracking_core.h"
+#include "tests/support/test_daemon.h"
+
+namespace fisherposer {
+namespace {
+
+using client::SessionTicket;
+using client::TrackingClient;
+using testing::StartTestDaemon;
+using testing::TestDaemonConfig;
+
+template <typename Pred>
+bool WaitFor(Pred pred, int timeout_ms = 10000) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return pred();
+}
+
+client::ReplayClip WalkClip(int frames, double phase = 0.0) {
+  const auto walk = ProceduralWalk(frames, 60.0, phase);
+  return client::MakeReplayClip("walk", SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {});
+}
+
+v1::TrackerFrame Frame(const client::ReplayClip& clip, size_t k, const std::string& id, uint64_t t0 = 1'000'000'000) {
+  auto s = clip.samples[k];
+  s.sample_time_ns += t0;
+  v1::TrackerFrame f;
+  server::ToProto(s, id, &f);
+  return f;
+}
+
+client::ClientOptions Local(const server::Daemon& d) {
+  client::ClientOptions o;
+  o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
+  return o;
+}
+
+struct Collector {
+  std::mutex mu;
+  std::vector<v1::PoseFrame> frames;
+  std::atomic<size_t> count{0};
+  client::PoseCallback callback() {
+    return [this](const v1::PoseFrame& f) {
+      std::lock_guard<std::mutex> lock(mu);
+      frames.push_back(f);
+      ++count;
+    };
+  }
+};
+
+uint64_t Drops(server::Daemon& d, const std::string& reason) {
+  return d.metrics().CounterValue("fisherposer_frames_dropped_total", "reason=\"" + reason + "\"");
+}
+
+TEST(Daemon, LifecycleOpenStreamResumeClose) {
+  auto d = StartTestDaemon(TestDaemonConfig());
+  TrackingClient c(Local(*d));
+  EXPECT_EQ(c.Health(), "SERVING");
+  v1::ServerInfo info;
+  ASSERT_TRUE(c.Info(&info).ok());
+  EXPECT_EQ(info.window(), 12);
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("room-a", 1.75f, &t).ok());
+  EXPECT_EQ(t.id.size(), 16u);
+  EXPECT_EQ(t.udp_port, static_cast<uint32_t>(d->udp_port()));
+
+  const auto clip = WalkClip(90);
+  Collector got;
+  auto stream = c.Stream(got.callback());
+  for (size_t k = 0; k < 60; ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
+  ASSERT_TRUE(WaitFor([&] { return got.count >= 60; }));
+  // The connection drops; the session survives and is resumed with its secret.
+  stream->Cancel();
+  stream->Finish();
+  SessionTicket wrong = t, resumed;
+  wrong.secret[0] ^= 1;
+  EXPECT_EQ(c.Resume(wrong, &resumed).error_code(), grpc::StatusCode::NOT_FOUND);
+  ASSERT_TRUE(c.Resume(t, &resumed).ok());
+  auto stream2 = c.Stream(got.callback());
+  for (size_t k = 60; k < 90; ++k) ASSERT_TRUE(stream2->Send(Frame(clip, k, t.id)));
+  ASSERT_TRUE(WaitFor([&] { return got.count >= 90; }));
+  stream2->CloseSending();
+  EXPECT_TRUE(stream2->Finish().ok());
+  {
+    std::lock_guard<std::mutex> lock(got.mu);
+    for (size_t i = 0; i < got.frames.size(); ++i) {
+      EXPECT_EQ(got.frames[i].model_frame(), i);  // one pose per 60 Hz frame, in order, none lost
+      EXPECT_EQ(got.frames[i].local_rotations_size(), 22);
+      EXPECT_EQ(got.frames[i].confidence_size(), 22);
+      EXPECT_LE(got.frames[i].times().received_ns(), got.frames[i].times().published_ns());
+    }
+  }
+  EXPECT_TRUE(c.Close(t.id).ok());
+  EXPECT_EQ(c.Close(t.id).error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(d->core().released(), 1u);
+}
+
+TEST(Daemon, StreamedPosesEqualEvalStreaming) {
+  auto cfg = TestDaemonConfig();
+  auto d = StartTestDaemon(cfg);
+  const auto walk = ProceduralWalk(50, 60.0, 0.4);
+  const auto trackers = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
+  auto net = LoadCheckpoint(cfg.model_path).network;
+  net->eval();
+  const auto reference = StreamSequences(net, {trackers})[0];
+
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("", static_cast<float>(1.535 / 0.90), &t).ok());  // user height -> scale 1
+  const auto clip = client::MakeReplayClip("walk", trackers, {});
+  Collector got;
+  auto stream = c.Stream(got.callback());
+  for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
+  ASSERT_TRUE(WaitFor([&] { return got.count >= 50; }));
+  stream->CloseSending();
+  stream->Finish();
+  const Eigen::Matrix3f xr_from_model = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()).toRotationMatrix();
+  std::lock_guard<std::mutex> lock(got.mu);
+  for (int64_t f = 0; f < 50; ++f) {
+    const auto& pose = got.frames[f];
+    ASSERT_EQ(pose.model_frame(), static_cast<uint64_t>(f));
+    for (int j = 0; j < 22; ++j) {
+      const auto& q = pose.local_rotations(j);
+      Eigen::Matrix3f R = Eigen::Quaternionf(q.w(), q.x(), q.y(), q.z()).toRotationMatrix();
+      if (j == 0) R = xr_from_model.transpose() * R;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+          ASSERT_NEAR(R(a, b), reference.world_rotations[f][j][a][b].item<float>(), 2e-3) << "frame " << f << " joint " << j;
+      const auto& p = pose.joint_positions(j);
+      const Eigen::Vector3f model_p = xr_from_model.transpose() * Eigen::Vector3f(p.x(), p.y(), p.z());
+      for (int a = 0; a < 3; ++a) ASSERT_NEAR(model_p[a], reference.positions[f][j][a].item<float>(), 2e-3);
+    }
+  }
+}
+
+TEST(Daemon, UdpPathAuthenticatesAndCountsGarbage) {
+  auto d = StartTestDaemon(TestDaemonConfig());
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("udp", 0, &t).ok());  // height estimated from the standing head
+  Collector got;
+  auto sub = c.Subscribe({t.id}, "", got.callback());
+  ASSERT_TRUE(WaitFor([&] { return d->core().hub().size() == 1; }));
+  client::UdpTrackerSender udp("127.0.0.1", static_cast<uint16_t>(t.udp_port), t);
+  const auto clip = WalkClip(60);
+  for (size_t k = 0; k < 60; ++k) {
+    ASSERT_TRUE(udp.Send(Frame(clip, k, t.id)));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  // Calibration takes the first 15 samples; then every 60 Hz frame comes out.
+  ASSERT_TRUE(WaitFor([&] { return got.count >= 59; })) << got.count;
+  const std::string good = udp.Encode(Frame(clip, 59, t.id));
+  udp.SendRaw(good);  // a replay
+  std::string forged = udp.Encode(Frame(clip, 59, t.id));
+  forged[40] ^= 0x5a;
+  udp.SendRaw(forged);
+  udp.SendRaw("garbage");
+  std::string unknown = good;
+  unknown[4] = 'x';
+  udp.SendRaw(unknown);
+  ASSERT_TRUE(WaitFor([&] {
+    return Drops(*d, "udp_replay") == 1 && Drops(*d, "udp_bad_mac") == 1 && Drops(*d, "udp_too_short") == 1 &&
+           Drops(*d, "udp_unknown_session") == 1;
+  }));
+  sub->Cancel();
+  sub->Wait();
+}
+
+TEST(Daemon, BearerTokensGuardSessionsAndSubscriptions) {
+  auto cfg = TestDaemonConfig();
+  cfg.auth_tokens = {"s3cret"};
+  auto d = StartTestDaemon(cfg);
+  SessionTicket t;
+  TrackingClient none(Local(*d));
+  EXPECT_EQ(none.Open("", 0, &t).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  auto o = Local(*d);
+  o.token = "wrong";
+  TrackingClient wrong(o);
+  EXPECT_EQ(wrong.Open("", 0, &t).error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  auto sub = none.Subscribe({}, "room", nullptr);
+  EXPECT_EQ(sub->Wait().error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  o.token = "s3cret";
+  TrackingClient right(o);
+  EXPECT_TRUE(right.Open("", 0, &t).ok());
+}
+
+TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
+  auto d = StartTestDaemon(TestDaemonConfig());
+  TrackingClient c(Local(*d));
+  SessionTicket bad, good;
+  ASSERT_TRUE(c.Open("", 1.7f, &bad).ok());
+  ASSERT_TRUE(c.Open("", 1.7f, &good).ok());
+  const auto clip = WalkClip(120, 0.3);
+  Collector good_poses, bad_poses;
+  auto good_stream = c.Stream(good_poses.callback());
+  auto bad_stream = c.Stream(bad_poses.callback());
+  ASSERT_TRUE(bad_stream->Send(Frame(clip, 0, bad.id)));
+  ASSERT_TRUE(bad_stream->Send(Frame(clip, 1, bad.id)));
+  auto nan = Frame(clip, 2, bad.id);
+  nan.mutable_head()->mutable_pose()->mutable_position()->set_x(std::nanf(""));
+  auto zero_q = Frame(clip, 2, bad.id);
+  zero_q.mutable_left_hand()->mutable_pose()->mutable_orientation()->set_w(0);
+  zero_q.mutable_left_hand()->mutable_pose()->mutable_orientation()->set_x(0);
+  zero_q.mutable_left_hand()->mutable_pose()->mutable_orientation()->set_y(0);
+  zero_q.mutable_left_hand()->mutable_pose()->mutable_orientation()->set_z(0);
+  auto far = Frame(clip, 2, bad.id);
+  far.mutable_right_hand()->mutable_pose()->mutable_position()->set_y(1e6f);
+  auto backwards = Frame(clip, 2, bad.id);
+  backwards.set_sample_time_ns(5);
+  auto duplicate = Frame(clip, 1, bad.id);
+  duplicate.set_sample_time_ns(Frame(clip, 2, bad.id).sample_time_ns());
+  auto leap = Frame(clip, 2, bad.id);
+  leap.set_sample_time_ns(leap.sample_time_ns() + 3'600'000'000'000ull);
+  for (const auto& f : {nan, zero_q, far, backwards, duplicate, leap}) ASSERT_TRUE(bad_stream->Send(f));
+  for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(good_stream->Send(Frame(clip, k, good.id)));
+  ASSERT_TRUE(WaitFor([&] {
+    return Drops(*d, "not_finite") == 1 && Drops(*d, "bad_quaternion") == 1 && Drops(*d, "position_out_of_range") == 1 &&
+           Drops(*d, "time_backwards") == 1 && Drops(*d, "duplicate_sequence") == 1 && Drops(*d, "time_leap") == 1;
+  }));
+  ASSERT_TRUE(WaitFor([&] { return good_poses.count >= clip.samples.size(); }));
+  // The bad session itself goes on after its rejected samples.
+  for (size_t k = 2; k < 30; ++k) ASSERT_TRUE(bad_stream->Send(Frame(clip, k, bad.id)));
+  ASSERT_TRUE(WaitFor([&] { return bad_poses.count >= 30; }));
+  // Another session's id on this stream, an unknown session, an oversized message.
+  ASSERT_TRUE(bad_stream->Send(Frame(clip, 40, good.id)));
+  EXPECT_EQ(bad_stream->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  auto unknown = c.Stream(nullptr);
+  unknown->Send(Frame(clip, 0, "0123456789abcdef"));
+  EXPECT_EQ(unknown->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+  auto huge_stream = c.Stream(nullptr);
+  auto huge = Frame(clip, 50, good.id);
+  huge.set_session_id(std::string(200 * 1024, 'x'));
+  huge_stream->Send(huge);
+  EXPECT_EQ(huge_stream->Finish().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  good_stream->CloseSending();
+  EXPECT_TRUE(good_stream->Finish().ok());
+  std::lock_guard<std::mutex> lock(good_poses.mu);
+  for (size_t i = 0; i < good_poses.frames.size(); ++i) EXPECT_EQ(good_poses.frames[i].model_frame(), i);
+}
+
+TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
+  auto cfg = TestDaemonConfig();
+  cfg.subscribers_queue = 4;
+  auto d = StartTestDaemon(cfg);
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("lobby", 1.7f, &t).ok());
+  std::atomic<size_t> slow_count{0};
+  auto slow = c.Subscribe({}, "lobby", [&](const v1::PoseFrame&) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));
+    ++slow_count;
+  });
+  Collector fast;
+  auto fast_sub = c.Subscribe({}, "lobby", fast.callback());
+  ASSERT_TRUE(WaitFor([&] { return d->core().hub().size() == 2; }));
+  const auto clip = WalkClip(200);
+  Collector own;
+  auto stream = c.Stream(own.callback());
+  for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
+  ASSERT_TRUE(WaitFor([&] { return own.count >= 200 && fast.count >= 200; }, 20000)) << own.count << " " << fast.count;
+  EXPECT_GT(d->metrics().CounterValue("fisherposer_subscriber_frames_dropped_total"), 0u);
+  EXPECT_LT(slow_count.load(), 200u);
+  stream->CloseSending();
+  stream->Finish();
+  slow->Cancel();
+  fast_sub->Cancel();
+}
+
+TEST(Daemon, ShutdownMidStreamEndsStreamsWithUnavailable) {
+  auto d = StartTestDaemon(TestDaemonConfig());
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
+  Collector got;
+  auto stream = c.Stream(got.callback());
+  const auto clip = WalkClip(60);
+  for (size_t k = 0; k < 30; ++k) stream->Send(Frame(clip, k, t.id));
+  ASSERT_TRUE(WaitFor([&] { return got.count >= 10; }));
+  std::thread stopper([&] { d->Shutdown(); });
+  for (size_t k = 30; k < 60; ++k) stream->Send(Frame(clip, k, t.id));
+  stopper.join();
+  const auto status = stream->Finish();
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
+  EXPECT_FALSE(d->serving());
+}
+
+TEST(Daemon, IdleSessionsAreReapedAndReleasedOnceUnderRaces) {
+  auto cfg = TestDaemonConfig();
+  cfg.sessions_idle_timeout_s = 0.2;
+  auto d = StartTestDaemon(cfg);
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("", 0, &t).ok());
+  ASSERT_TRUE(WaitFor([&] { return d->core().session_count() == 0; }));  // the reaper thread
+  EXPECT_EQ(c.Close(t.id).error_code(), grpc::StatusCode::NOT_FOUND);
+  // Client closes racing the reaper: every session is released exactly once.
+  auto& core = d->core();
+  const uint64_t released0 = core.released();
+  std::vector<std::string> ids;
+  for (int k = 0; k < 200; ++k) ids.push_back(core.Open("", 0)->info.id);
+  std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  std::thread closer([&] {
+    for (const auto& id : ids) core.Close(id);
+  });
+  std::thread reaper([&] {
+    for (int k = 0; k < 50; ++k) core.ReapIdle();
+  });
+  closer.join();
+  reaper.join();
+  core.ReapIdle();
+  EXPECT_EQ(core.released() - released0, 200u);
+}
+
+std::string HttpGet(int port, const std::string& target) {
+  namespace asio = boost::asio;
+  asio::io_context io;
+  asio::ip::tcp::socket s(io);
+  s.connect({asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
+  const std::string req = "GET " + target + " HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n";
+  asio::write(s, asio::buffer(req));
+  std::string out;
+  boost::system::error_code ec;
+  char buf[4096];
+  for (;;) {
+    const size_t n = s.read_some(asio::buffer(buf), ec);
+    out.append(buf, n);
+    if (ec) break;
+  }
+  return out;
+}
+
+TEST(Daemon, MetricsAndHealthOverHttp) {
+  auto d = StartTestDaemon(TestDaemonConfig());
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("", 0, &t).ok());
+  const auto health = HttpGet(d->metrics_port(), "/healthz");
+  EXPECT_NE(health.find("200 OK"), std::string::npos) << health;
+  const auto metrics = HttpGet(d->metrics_port(), "/metrics");
+  EXPECT_NE(metrics.find("fisherposer_sessions 1"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("# TYPE fisherposer_inference_seconds histogram"), std::string::npos);
+  EXPECT_NE(metrics.find("fisherposer_sessions_opened_total 1"), std::string::npos);
+  EXPECT_NE(HttpGet(d->metrics_port(), "/nope").find("404"), std::string::npos);
+}
+
+std::string Certs(const std::string& name) { return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/certs/" + name; }
+
+TEST(Daemon, TlsAndMutualTls) {
+  auto cfg = TestDaemonConfig();
+  cfg.tls_cert = Certs("server.pem");
+  cfg.tls_key = Certs("server.key");
+  auto d = StartTestDaemon(cfg);
+  SessionTicket t;
+  auto o = Local(*d);
+  TrackingClient plain(o);
+  EXPECT_FALSE(plain.Open("", 0, &t).ok());
+  o.ca_file = Certs("ca.pem");
+  TrackingClient tls(o);
+  EXPECT_TRUE(tls.Open("", 0, &t).ok());
+  d->Shutdown();
+
+  cfg.tls_client_ca = Certs("ca.pem");
+  auto m = StartTestDaemon(cfg);
+  auto mo = Local(*m);
+  mo.ca_file = Certs("ca.pem");
+  TrackingClient no_cert(mo);
+  EXPECT_FALSE(no_cert.Open("", 0, &t).ok());
+  mo.cert_file = Certs("client.pem");
+  mo.key_file = Certs("client.key");
+  TrackingClient with_cert(mo);
+  EXPECT_TRUE(with_cert.Open("", 0, &t).ok());
+}
+
+}  // namespace
+}  // namespace fisherposer

@@ -1,0 +1,50 @@
+// An in-process daemon for integration tests: a small random model written to a temporary
+// checkpoint, every listener on 127.0.0.1 port 0, quiet logs. Tests adjust the config first.
+#pragma once
+
+#include <torch/torch.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "model/checkpoint.h"
+#include "server/daemon.h"
+#include "tests/support/small_model_config.h"
+
+namespace fisherposer::testing {
+
+inline std::string WriteSmallCheckpoint(const std::string& name, uint64_t seed = 5) {
+  const auto dir = std::filesystem::temp_directory_path() / ("fisherposer-test-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / name).string();
+  if (!std::filesystem::exists(path)) {
+    torch::manual_seed(seed);
+    FisherPoserNetwork net(SmallModelConfig());
+    SaveCheckpoint(path, net);
+  }
+  return path;
+}
+
+inline server::DaemonConfig TestDaemonConfig() {
+  server::DaemonConfig c;
+  c.grpc_listen = "127.0.0.1:0";
+  c.udp_listen = "127.0.0.1";
+  c.udp_port = 0;
+  c.metrics_listen = "127.0.0.1";
+  c.metrics_port = 0;
+  c.model_path = WriteSmallCheckpoint("small.fpck");
+  c.model_threads = 1;
+  c.batch_max_queue_delay_us = 500;
+  c.log_level = "warn";
+  return c;
+}
+
+inline std::unique_ptr<server::Daemon> StartTestDaemon(const server::DaemonConfig& c) {
+  auto d = std::make_unique<server::Daemon>(c, "");
+  d->Start();
+  return d;
+}
+
+}  // namespace fisherposer::testing
