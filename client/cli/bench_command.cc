@@ -52,7 +52,7 @@ int RunBench(int argc, char** argv) {
   std::string sessions_list, model;
   bool search = false;
   double seconds = 8, p99_limit = 20;
-  int max_sessions = 64, workers = 1, delay_us = 2000;
+  int max_sessions = 64, workers = 1, delay_us = 1000;
   po::options_description opts("fisherposer bench [options]");
   opts.add_options()("help,h", "show this help")(
       "sessions", po::value(&sessions_list)->default_value("1,8,32"), "comma-separated session counts to run")(
@@ -62,7 +62,7 @@ int RunBench(int argc, char** argv) {
       "max-sessions", po::value(&max_sessions)->default_value(64), "upper bound of the search")(
       "model", po::value(&model)->default_value(""), "in-process daemon: checkpoint (default: shipped)")(
       "workers", po::value(&workers)->default_value(1), "in-process daemon: inference workers")(
-      "max-queue-delay-us", po::value(&delay_us)->default_value(2000), "in-process daemon: batcher delay")(
+      "max-queue-delay-us", po::value(&delay_us)->default_value(1000), "in-process daemon: batcher delay")(
       "external", po::bool_switch(), "use --target instead of an in-process daemon");
   AddConnectionOptions(opts, &conn);
   po::variables_map vm;
@@ -109,6 +109,7 @@ int RunBench(int argc, char** argv) {
     o.realtime = true;
     o.room = "bench";
     o.drain_s = 0.5;
+    o.user_height_m = 1.7f;  // no height estimation: its buffered start would skew the tails
     const uint64_t drops0 = ServerDrops(daemon.get());
     const double cpu0 = CpuSeconds();
     const auto st = client::RunReplay(client, clips, o);

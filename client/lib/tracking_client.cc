@@ -23,6 +23,7 @@ std::string ReadFile(const std::string& path) {
 std::shared_ptr<grpc::Channel> MakeChannel(const ClientOptions& o) {
   grpc::ChannelArguments args;
   if (!o.tls_server_name.empty()) args.SetSslTargetNameOverride(o.tls_server_name);
+  for (const auto& [name, value] : o.channel_args) args.SetInt(name, value);
   if (o.ca_file.empty()) return grpc::CreateCustomChannel(o.target, grpc::InsecureChannelCredentials(), args);
   grpc::SslCredentialsOptions ssl;
   ssl.pem_root_certs = ReadFile(o.ca_file);

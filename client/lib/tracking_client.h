@@ -25,6 +25,8 @@ struct ClientOptions {
   // TLS: ca_file set -> TLS with that root; cert_file + key_file -> mutual TLS.
   std::string ca_file, cert_file, key_file;
   std::string tls_server_name;  // override the name checked in the server certificate
+  // Extra integer channel arguments (e.g. GRPC_ARG_HTTP2_BDP_PROBE), for tuning and tests.
+  std::vector<std::pair<std::string, int>> channel_args;
 };
 
 struct SessionTicket {

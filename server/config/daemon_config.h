@@ -36,7 +36,7 @@ struct DaemonConfig {
   int64_t model_workers = 1;
   int64_t model_threads = 0;
   int64_t batch_max = 32;
-  int64_t batch_max_queue_delay_us = 2000;
+  int64_t batch_max_queue_delay_us = 1000;
   int64_t batch_max_queue = 1024;
   int64_t sessions_max = 256;
   double sessions_idle_timeout_s = 30;

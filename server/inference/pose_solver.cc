@@ -8,17 +8,6 @@
 #include "model/tracker_features.h"
 
 namespace fisherposer::server {
-namespace {
-
-torch::Tensor ToTensor(const Eigen::Matrix3f& m) {
-  auto t = torch::empty({3, 3});
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) t[a][b] = m(a, b);
-  return t;
-}
-
-}  // namespace
-
 PoseSolver::PoseSolver(FisherPoserNetwork network, torch::Device device)
     : network_(std::move(network)), device_(device) {
   network_->to(device_);
@@ -32,35 +21,61 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindo
   auto x = torch::zeros({B, W, kTrackerFeatureDim}), p = torch::zeros({B, W, kPoseHistoryDim});
   auto lengths = torch::empty({B}, torch::kLong);
   std::vector<uint64_t> newest(B);
+  const auto initial = InitialPoseHistory({}, torch::kFloat32);
+  // Inputs are gathered into flat row-major buffers and handed to LibTorch in one piece:
+  // per-element tensor writes cost microseconds each, thousands per session.
+  std::vector<float> pos_buf, rot_buf, prev_buf;
   for (int64_t b = 0; b < B; ++b) {
     const auto& entries = windows[b]->entries();
     if (entries.empty()) throw std::invalid_argument("PoseSolver: empty session window");
     const int64_t n = static_cast<int64_t>(entries.size());
     const int64_t L = std::min<int64_t>(n, W), first = n - L;
-    // Raw trackers of the window's frames (and the one before, when there is one).
-    auto pos = torch::empty({n, 3, 3}), rot = torch::empty({n, 3, 3, 3});
+    pos_buf.assign(n * 9, 0.0f);
+    rot_buf.assign(n * 27, 0.0f);
     for (int64_t i = 0; i < n; ++i) {
       for (int d = 0; d < 3; ++d) {
-        for (int k = 0; k < 3; ++k) pos[i][d][k] = entries[i].frame.position[d][k];
-        rot[i][d] = ToTensor(entries[i].frame.rotation[d]);
+        for (int k = 0; k < 3; ++k) pos_buf[(i * 3 + d) * 3 + k] = entries[i].frame.position[d][k];
+        const Eigen::Matrix3f& R = entries[i].frame.rotation[d];
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) rot_buf[((i * 3 + d) * 3 + r) * 3 + c] = R(r, c);
       }
     }
+    const auto pos = torch::from_blob(pos_buf.data(), {n, 3, 3}).clone();
+    const auto rot = torch::from_blob(rot_buf.data(), {n, 3, 3, 3}).clone();
     const auto window_pos = pos.narrow(0, first, L), window_rot = rot.narrow(0, first, L);
     const auto f = first > 0 ? ComputeTrackerFeatures(window_pos, window_rot, pos[first - 1])
                              : ComputeTrackerFeatures(window_pos, window_rot);
     x[b].narrow(0, 0, L).copy_(f.x);
     const auto yaw_all = HeadingYaw(rot.select(1, 0));  // [n]
+
+    // p_t from the prediction of frame t-1 (the rest pose where there is none).
+    prev_buf.assign(L * kBodyJoints * 9, 0.0f);
+    std::vector<int64_t> has_prev;
     for (int64_t i = 0; i < L; ++i) {
       const int64_t e = first + i;
       const auto& prev = e > 0 ? entries[e - 1].prediction : std::nullopt;
-      if (prev) {
-        std::vector<torch::Tensor> joints;
-        for (const auto& m : prev->model_rotations) joints.push_back(ToTensor(m));
-        p[b][i].copy_(PoseHistoryFromPrevious(torch::stack(joints), yaw_all[e - 1], yaw_all[e]));
-      } else {
-        p[b][i].copy_(InitialPoseHistory({}, torch::kFloat32));
+      if (!prev) {
+        for (int j = 0; j < kBodyJoints; ++j)
+          for (int d = 0; d < 3; ++d) prev_buf[(i * kBodyJoints + j) * 9 + d * 4] = 1.0f;
+        continue;
+      }
+      has_prev.push_back(i);
+      for (int j = 0; j < kBodyJoints; ++j) {
+        const Eigen::Matrix3f& R = prev->model_rotations[j];
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) prev_buf[(i * kBodyJoints + j) * 9 + r * 3 + c] = R(r, c);
       }
     }
+    auto history = initial.unsqueeze(0).repeat({L, 1});
+    if (!has_prev.empty()) {
+      const auto rows = torch::tensor(has_prev, torch::kLong);
+      const auto prev_rot = torch::from_blob(prev_buf.data(), {L, kBodyJoints, 3, 3}).index_select(0, rows);
+      const auto e_rows = rows + first;
+      history.index_copy_(0, rows,
+                          PoseHistoryFromPrevious(prev_rot, yaw_all.index_select(0, e_rows - 1),
+                                                  yaw_all.index_select(0, e_rows)));
+    }
+    p[b].narrow(0, 0, L).copy_(history);
     lengths[b] = L;
     newest[b] = entries.back().frame.index;
   }

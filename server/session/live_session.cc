@@ -52,12 +52,12 @@ LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t rec
     Calibrate();
     for (auto& [s, t] : calibration_buffer_) {
       ConvertXrSampleToModel(s, calibration_);
-      r.frames_lost += Accept(s, t);
+      r.frames_lost += Accept(s, t, /*bounded=*/false);  // the buffered start is not overload
     }
     calibration_buffer_.clear();
   } else {
     ConvertXrSampleToModel(sample, calibration_);
-    r.frames_lost += Accept(sample, received_ns);
+    r.frames_lost += Accept(sample, received_ns, /*bounded=*/true);
   }
   r.submit = StartNext();
   return r;
@@ -75,7 +75,7 @@ void LiveSession::Calibrate() {
   calibrated_ = true;
 }
 
-size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns) {
+size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns, bool bounded) {
   if (history_.Add(model_sample) != TrackerHistory::AddResult::kAdded) return 0;
   size_t lost = 0;
   for (const auto& due : clock_.DueFrames(history_)) {
@@ -88,7 +88,7 @@ size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns) {
       f.rotation[d] = due.trackers.devices[d].orientation.toRotationMatrix().cast<float>();
     }
     pending_.push_back(f);
-    if (pending_.size() > options_.max_pending_frames) {
+    if (bounded && pending_.size() > options_.max_pending_frames) {
       pending_.pop_front();
       ++lost;
     }

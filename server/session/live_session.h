@@ -70,7 +70,8 @@ class LiveSession {
 
  private:
   void Calibrate();
-  size_t Accept(TrackerSample model_sample, uint64_t received_ns);  // returns frames lost
+  // Returns the frames lost; `bounded`: drop the oldest pending frames beyond the limit.
+  size_t Accept(TrackerSample model_sample, uint64_t received_ns, bool bounded);
   bool StartNext();
 
   LiveSessionOptions options_;

@@ -268,20 +268,30 @@ TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
   SessionTicket t;
   ASSERT_TRUE(c.Open("lobby", 1.7f, &t).ok());
   std::atomic<size_t> slow_count{0};
-  auto slow = c.Subscribe({}, "lobby", [&](const v1::PoseFrame&) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  // The slow reader on its own connection with a small HTTP/2 window (no BDP growth), so its
+  // backlog piles up in the daemon's queue rather than in socket buffers.
+  auto slow_options = Local(*d);
+  slow_options.channel_args = {{GRPC_ARG_HTTP2_BDP_PROBE, 0}, {GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8192}};
+  TrackingClient slow_client(slow_options);
+  auto slow = slow_client.Subscribe({}, "lobby", [&](const v1::PoseFrame&) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(25));
     ++slow_count;
   });
   Collector fast;
   auto fast_sub = c.Subscribe({}, "lobby", fast.callback());
   ASSERT_TRUE(WaitFor([&] { return d->core().hub().size() == 2; }));
-  const auto clip = WalkClip(200);
+  // More frames than HTTP/2 flow control lets the slow reader's connection buffer.
+  const auto clip = WalkClip(600);
   Collector own;
   auto stream = c.Stream(own.callback());
   for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
-  ASSERT_TRUE(WaitFor([&] { return own.count >= 200 && fast.count >= 200; }, 20000)) << own.count << " " << fast.count;
+  ASSERT_TRUE(WaitFor([&] { return own.count >= 600 && fast.count >= 600; }, 30000)) << own.count << " " << fast.count;
   EXPECT_GT(d->metrics().CounterValue("fisherposer_subscriber_frames_dropped_total"), 0u);
-  EXPECT_LT(slow_count.load(), 200u);
+  EXPECT_LT(slow_count.load(), 600u);
+  {
+    std::lock_guard<std::mutex> lock(fast.mu);
+    for (size_t i = 0; i < fast.frames.size(); ++i) ASSERT_EQ(fast.frames[i].model_frame(), i);
+  }
   stream->CloseSending();
   stream->Finish();
   slow->Cancel();

@@ -38,6 +38,10 @@ inline server::DaemonConfig TestDaemonConfig() {
   c.model_threads = 1;
   c.batch_max_queue_delay_us = 500;
   c.log_level = "warn";
+  // Tests send as fast as the sockets go: no rate limit, and every frame waits its turn
+  // instead of being dropped as overload (live clients send at 60-120 Hz).
+  c.sessions_rate_limit_hz = 0;
+  c.sessions_max_pending_frames = 100000;
   return c;
 }
 
