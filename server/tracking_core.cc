@@ -18,6 +18,8 @@ TrackingCore::TrackingCore(const TrackingCoreOptions& options,
       samples_accepted_(metrics.GetCounter("fisherposer_samples_accepted_total", "Tracker samples accepted")),
       poses_out_(metrics.GetCounter("fisherposer_poses_published_total", "Pose frames solved and published")),
       deliveries_(metrics.GetCounter("fisherposer_pose_deliveries_total", "Pose frames handed to subscribers")),
+      skipped_(metrics.GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
+                                  "reason=\"overload\"")),
       latency_(metrics.GetHistogram("fisherposer_pipeline_latency_seconds", "Sample received to pose published",
                                     MetricsRegistry::LatencyBuckets())) {
   metrics.AddGauge("fisherposer_sessions", "Open sessions", [this] { return static_cast<double>(sessions_.size()); });
@@ -81,11 +83,14 @@ std::string_view TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample 
     return "shutting_down";
   }
   LiveSession::IngestResult r;
+  uint64_t skipped;
   {
     std::lock_guard<std::mutex> lock(h->mu);
     r = h->state->Ingest(std::move(sample), received_ns);
+    skipped = h->state->TakeSkipped();
   }
-  if (r.frames_lost > 0) metrics_.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"overload\"").Inc(r.frames_lost);
+  CountSkipped(skipped);
+  if (r.frames_lost > 0) metrics_.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"stalled\"").Inc(r.frames_lost);
   if (!r.drop_reason.empty()) {
     CountDrop(r.drop_reason);
     return r.drop_reason;
@@ -103,6 +108,10 @@ void TrackingCore::CountDrop(std::string_view reason) {
       .GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
                   "reason=\"" + std::string(reason) + "\"")
       .Inc();
+}
+
+void TrackingCore::CountSkipped(uint64_t n) {
+  if (n > 0) skipped_.Inc(n);
 }
 
 void TrackingCore::Publish(const SharedPoseResult& pose) {

@@ -63,6 +63,7 @@ class TrackingCore {
  private:
   void Release(const LiveSessionHandle& h, const char* why);
   void Publish(const SharedPoseResult& pose);
+  void CountSkipped(uint64_t n);
 
   TrackingCoreOptions options_;
   const Clock& clock_;
@@ -71,7 +72,7 @@ class TrackingCore {
   PoseHub hub_;
   WorkerPool workers_;
   std::atomic<bool> stopped_{false};
-  Counter &opened_, &released_, &samples_in_, &samples_accepted_, &poses_out_, &deliveries_;
+  Counter &opened_, &released_, &samples_in_, &samples_accepted_, &poses_out_, &deliveries_, &skipped_;
   Histogram& latency_;
 };
 

@@ -94,7 +94,7 @@ const std::vector<Option>& Options() {
       FP_NUM("sessions.idle_timeout_s", sessions_idle_timeout_s, "a session with no traffic for this long is reaped"),
       FP_NUM("sessions.rate_limit_hz", sessions_rate_limit_hz, "tracker samples per second per session (token bucket; 0: unlimited)"),
       FP_NUM("sessions.rate_burst", sessions_rate_burst, "token bucket size"),
-      FP_INT("sessions.max_pending_frames", sessions_max_pending_frames, "model frames a session may have waiting; older ones are dropped under overload"),
+      FP_INT("sessions.max_pending_frames", sessions_max_pending_frames, "model frames a session may fall behind; under overload older ones are skipped (solved with the last pose as history)"),
       FP_INT("sessions.calibration_samples", sessions_calibration_samples, "standing samples whose median head height sets the scale when no user height is given"),
       FP_NUM("sessions.max_position_m", sessions_max_position_m, "tracker positions farther from the origin are rejected"),
       FP_NUM("sessions.max_time_leap_s", sessions_max_time_leap_s, "a sample this much newer than the last is rejected (30 in a row start a new timeline)"),

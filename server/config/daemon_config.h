@@ -42,7 +42,7 @@ struct DaemonConfig {
   double sessions_idle_timeout_s = 30;
   double sessions_rate_limit_hz = 300;
   double sessions_rate_burst = 60;
-  int64_t sessions_max_pending_frames = 8;
+  int64_t sessions_max_pending_frames = 2;
   int64_t sessions_calibration_samples = 15;
   double sessions_max_position_m = 100;
   double sessions_max_time_leap_s = 10;

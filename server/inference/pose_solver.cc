@@ -48,32 +48,30 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindo
     x[b].narrow(0, 0, L).copy_(f.x);
     const auto yaw_all = HeadingYaw(rot.select(1, 0));  // [n]
 
-    // p_t from the prediction of frame t-1 (the rest pose where there is none).
+    // p_t from the prediction of frame t-1, or, for a frame after skipped (unsolved) ones,
+    // from the last solved frame before it; the rest pose where there is none.
     prev_buf.assign(L * kBodyJoints * 9, 0.0f);
-    std::vector<int64_t> has_prev;
+    std::vector<int64_t> rows, source_rows;
     for (int64_t i = 0; i < L; ++i) {
-      const int64_t e = first + i;
-      const auto& prev = e > 0 ? entries[e - 1].prediction : std::nullopt;
-      if (!prev) {
-        for (int j = 0; j < kBodyJoints; ++j)
-          for (int d = 0; d < 3; ++d) prev_buf[(i * kBodyJoints + j) * 9 + d * 4] = 1.0f;
-        continue;
-      }
-      has_prev.push_back(i);
+      int64_t h = first + i - 1;
+      while (h >= 0 && !entries[h].prediction) --h;
+      if (h < 0) continue;
+      rows.push_back(i);
+      source_rows.push_back(h);
+      const auto& prev = *entries[h].prediction;
       for (int j = 0; j < kBodyJoints; ++j) {
-        const Eigen::Matrix3f& R = prev->model_rotations[j];
+        const Eigen::Matrix3f& R = prev.model_rotations[j];
         for (int r = 0; r < 3; ++r)
           for (int c = 0; c < 3; ++c) prev_buf[(i * kBodyJoints + j) * 9 + r * 3 + c] = R(r, c);
       }
     }
     auto history = initial.unsqueeze(0).repeat({L, 1});
-    if (!has_prev.empty()) {
-      const auto rows = torch::tensor(has_prev, torch::kLong);
-      const auto prev_rot = torch::from_blob(prev_buf.data(), {L, kBodyJoints, 3, 3}).index_select(0, rows);
-      const auto e_rows = rows + first;
-      history.index_copy_(0, rows,
-                          PoseHistoryFromPrevious(prev_rot, yaw_all.index_select(0, e_rows - 1),
-                                                  yaw_all.index_select(0, e_rows)));
+    if (!rows.empty()) {
+      const auto index = torch::tensor(rows, torch::kLong);
+      const auto prev_rot = torch::from_blob(prev_buf.data(), {L, kBodyJoints, 3, 3}).index_select(0, index);
+      history.index_copy_(0, index,
+                          PoseHistoryFromPrevious(prev_rot, yaw_all.index_select(0, torch::tensor(source_rows, torch::kLong)),
+                                                  yaw_all.index_select(0, index + first)));
     }
     p[b].narrow(0, 0, L).copy_(history);
     lengths[b] = L;

@@ -22,6 +22,7 @@ WorkerPool::WorkerPool(const WorkerPoolOptions& options, const std::function<Fis
       failures_(metrics.GetCounter("fisherposer_inference_failures_total", "Batches whose network step threw")),
       refused_(metrics.GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
                                   "reason=\"queue_full\"")),
+      skipped_(metrics.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"overload\"")),
       batch_size_(metrics.GetHistogram("fisherposer_batch_size", "Sessions per network step",
                                        {1, 2, 4, 8, 16, 32, 64, 128, 256})),
       queue_delay_(metrics.GetHistogram("fisherposer_queue_delay_seconds",
@@ -128,6 +129,7 @@ void WorkerPool::SolveBatch(size_t worker, std::vector<std::pair<std::string, Li
     {
       std::lock_guard<std::mutex> lock(h->mu);
       resubmit = result ? h->state->Complete(predictions[i]) : h->state->Abandon();
+      skipped_.Inc(h->state->TakeSkipped());
     }
     if (result) {
       result->published_ns = clock_.NowNs();

@@ -55,7 +55,7 @@ class WorkerPool {
   struct Replica;
   std::vector<std::unique_ptr<Replica>> replicas_;
   std::vector<std::thread> threads_;
-  Counter &batches_, &failures_, &refused_;
+  Counter &batches_, &failures_, &refused_, &skipped_;
   Histogram &batch_size_, &queue_delay_, &inference_time_;
 };
 

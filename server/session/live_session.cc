@@ -8,6 +8,8 @@ namespace {
 // headset resuming from sleep): the session's timeline starts afresh instead of refusing
 // every later sample.
 constexpr int kLeapsBeforeNewTimeline = 30;
+// Frames waiting while one solve is in flight, at most (10 s at 60 Hz).
+constexpr size_t kMaxPendingHardLimit = 600;
 }  // namespace
 
 LiveSession::LiveSession(const LiveSessionOptions& options, float user_height_m)
@@ -52,12 +54,12 @@ LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t rec
     Calibrate();
     for (auto& [s, t] : calibration_buffer_) {
       ConvertXrSampleToModel(s, calibration_);
-      r.frames_lost += Accept(s, t, /*bounded=*/false);  // the buffered start is not overload
+      r.frames_lost += Accept(s, t);
     }
     calibration_buffer_.clear();
   } else {
     ConvertXrSampleToModel(sample, calibration_);
-    r.frames_lost += Accept(sample, received_ns, /*bounded=*/true);
+    r.frames_lost += Accept(sample, received_ns);
   }
   r.submit = StartNext();
   return r;
@@ -75,7 +77,7 @@ void LiveSession::Calibrate() {
   calibrated_ = true;
 }
 
-size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns, bool bounded) {
+size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns) {
   if (history_.Add(model_sample) != TrackerHistory::AddResult::kAdded) return 0;
   size_t lost = 0;
   for (const auto& due : clock_.DueFrames(history_)) {
@@ -88,7 +90,7 @@ size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns, boo
       f.rotation[d] = due.trackers.devices[d].orientation.toRotationMatrix().cast<float>();
     }
     pending_.push_back(f);
-    if (bounded && pending_.size() > options_.max_pending_frames) {
+    if (pending_.size() > kMaxPendingHardLimit) {  // a stalled pipeline: the window restarts
       pending_.pop_front();
       ++lost;
     }
@@ -98,6 +100,14 @@ size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns, boo
 
 bool LiveSession::StartNext() {
   if (in_flight_ || pending_.empty()) return false;
+  // Behind by more than the allowance: the older frames enter the window unsolved (their
+  // trackers still count; their pose history is the last solved pose), so latency stays
+  // bounded and the window stays continuous.
+  while (pending_.size() > std::max<size_t>(1, options_.max_pending_frames)) {
+    window_.Push(pending_.front());
+    pending_.pop_front();
+    ++skipped_;
+  }
   window_.Push(pending_.front());
   pending_.pop_front();
   in_flight_ = true;

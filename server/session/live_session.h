@@ -7,14 +7,16 @@
 //
 // At most one solve per session is in flight: a due frame enters the window only once the
 // previous frame's prediction is back (so every frame sees its predecessor's pose as history,
-// exactly as offline streaming does); frames due meanwhile wait in a short pending queue and
-// an overloaded session loses its oldest pending frames (counted) instead of falling behind.
+// exactly as offline streaming does); frames due meanwhile wait in a pending queue. A session
+// more than max_pending_frames behind skips the older ones (they join the window unsolved,
+// counted) instead of falling further behind.
 #pragma once
 
 #include <cstdint>
 #include <deque>
 #include <optional>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "server/net/anti_replay_window.h"
@@ -33,7 +35,7 @@ struct LiveSessionOptions {
   ValidationLimits limits;
   double rate_limit_hz = 300.0;  // samples/s sustained (headsets send <= 120)
   double rate_burst = 60.0;
-  size_t max_pending_frames = 8;
+  size_t max_pending_frames = 2;  // frames behind before older ones are skipped
   int calibration_samples = 15;  // standing head samples averaged (median) for the height
 };
 
@@ -66,12 +68,13 @@ class LiveSession {
   bool calibrated() const { return calibrated_; }
   AntiReplayWindow& anti_replay() { return anti_replay_; }
   bool in_flight() const { return in_flight_; }
+  // Frames skipped under overload since the last call.
+  uint64_t TakeSkipped() { return std::exchange(skipped_, 0); }
   uint64_t restarts() const { return window_.restarts(); }
 
  private:
   void Calibrate();
-  // Returns the frames lost; `bounded`: drop the oldest pending frames beyond the limit.
-  size_t Accept(TrackerSample model_sample, uint64_t received_ns, bool bounded);
+  size_t Accept(TrackerSample model_sample, uint64_t received_ns);  // returns frames lost
   bool StartNext();
 
   LiveSessionOptions options_;
@@ -86,6 +89,7 @@ class LiveSession {
   std::deque<ModelFrame> pending_;
   bool in_flight_ = false;
   int consecutive_leaps_ = 0;
+  uint64_t skipped_ = 0;
   AntiReplayWindow anti_replay_;
 };
 
