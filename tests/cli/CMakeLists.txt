@@ -2,3 +2,12 @@ add_test(NAME cli_pipeline
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_pipeline_test.sh $<TARGET_FILE:fisherposer>
                  ${PROJECT_SOURCE_DIR}/tests/data)
 set_tests_properties(cli_pipeline PROPERTIES LABELS integration TIMEOUT 600)
+add_executable(write_small_checkpoint write_small_checkpoint.cc)
+target_link_libraries(write_small_checkpoint PRIVATE fisherposer_model)
+fisherposer_target_defaults(write_small_checkpoint)
+add_test(NAME live_demo_small_model_fixture COMMAND write_small_checkpoint ${CMAKE_BINARY_DIR}/tests/small-live.fpck)
+set_tests_properties(live_demo_small_model_fixture PROPERTIES FIXTURES_SETUP small_live_model LABELS integration)
+add_test(NAME live_demo
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_demo_test.sh $<TARGET_FILE:fisherposer>
+                 ${CMAKE_BINARY_DIR}/tests/small-live.fpck)
+set_tests_properties(live_demo PROPERTIES LABELS integration TIMEOUT 300 FIXTURES_REQUIRED small_live_model)

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The README's main job as a test, through the real programs and real sockets: `serve` on free
+# ports, `replay` feeding fake sessions from the mocap fixtures over gRPC and then over UDP,
+# `subscribe` recording JSON lines, SIGTERM shutdown. A small model keeps it quick.
+set -euo pipefail
+bin="$1"
+model="$2"
+root="$(cd "$(dirname "$0")/../.." && pwd)"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+for transport in grpc udp; do
+  BUILD_DIR="$(dirname "$(dirname "$bin")")" MODEL="$model" TRANSPORT=$transport KEEP_POSES="$work/poses-$transport.jsonl" \
+    bash "$root/deploy/scripts/live-demo" 3 2 > "$work/demo-$transport.log" 2>&1 || { cat "$work/demo-$transport.log"; exit 1; }
+  grep -q "replay done" "$work/demo-$transport.log"
+  grep -q "\[daemon\] \[info\] stopped" "$work/demo-$transport.log"
+  n=$(wc -l < "$work/poses-$transport.jsonl")
+  # 2 sessions x 3 s x 60 Hz = 360 model frames; allow for start-up and skipped frames.
+  [ "$n" -ge 150 ] || { echo "only $n poses over $transport"; cat "$work/demo-$transport.log"; exit 1; }
+  head -1 "$work/poses-$transport.jsonl" | grep -q '"joints":\[{"p":\['
+  head -1 "$work/poses-$transport.jsonl" | grep -q '"error_deg"'
+  echo "$transport: $n poses"
+done
+# A config error is reported with the key, and the daemon exits non-zero.
+if "$bin" serve --set grpc.lisen=x > "$work/bad.log" 2>&1; then echo "bad config accepted"; exit 1; fi
+grep -q "unknown option 'grpc.lisen'" "$work/bad.log"
+"$bin" serve --print-reference > "$work/ref.md"
+grep -q "sessions.idle_timeout_s" "$work/ref.md"
