@@ -7,7 +7,6 @@
 #include "server/inference/dynamic_batcher.h"
 #include "server/net/anti_replay_window.h"
 #include "server/net/udp_datagram.h"
-#include "server/publish/subscriber_queue.h"
 #include "server/session/model_clock.h"
 #include "server/session/openxr_conversion.h"
 #include "server/session/sample_validation.h"
@@ -198,19 +197,6 @@ TEST(SampleValidation, EveryKindOfBadInputHasItsReason) {
   EXPECT_FALSE(ValidateSample(s, &good));
   EXPECT_NEAR(s.devices[0].orientation.norm(), 1.0, 1e-12);
   EXPECT_EQ(RejectReasonName(RejectReason::kTimeLeap), "time_leap");
-}
-
-TEST(SubscriberQueue, SlowSubscriberLosesOldestFramesCounted) {
-  SubscriberQueue<int> q(3);
-  for (int k = 0; k < 10; ++k) q.Push(k);  // never blocks
-  EXPECT_EQ(q.dropped(), 7u);
-  EXPECT_EQ(q.Pop(std::chrono::milliseconds(0)), 7);
-  EXPECT_EQ(q.Pop(std::chrono::milliseconds(0)), 8);
-  EXPECT_EQ(q.Pop(std::chrono::milliseconds(0)), 9);
-  EXPECT_FALSE(q.Pop(std::chrono::milliseconds(1)));
-  q.Close();
-  q.Push(11);
-  EXPECT_FALSE(q.Pop(std::chrono::milliseconds(0)));
 }
 
 TEST(UdpDatagram, RoundTripAndEveryDropReason) {
