@@ -52,7 +52,7 @@ int RunBench(int argc, char** argv) {
   std::string sessions_list, model;
   bool search = false;
   double seconds = 8, p99_limit = 20;
-  int max_sessions = 64, workers = 1, delay_us = 1000;
+  int max_sessions = 64, workers = 1, delay_us = 1000, threads = 0;
   po::options_description opts("fisherposer bench [options]");
   opts.add_options()("help,h", "show this help")(
       "sessions", po::value(&sessions_list)->default_value("1,8,32"), "comma-separated session counts to run")(
@@ -62,6 +62,7 @@ int RunBench(int argc, char** argv) {
       "max-sessions", po::value(&max_sessions)->default_value(64), "upper bound of the search")(
       "model", po::value(&model)->default_value(""), "in-process daemon: checkpoint (default: shipped)")(
       "workers", po::value(&workers)->default_value(1), "in-process daemon: inference workers")(
+      "threads", po::value(&threads)->default_value(0), "in-process daemon: BLAS threads (0: one per core)")(
       "max-queue-delay-us", po::value(&delay_us)->default_value(1000), "in-process daemon: batcher delay")(
       "external", po::bool_switch(), "use --target instead of an in-process daemon");
   AddConnectionOptions(opts, &conn);
@@ -82,6 +83,7 @@ int RunBench(int argc, char** argv) {
     c.metrics_enabled = false;
     c.model_path = model;
     c.model_workers = workers;
+    c.model_threads = threads;
     c.batch_max_queue_delay_us = delay_us;
     c.sessions_max = 1024;
     c.log_level = "warn";
