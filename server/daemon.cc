@@ -31,10 +31,11 @@ std::string ReadFile(const std::string& path, const char* what) {
 
 std::shared_ptr<grpc::ServerCredentials> Credentials(const DaemonConfig& c) {
   if (c.tls_cert.empty()) return grpc::InsecureServerCredentials();
-  grpc::SslServerCredentialsOptions o(c.tls_client_ca.empty()
-                                          ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
-                                          : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
-  o.pem_key_cert_pairs.push_back({ReadFile(c.tls_key, "tls.key"), ReadFile(c.tls_cert, "tls.cert")});
+  grpc::SslServerCredentialsOptions o(
+      c.tls_client_ca.empty() ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                              : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  o.pem_key_cert_pairs.push_back(
+      {ReadFile(c.tls_key, "tls.key"), ReadFile(c.tls_cert, "tls.cert")});
   if (!c.tls_client_ca.empty()) o.pem_root_certs = ReadFile(c.tls_client_ca, "tls.client_ca");
   return grpc::SslServerCredentials(o);
 }
@@ -68,16 +69,20 @@ void Daemon::Start() {
   builder.SetMaxReceiveMessageSize(static_cast<int>(config_.grpc_max_message_bytes));
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
-  if (!server_ || grpc_port_ == 0) throw std::runtime_error("cannot listen for gRPC on " + config_.grpc_listen);
+  if (!server_ || grpc_port_ == 0)
+    throw std::runtime_error("cannot listen for gRPC on " + config_.grpc_listen);
   server_->GetHealthCheckService()->SetServingStatus(false);
   if (config_.metrics_enabled) {
     http_ = std::make_unique<HttpEndpoint>(
-        config_.metrics_listen, static_cast<uint16_t>(config_.metrics_port), [this] { return metrics_.RenderText(); },
-        [this] { return serving_.load(); });
+        config_.metrics_listen, static_cast<uint16_t>(config_.metrics_port),
+        [this] { return metrics_.RenderText(); }, [this] { return serving_.load(); });
     metrics_port_ = http_->port();
   }
-  log->info("gRPC on port {} ({}), metrics on {}", grpc_port_, config_.tls_cert.empty() ? "plaintext" :
-            config_.tls_client_ca.empty() ? "TLS" : "mutual TLS", metrics_port_ ? std::to_string(metrics_port_) : "off");
+  log->info("gRPC on port {} ({}), metrics on {}", grpc_port_,
+            config_.tls_cert.empty()        ? "plaintext"
+            : config_.tls_client_ca.empty() ? "TLS"
+                                            : "mutual TLS",
+            metrics_port_ ? std::to_string(metrics_port_) : "off");
 
   // 2. The model: one replica per worker, threads chosen once for the process.
   ConfigureTorchThreads(static_cast<int>(config_.model_threads));
@@ -86,7 +91,8 @@ void Daemon::Start() {
   const auto& mc = loaded.config;
   int64_t parameters = 0;
   for (const auto& p : loaded.network->parameters()) parameters += p.numel();
-  model_description_ = path + " (" + VariantName(mc.variant) + ", " + std::to_string(parameters) + " parameters)";
+  model_description_ =
+      path + " (" + VariantName(mc.variant) + ", " + std::to_string(parameters) + " parameters)";
   log->info("model {}; {}", model_description_, DescribeTorchThreads());
 
   TrackingCoreOptions o;
@@ -119,7 +125,8 @@ void Daemon::Start() {
 
   // 3. UDP, then serving.
   if (config_.udp_enabled) {
-    udp_ = std::make_unique<UdpListener>(*core_, config_.udp_listen, static_cast<uint16_t>(config_.udp_port));
+    udp_ = std::make_unique<UdpListener>(*core_, config_.udp_listen,
+                                         static_cast<uint16_t>(config_.udp_port));
     udp_port_ = udp_->port();
   }
   ServiceInfo info;
@@ -154,8 +161,8 @@ void Daemon::Shutdown() {
     if (log) log->info("shutting down");
     serving_ = false;
     if (server_) server_->GetHealthCheckService()->SetServingStatus(false);
-    if (udp_) udp_->Stop();            // no new samples
-    if (core_) core_->Stop();          // flush: queued frames are solved and published
+    if (udp_) udp_->Stop();                   // no new samples
+    if (core_) core_->Stop();                 // flush: queued frames are solved and published
     if (service_) service_->BeginShutdown();  // streams end with UNAVAILABLE after their last write
     if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
     {

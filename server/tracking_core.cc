@@ -5,24 +5,32 @@
 namespace fisherposer::server {
 
 TrackingCore::TrackingCore(const TrackingCoreOptions& options,
-                           const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
-                           MetricsRegistry& metrics)
+                           const std::function<FisherPoserNetwork()>& make_replica,
+                           const Clock& clock, MetricsRegistry& metrics)
     : options_(options),
       clock_(clock),
       metrics_(metrics),
       sessions_(clock, static_cast<uint64_t>(options.idle_timeout_s * 1e9), options.max_sessions),
-      workers_(options.workers, make_replica, clock, metrics, [this](SharedPoseResult p) { Publish(p); }),
+      workers_(options.workers, make_replica, clock, metrics,
+               [this](SharedPoseResult p) { Publish(p); }),
       opened_(metrics.GetCounter("fisherposer_sessions_opened_total", "Sessions opened")),
-      released_(metrics.GetCounter("fisherposer_sessions_released_total", "Sessions closed or reaped")),
-      samples_in_(metrics.GetCounter("fisherposer_samples_received_total", "Tracker samples received")),
-      samples_accepted_(metrics.GetCounter("fisherposer_samples_accepted_total", "Tracker samples accepted")),
-      poses_out_(metrics.GetCounter("fisherposer_poses_published_total", "Pose frames solved and published")),
-      deliveries_(metrics.GetCounter("fisherposer_pose_deliveries_total", "Pose frames handed to subscribers")),
-      skipped_(metrics.GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
-                                  "reason=\"overload\"")),
-      latency_(metrics.GetHistogram("fisherposer_pipeline_latency_seconds", "Sample received to pose published",
+      released_(
+          metrics.GetCounter("fisherposer_sessions_released_total", "Sessions closed or reaped")),
+      samples_in_(
+          metrics.GetCounter("fisherposer_samples_received_total", "Tracker samples received")),
+      samples_accepted_(
+          metrics.GetCounter("fisherposer_samples_accepted_total", "Tracker samples accepted")),
+      poses_out_(metrics.GetCounter("fisherposer_poses_published_total",
+                                    "Pose frames solved and published")),
+      deliveries_(metrics.GetCounter("fisherposer_pose_deliveries_total",
+                                     "Pose frames handed to subscribers")),
+      skipped_(metrics.GetCounter("fisherposer_frames_dropped_total",
+                                  "Frames or samples dropped, by reason", "reason=\"overload\"")),
+      latency_(metrics.GetHistogram("fisherposer_pipeline_latency_seconds",
+                                    "Sample received to pose published",
                                     MetricsRegistry::LatencyBuckets())) {
-  metrics.AddGauge("fisherposer_sessions", "Open sessions", [this] { return static_cast<double>(sessions_.size()); });
+  metrics.AddGauge("fisherposer_sessions", "Open sessions",
+                   [this] { return static_cast<double>(sessions_.size()); });
   metrics.AddGauge("fisherposer_subscribers", "Attached pose streams and subscribers",
                    [this] { return static_cast<double>(hub_.size()); });
 }
@@ -47,8 +55,9 @@ LiveSessionHandle TrackingCore::Open(const std::string& room, float user_height_
     h->state = std::make_unique<LiveSession>(options_.session, user_height_m);
   }
   opened_.Inc();
-  spdlog::get("session")->info("opened {} (room '{}', height {})", h->info.id, room,
-                               user_height_m > 0 ? std::to_string(user_height_m) + " m" : "estimated");
+  spdlog::get("session")->info(
+      "opened {} (room '{}', height {})", h->info.id, room,
+      user_height_m > 0 ? std::to_string(user_height_m) + " m" : "estimated");
   return h;
 }
 
@@ -76,7 +85,8 @@ void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
   spdlog::get("session")->info("{} {}", why, h->info.id);
 }
 
-std::string_view TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample sample, uint64_t received_ns) {
+std::string_view TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample sample,
+                                      uint64_t received_ns) {
   samples_in_.Inc();
   if (stopped_) {
     CountDrop("shutting_down");
@@ -90,7 +100,9 @@ std::string_view TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample 
     skipped = h->state->TakeSkipped();
   }
   CountSkipped(skipped);
-  if (r.frames_lost > 0) metrics_.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"stalled\"").Inc(r.frames_lost);
+  if (r.frames_lost > 0)
+    metrics_.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"stalled\"")
+        .Inc(r.frames_lost);
   if (!r.drop_reason.empty()) {
     CountDrop(r.drop_reason);
     return r.drop_reason;
@@ -116,7 +128,8 @@ void TrackingCore::CountSkipped(uint64_t n) {
 
 void TrackingCore::Publish(const SharedPoseResult& pose) {
   poses_out_.Inc();
-  if (pose->published_ns > pose->received_ns) latency_.Observe((pose->published_ns - pose->received_ns) * 1e-9);
+  if (pose->published_ns > pose->received_ns)
+    latency_.Observe((pose->published_ns - pose->received_ns) * 1e-9);
   deliveries_.Inc(hub_.Publish(pose));
 }
 

@@ -29,8 +29,9 @@ struct TrackingCoreOptions {
 
 class TrackingCore {
  public:
-  TrackingCore(const TrackingCoreOptions& options, const std::function<FisherPoserNetwork()>& make_replica,
-               const Clock& clock, MetricsRegistry& metrics);
+  TrackingCore(const TrackingCoreOptions& options,
+               const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
+               MetricsRegistry& metrics);
   ~TrackingCore();
 
   void Start();  // warms the replicas up and starts the workers
@@ -49,7 +50,8 @@ class TrackingCore {
 
   // One OpenXR sample of an open session. Returns the drop reason (also counted) or empty
   // when accepted.
-  std::string_view Ingest(const LiveSessionHandle& session, TrackerSample sample, uint64_t received_ns);
+  std::string_view Ingest(const LiveSessionHandle& session, TrackerSample sample,
+                          uint64_t received_ns);
   // Counts a drop that happened before a session was involved (e.g. a bad datagram).
   void CountDrop(std::string_view reason);
 
@@ -72,7 +74,8 @@ class TrackingCore {
   PoseHub hub_;
   WorkerPool workers_;
   std::atomic<bool> stopped_{false};
-  Counter &opened_, &released_, &samples_in_, &samples_accepted_, &poses_out_, &deliveries_, &skipped_;
+  Counter &opened_, &released_, &samples_in_, &samples_accepted_, &poses_out_, &deliveries_,
+      &skipped_;
   Histogram& latency_;
 };
 

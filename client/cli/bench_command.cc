@@ -3,8 +3,8 @@
 // latency (sample received -> pose published). Prints p50/p95/p99, throughput, drops and CPU
 // use per S, and with --search the largest S this machine holds with p99 <= --p99-ms and no
 // drops. By default it runs the daemon in-process (then CPU use includes the clients).
-#include <boost/program_options.hpp>
 #include <sys/resource.h>
+#include <boost/program_options.hpp>
 
 #include <chrono>
 #include <cstdio>
@@ -34,7 +34,8 @@ uint64_t ServerDrops(server::Daemon* d) {
   if (!d) return 0;
   uint64_t n = 0;
   for (const char* r : {"overload", "queue_full", "rate_limited"})
-    n += d->metrics().CounterValue("fisherposer_frames_dropped_total", std::string("reason=\"") + r + "\"");
+    n += d->metrics().CounterValue("fisherposer_frames_dropped_total",
+                                   std::string("reason=\"") + r + "\"");
   return n + d->metrics().CounterValue("fisherposer_subscriber_frames_dropped_total");
 }
 
@@ -54,17 +55,21 @@ int RunBench(int argc, char** argv) {
   double seconds = 8, p99_limit = 20;
   int max_sessions = 64, workers = 1, delay_us = 1000, threads = 0;
   po::options_description opts("fisherposer bench [options]");
-  opts.add_options()("help,h", "show this help")(
-      "sessions", po::value(&sessions_list)->default_value("1,8,32"), "comma-separated session counts to run")(
+  opts.add_options()("help,h", "show this help")("sessions",
+                                                 po::value(&sessions_list)->default_value("1,8,32"),
+                                                 "comma-separated session counts to run")(
       "search", po::bool_switch(&search), "also search the largest session count that holds")(
       "seconds", po::value(&seconds)->default_value(8.0), "streaming time per trial")(
       "p99-ms", po::value(&p99_limit)->default_value(20.0), "latency bound of the search")(
       "max-sessions", po::value(&max_sessions)->default_value(64), "upper bound of the search")(
-      "model", po::value(&model)->default_value(""), "in-process daemon: checkpoint (default: shipped)")(
+      "model", po::value(&model)->default_value(""),
+      "in-process daemon: checkpoint (default: shipped)")(
       "workers", po::value(&workers)->default_value(1), "in-process daemon: inference workers")(
-      "threads", po::value(&threads)->default_value(0), "in-process daemon: BLAS threads (0: one per core)")(
-      "max-queue-delay-us", po::value(&delay_us)->default_value(1000), "in-process daemon: batcher delay")(
-      "external", po::bool_switch(), "use --target instead of an in-process daemon");
+      "threads", po::value(&threads)->default_value(0),
+      "in-process daemon: BLAS threads (0: one per core)")(
+      "max-queue-delay-us", po::value(&delay_us)->default_value(1000),
+      "in-process daemon: batcher delay")("external", po::bool_switch(),
+                                          "use --target instead of an in-process daemon");
   AddConnectionOptions(opts, &conn);
   po::variables_map vm;
   po::store(po::parse_command_line(argc, argv, opts), vm);
@@ -90,8 +95,8 @@ int RunBench(int argc, char** argv) {
     daemon = std::make_unique<server::Daemon>(c, DefaultModelPath());
     daemon->Start();
     conn.target = "127.0.0.1:" + std::to_string(daemon->grpc_port());
-    std::printf("bench: in-process daemon, %s, %d worker(s), %s\n", daemon->model_description().c_str(), workers,
-                DescribeTorchThreads().c_str());
+    std::printf("bench: in-process daemon, %s, %d worker(s), %s\n",
+                daemon->model_description().c_str(), workers, DescribeTorchThreads().c_str());
   }
   client::TrackingClient client(conn);
   if (!client.WaitForConnected(10000)) throw std::runtime_error("cannot connect to " + conn.target);
@@ -100,8 +105,9 @@ int RunBench(int argc, char** argv) {
   std::vector<client::ReplayClip> clips;
   for (int k = 0; k < 8; ++k) {
     const auto walk = ProceduralWalk(static_cast<int64_t>(60 * 6), 60.0, 0.37 * k);
-    clips.push_back(client::MakeReplayClip("walk" + std::to_string(k),
-                                           SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {}));
+    clips.push_back(client::MakeReplayClip(
+        "walk" + std::to_string(k),
+        SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {}));
   }
 
   auto run_trial = [&](int s) {
@@ -126,17 +132,19 @@ int RunBench(int argc, char** argv) {
     t.cpu_percent = 100.0 * (CpuSeconds() - cpu0) / st.wall_s;
     t.drops = ServerDrops(daemon.get()) - drops0;
     t.missing = st.sent > st.poses ? st.sent - st.poses : 0;
-    t.holds = st.sessions_failed == 0 && t.p99 <= p99_limit && t.drops == 0 && t.missing <= static_cast<uint64_t>(s);
-    std::printf("%8d %9.2f %9.2f %9.2f %12.1f %10lu %8lu %8lu %7.0f%%  %s\n", s, t.p50, t.p95, t.p99, t.throughput,
-                static_cast<unsigned long>(t.poses), static_cast<unsigned long>(t.drops),
-                static_cast<unsigned long>(t.missing), t.cpu_percent, t.holds ? "holds" : "FAILS");
+    t.holds = st.sessions_failed == 0 && t.p99 <= p99_limit && t.drops == 0 &&
+              t.missing <= static_cast<uint64_t>(s);
+    std::printf("%8d %9.2f %9.2f %9.2f %12.1f %10lu %8lu %8lu %7.0f%%  %s\n", s, t.p50, t.p95,
+                t.p99, t.throughput, static_cast<unsigned long>(t.poses),
+                static_cast<unsigned long>(t.drops), static_cast<unsigned long>(t.missing),
+                t.cpu_percent, t.holds ? "holds" : "FAILS");
     std::fflush(stdout);
     for (const auto& e : st.errors) std::fprintf(stderr, "bench: %s\n", e.c_str());
     return t;
   };
 
-  std::printf("%8s %9s %9s %9s %12s %10s %8s %8s %8s\n", "sessions", "p50 ms", "p95 ms", "p99 ms", "poses/s",
-              "poses", "drops", "missing", "cpu");
+  std::printf("%8s %9s %9s %9s %12s %10s %8s %8s %8s\n", "sessions", "p50 ms", "p95 ms", "p99 ms",
+              "poses/s", "poses", "drops", "missing", "cpu");
   std::stringstream list(sessions_list);
   std::string item;
   while (std::getline(list, item, ','))
@@ -155,8 +163,8 @@ int RunBench(int argc, char** argv) {
       const int mid = (good + bad) / 2;
       (run_trial(mid).holds ? good : bad) = mid;
     }
-    std::printf("largest session count with p99 <= %.1f ms and no drops at 60 Hz: %d%s\n", p99_limit, good,
-                good >= max_sessions ? " (the search bound)" : "");
+    std::printf("largest session count with p99 <= %.1f ms and no drops at 60 Hz: %d%s\n",
+                p99_limit, good, good >= max_sessions ? " (the search bound)" : "");
   }
   if (daemon) daemon->Shutdown();
   return 0;

@@ -7,6 +7,7 @@
 
 namespace fisherposer::cli {
 
-void AddConnectionOptions(boost::program_options::options_description& opts, client::ClientOptions* out);
+void AddConnectionOptions(boost::program_options::options_description& opts,
+                          client::ClientOptions* out);
 
 }  // namespace fisherposer::cli

@@ -3,10 +3,10 @@
 // down gracefully (streams end with UNAVAILABLE after their queued poses).
 #include <boost/program_options.hpp>
 
+#include <pthread.h>
 #include <csignal>
 #include <fstream>
 #include <iostream>
-#include <pthread.h>
 
 #include "client/cli/command.h"
 #include "client/cli/options.h"
@@ -23,21 +23,26 @@ int RunServe(int argc, char** argv) {
   std::string listen, model, device, log_level;
   int64_t udp_port = -1, metrics_port = -1, workers = 0;
   po::options_description opts("fisherposer serve [options]");
-  opts.add_options()("help,h", "show this help")("config", po::value(&config_file)->default_value(""),
+  opts.add_options()("help,h", "show this help")("config",
+                                                 po::value(&config_file)->default_value(""),
                                                  "YAML config file (see docs/configuration.md)")(
-      "set", po::value(&sets)->composing(), "override one option: --set section.name=value (repeatable)")(
+      "set", po::value(&sets)->composing(),
+      "override one option: --set section.name=value (repeatable)")(
       "listen", po::value(&listen)->default_value(""), "= --set grpc.listen=HOST:PORT")(
       "udp-port", po::value(&udp_port)->default_value(-1), "= --set udp.port=N")(
       "metrics-port", po::value(&metrics_port)->default_value(-1), "= --set metrics.port=N")(
       "model", po::value(&model)->default_value(""), "= --set model.path=CKPT")(
       "device", po::value(&device)->default_value(""), "= --set model.device=cpu|cuda")(
       "workers", po::value(&workers)->default_value(0), "= --set model.workers=N")(
-      "token", po::value(&tokens)->composing(), "accept this bearer token (repeatable; = auth.tokens)")(
+      "token", po::value(&tokens)->composing(),
+      "accept this bearer token (repeatable; = auth.tokens)")(
       "log-level", po::value(&log_level)->default_value(""), "= --set logging.level=LEVEL")(
       "ready-file", po::value(&ready_file)->default_value(""),
       "write the bound ports as JSON here once serving (for scripts using port 0)")(
-      "print-config", po::bool_switch(&print_config), "print the effective configuration (YAML) and exit")(
-      "print-reference", po::bool_switch(&print_reference), "print the option reference (markdown) and exit");
+      "print-config", po::bool_switch(&print_config),
+      "print the effective configuration (YAML) and exit")(
+      "print-reference", po::bool_switch(&print_reference),
+      "print the option reference (markdown) and exit");
   if (!ParseOptions(argc, argv, opts)) return 0;
   if (print_reference) {
     std::cout << server::DaemonConfig::ReferenceMarkdown();
@@ -46,7 +51,8 @@ int RunServe(int argc, char** argv) {
   if (!config_file.empty()) config.LoadYamlFile(config_file);
   for (const auto& s : sets) {
     const auto eq = s.find('=');
-    if (eq == std::string::npos) throw server::ConfigError("--set expects key=value, got '" + s + "'");
+    if (eq == std::string::npos)
+      throw server::ConfigError("--set expects key=value, got '" + s + "'");
     config.Set(s.substr(0, eq), s.substr(eq + 1));
   }
   if (!listen.empty()) config.grpc_listen = listen;
@@ -73,8 +79,9 @@ int RunServe(int argc, char** argv) {
 
   server::Daemon daemon(config, DefaultModelPath());
   daemon.Start();
-  std::cout << "fisherposer serve: serving " << daemon.model_description() << " | gRPC port " << daemon.grpc_port()
-            << ", UDP port " << daemon.udp_port() << ", metrics port " << daemon.metrics_port() << std::endl;
+  std::cout << "fisherposer serve: serving " << daemon.model_description() << " | gRPC port "
+            << daemon.grpc_port() << ", UDP port " << daemon.udp_port() << ", metrics port "
+            << daemon.metrics_port() << std::endl;
   if (!ready_file.empty()) {
     std::ofstream out(ready_file + ".tmp");
     out << "{\"grpc_port\": " << daemon.grpc_port() << ", \"udp_port\": " << daemon.udp_port()
@@ -84,7 +91,8 @@ int RunServe(int argc, char** argv) {
   }
   int sig = 0;
   sigwait(&signals, &sig);
-  std::cout << "fisherposer serve: " << (sig == SIGTERM ? "SIGTERM" : "SIGINT") << ", shutting down" << std::endl;
+  std::cout << "fisherposer serve: " << (sig == SIGTERM ? "SIGTERM" : "SIGINT") << ", shutting down"
+            << std::endl;
   daemon.Shutdown();
   return 0;
 }

@@ -25,19 +25,21 @@ std::string ToJson(const v1::PoseFrame& f) {
   std::ostringstream o;
   o.precision(6);
   o << "{\"session_id\":\"" << f.session_id() << "\",\"model_frame\":" << f.model_frame()
-    << ",\"sample_time_ns\":" << f.sample_time_ns() << ",\"root\":[" << f.root_translation().x() << ','
-    << f.root_translation().y() << ',' << f.root_translation().z() << "],\"joints\":[";
+    << ",\"sample_time_ns\":" << f.sample_time_ns() << ",\"root\":[" << f.root_translation().x()
+    << ',' << f.root_translation().y() << ',' << f.root_translation().z() << "],\"joints\":[";
   for (int j = 0; j < f.joint_positions_size(); ++j) {
     const auto& p = f.joint_positions(j);
     const auto& q = f.local_rotations(j);
-    o << (j ? "," : "") << "{\"p\":[" << p.x() << ',' << p.y() << ',' << p.z() << "],\"q\":[" << q.x() << ','
-      << q.y() << ',' << q.z() << ',' << q.w() << ']';
+    o << (j ? "," : "") << "{\"p\":[" << p.x() << ',' << p.y() << ',' << p.z() << "],\"q\":["
+      << q.x() << ',' << q.y() << ',' << q.z() << ',' << q.w() << ']';
     if (j < f.confidence_size())
-      o << ",\"error_deg\":" << f.confidence(j).expected_error_deg() << ",\"flags\":" << f.confidence(j).flags();
+      o << ",\"error_deg\":" << f.confidence(j).expected_error_deg()
+        << ",\"flags\":" << f.confidence(j).flags();
     o << '}';
   }
   const auto& t = f.times();
-  o << "],\"times_ns\":{\"received\":" << t.received_ns() << ",\"inference_start\":" << t.inference_start_ns()
+  o << "],\"times_ns\":{\"received\":" << t.received_ns()
+    << ",\"inference_start\":" << t.inference_start_ns()
     << ",\"inference_end\":" << t.inference_end_ns() << ",\"published\":" << t.published_ns()
     << "},\"latency_ms\":" << (t.published_ns() - t.received_ns()) * 1e-6 << '}';
   return o.str();
@@ -53,12 +55,14 @@ int RunSubscribe(int argc, char** argv) {
   int64_t count = 0;
   double seconds = 0;
   po::options_description opts("fisherposer subscribe (--room NAME | --session ID...) [options]");
-  opts.add_options()("help,h", "show this help")("room", po::value(&room)->default_value(""), "watch everyone in a room")(
+  opts.add_options()("help,h", "show this help")("room", po::value(&room)->default_value(""),
+                                                 "watch everyone in a room")(
       "session", po::value(&sessions)->composing(), "watch this session (repeatable)")(
       "json", po::bool_switch(&json), "JSON lines on stdout instead of one summary line per pose")(
       "out", po::value(&out_path)->default_value(""), "also record JSON lines to this file")(
       "count", po::value(&count)->default_value(0), "stop after this many poses (0: no limit)")(
-      "seconds", po::value(&seconds)->default_value(0.0), "stop after this long (0: until the server ends it)");
+      "seconds", po::value(&seconds)->default_value(0.0),
+      "stop after this long (0: until the server ends it)");
   AddConnectionOptions(opts, &conn);
   if (!ParseOptions(argc, argv, opts)) return 0;
   if (room.empty() && sessions.empty()) throw std::invalid_argument("give --room or --session");
@@ -81,11 +85,13 @@ int RunSubscribe(int argc, char** argv) {
       const auto& p = f.joint_positions();
       float worst = 0;
       for (const auto& c : f.confidence()) worst = std::max(worst, c.expected_error_deg());
-      std::printf("%s frame %6lu  head (%+.2f %+.2f %+.2f)  pelvis (%+.2f %+.2f %+.2f)  worst joint err %5.1f deg  "
-                  "latency %.2f ms\n",
-                  f.session_id().c_str(), static_cast<unsigned long>(f.model_frame()), p[15].x(), p[15].y(),
-                  p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
-                  (f.times().published_ns() - f.times().received_ns()) * 1e-6);
+      std::printf(
+          "%s frame %6lu  head (%+.2f %+.2f %+.2f)  pelvis (%+.2f %+.2f %+.2f)  worst joint err "
+          "%5.1f deg  "
+          "latency %.2f ms\n",
+          f.session_id().c_str(), static_cast<unsigned long>(f.model_frame()), p[15].x(), p[15].y(),
+          p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
+          (f.times().published_ns() - f.times().received_ns()) * 1e-6);
     }
     if (count > 0 && ++received >= count) cv.notify_all();
   });
@@ -101,7 +107,8 @@ int RunSubscribe(int argc, char** argv) {
   const auto status = sub->Wait();
   std::fflush(stdout);
   if (!status.ok() && status.error_code() != grpc::StatusCode::CANCELLED) {
-    std::cerr << "subscribe: " << status.error_message() << " (code " << status.error_code() << ")\n";
+    std::cerr << "subscribe: " << status.error_message() << " (code " << status.error_code()
+              << ")\n";
     return status.error_code() == grpc::StatusCode::UNAVAILABLE ? 0 : 1;
   }
   return 0;

@@ -15,7 +15,8 @@ using SteadyTime = std::chrono::steady_clock;
 
 uint64_t NowNs() {
   return static_cast<uint64_t>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyTime::now().time_since_epoch()).count());
+      std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyTime::now().time_since_epoch())
+          .count());
 }
 
 }  // namespace
@@ -27,8 +28,8 @@ double Percentile(std::vector<double> v, double p) {
   return v[std::min(v.size() - 1, rank == 0 ? 0 : rank - 1)];
 }
 
-ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips, const ReplayRunOptions& o,
-                      const std::atomic<bool>* stop) {
+ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips,
+                      const ReplayRunOptions& o, const std::atomic<bool>* stop) {
   ReplayStats stats;
   if (clips.empty()) {
     stats.errors.push_back("no clips to replay");
@@ -53,7 +54,8 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
       const auto& t = f.times();
       {
         std::lock_guard<std::mutex> lock(lat_mu);
-        if (t.published_ns() >= t.received_ns()) latencies.push_back((t.published_ns() - t.received_ns()) * 1e-6);
+        if (t.published_ns() >= t.received_ns())
+          latencies.push_back((t.published_ns() - t.received_ns()) * 1e-6);
       }
       if (o.on_pose) o.on_pose(k, f);
     };
@@ -62,7 +64,8 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
     std::unique_ptr<UdpTrackerSender> udp;
     if (o.transport == "udp") {
       subscription = client.Subscribe({ticket.id}, "", on_pose);
-      udp = std::make_unique<UdpTrackerSender>(o.udp_host, static_cast<uint16_t>(ticket.udp_port), ticket);
+      udp = std::make_unique<UdpTrackerSender>(o.udp_host, static_cast<uint16_t>(ticket.udp_port),
+                                               ticket);
       std::this_thread::sleep_for(std::chrono::milliseconds(100));  // let the subscription attach
     } else {
       stream = client.Stream(on_pose);
@@ -84,7 +87,9 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
           done = true;
           break;
         }
-        if (o.realtime) std::this_thread::sleep_until(pace0 + std::chrono::nanoseconds(static_cast<int64_t>(t * 1e9)));
+        if (o.realtime)
+          std::this_thread::sleep_until(pace0 +
+                                        std::chrono::nanoseconds(static_cast<int64_t>(t * 1e9)));
         server::TrackerSample s = sample;
         s.sample_time_ns = t0 + static_cast<uint64_t>(t * 1e9);
         s.sequence = ++seq;
@@ -115,7 +120,8 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
     stats.send_failures += failures;
     stats.poses += poses;
     stats.latency_ms.insert(stats.latency_ms.end(), latencies.begin(), latencies.end());
-    if (!status.ok()) stats.errors.push_back("session " + ticket.id + ": " + status.error_message());
+    if (!status.ok())
+      stats.errors.push_back("session " + ticket.id + ": " + status.error_message());
   };
   std::vector<std::thread> threads;
   for (int k = 0; k < o.sessions; ++k) threads.emplace_back(session_main, k);

@@ -35,8 +35,8 @@ struct ReplayStats {
   std::vector<std::string> errors;
 };
 
-ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips, const ReplayRunOptions& options,
-                      const std::atomic<bool>* stop = nullptr);
+ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips,
+                      const ReplayRunOptions& options, const std::atomic<bool>* stop = nullptr);
 
 // p in [0, 100] of unsorted values (nearest rank); 0 for none.
 double Percentile(std::vector<double> values, double p);

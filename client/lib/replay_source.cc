@@ -12,11 +12,13 @@
 
 namespace fisherposer::client {
 
-ReplayClip MakeReplayClip(const std::string& name, const TrackerSignals& clean, const ReplayOptions& options) {
+ReplayClip MakeReplayClip(const std::string& name, const TrackerSignals& clean,
+                          const ReplayOptions& options) {
   TrackerRealism realism = options.realism;
   realism.device_offsets = false;
   const TrackerSignals s = ApplyTrackerRealism(clean, realism);
-  const auto pos = s.positions.to(torch::kDouble).contiguous(), rot = s.rotations.to(torch::kDouble).contiguous();
+  const auto pos = s.positions.to(torch::kDouble).contiguous(),
+             rot = s.rotations.to(torch::kDouble).contiguous();
   const auto pa = pos.accessor<double, 3>();
   const auto ra = rot.accessor<double, 4>();
   const int64_t T = pos.size(0);
@@ -52,7 +54,8 @@ ReplayClip MakeReplayClip(const std::string& name, const TrackerSignals& clean, 
   return clip;
 }
 
-std::vector<ReplayClip> LoadReplayClips(const std::string& path, const ReplayOptions& options, double fps_override) {
+std::vector<ReplayClip> LoadReplayClips(const std::string& path, const ReplayOptions& options,
+                                        double fps_override) {
   std::vector<SmplMotion> motions;
   if (std::filesystem::path(path).extension() == ".fpmc") {
     motions = LoadMotionCache(path);
@@ -64,7 +67,8 @@ std::vector<ReplayClip> LoadReplayClips(const std::string& path, const ReplayOpt
   std::vector<ReplayClip> clips;
   for (const auto& m : motions) {
     if (m.num_frames() < 2) continue;
-    clips.push_back(MakeReplayClip(m.name, SynthesizeTrackers(m.world_local_rotations, m.root_positions), options));
+    clips.push_back(MakeReplayClip(
+        m.name, SynthesizeTrackers(m.world_local_rotations, m.root_positions), options));
   }
   return clips;
 }

@@ -24,7 +24,8 @@ struct ReplayOptions {
 };
 
 // Trackers [T,3,3] / [T,3,3,3] in the model convention at 60 fps -> a clip.
-ReplayClip MakeReplayClip(const std::string& name, const TrackerSignals& signals, const ReplayOptions& options);
+ReplayClip MakeReplayClip(const std::string& name, const TrackerSignals& signals,
+                          const ReplayOptions& options);
 // Every motion file under `path` (or the file; `.fpmc` caches hold many clips).
 std::vector<ReplayClip> LoadReplayClips(const std::string& path, const ReplayOptions& options,
                                         double fps_override = 0.0);

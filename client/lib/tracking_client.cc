@@ -24,7 +24,8 @@ std::shared_ptr<grpc::Channel> MakeChannel(const ClientOptions& o) {
   grpc::ChannelArguments args;
   if (!o.tls_server_name.empty()) args.SetSslTargetNameOverride(o.tls_server_name);
   for (const auto& [name, value] : o.channel_args) args.SetInt(name, value);
-  if (o.ca_file.empty()) return grpc::CreateCustomChannel(o.target, grpc::InsecureChannelCredentials(), args);
+  if (o.ca_file.empty())
+    return grpc::CreateCustomChannel(o.target, grpc::InsecureChannelCredentials(), args);
   grpc::SslCredentialsOptions ssl;
   ssl.pem_root_certs = ReadFile(o.ca_file);
   if (!o.cert_file.empty()) {
@@ -91,10 +92,12 @@ void TrackingClient::Prepare(grpc::ClientContext* ctx) const {
 }
 
 bool TrackingClient::WaitForConnected(int timeout_ms) {
-  return channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::milliseconds(timeout_ms));
+  return channel_->WaitForConnected(std::chrono::system_clock::now() +
+                                    std::chrono::milliseconds(timeout_ms));
 }
 
-grpc::Status TrackingClient::Open(const std::string& room, float user_height_m, SessionTicket* out) {
+grpc::Status TrackingClient::Open(const std::string& room, float user_height_m,
+                                  SessionTicket* out) {
   grpc::ClientContext ctx;
   Prepare(&ctx);
   v1::OpenSessionRequest req;
@@ -116,7 +119,8 @@ grpc::Status TrackingClient::Resume(const SessionTicket& ticket, SessionTicket* 
   Prepare(&ctx);
   v1::OpenSessionRequest req;
   req.set_resume_session_id(ticket.id);
-  req.set_resume_secret(std::string(reinterpret_cast<const char*>(ticket.secret.data()), ticket.secret.size()));
+  req.set_resume_secret(
+      std::string(reinterpret_cast<const char*>(ticket.secret.data()), ticket.secret.size()));
   v1::OpenSessionResponse resp;
   const auto s = stub_->OpenSession(&ctx, req, &resp);
   if (!s.ok()) return s;
@@ -154,7 +158,8 @@ std::unique_ptr<TrackerStream> TrackingClient::Stream(PoseCallback on_pose) {
 }
 
 std::unique_ptr<Subscription> TrackingClient::Subscribe(const std::vector<std::string>& session_ids,
-                                                        const std::string& room, PoseCallback on_pose) {
+                                                        const std::string& room,
+                                                        PoseCallback on_pose) {
   std::unique_ptr<Subscription> s(new Subscription());
   Prepare(&s->context_);
   v1::SubscribeRequest req;

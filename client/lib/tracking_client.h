@@ -86,8 +86,8 @@ class TrackingClient {
   grpc::Status Close(const std::string& session_id);
   grpc::Status Info(v1::ServerInfo* out);
   std::unique_ptr<TrackerStream> Stream(PoseCallback on_pose);
-  std::unique_ptr<Subscription> Subscribe(const std::vector<std::string>& session_ids, const std::string& room,
-                                          PoseCallback on_pose);
+  std::unique_ptr<Subscription> Subscribe(const std::vector<std::string>& session_ids,
+                                          const std::string& room, PoseCallback on_pose);
   // Health (grpc.health.v1) of the tracking service: "SERVING", "NOT_SERVING", or the error.
   std::string Health();
 

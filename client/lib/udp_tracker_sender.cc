@@ -5,7 +5,8 @@
 namespace fisherposer::client {
 namespace asio = boost::asio;
 
-UdpTrackerSender::UdpTrackerSender(const std::string& host, uint16_t port, const SessionTicket& ticket)
+UdpTrackerSender::UdpTrackerSender(const std::string& host, uint16_t port,
+                                   const SessionTicket& ticket)
     : socket_(io_), ticket_(ticket) {
   asio::ip::udp::resolver resolver(io_);
   server_ = *resolver.resolve(asio::ip::udp::v4(), host, std::to_string(port)).begin();
@@ -13,7 +14,8 @@ UdpTrackerSender::UdpTrackerSender(const std::string& host, uint16_t port, const
 }
 
 std::string UdpTrackerSender::Encode(const v1::TrackerFrame& frame) const {
-  return server::EncodeUdpDatagram(ticket_.id, frame.sequence(), frame.SerializeAsString(), ticket_.secret);
+  return server::EncodeUdpDatagram(ticket_.id, frame.sequence(), frame.SerializeAsString(),
+                                   ticket_.secret);
 }
 
 bool UdpTrackerSender::Send(const v1::TrackerFrame& frame) {

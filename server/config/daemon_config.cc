@@ -47,32 +47,49 @@ std::string Num(double v) {
   return s.str();
 }
 
-#define FP_STR(K, F, D) \
-  Option{K, D, [](DaemonConfig& c, const std::string& v) { c.F = v; }, [](const DaemonConfig& c) { return c.F; }}
-#define FP_INT(K, F, D)                                                                 \
-  Option{K, D, [](DaemonConfig& c, const std::string& v) { c.F = ParseInt(K, v); }, \
-         [](const DaemonConfig& c) { return std::to_string(c.F); }}
-#define FP_NUM(K, F, D)                                                                    \
-  Option{K, D, [](DaemonConfig& c, const std::string& v) { c.F = ParseDouble(K, v); }, \
-         [](const DaemonConfig& c) { return Num(c.F); }}
-#define FP_BOOL(K, F, D)                                                                 \
-  Option{K, D, [](DaemonConfig& c, const std::string& v) { c.F = ParseBool(K, v); }, \
-         [](const DaemonConfig& c) { return std::string(c.F ? "true" : "false"); }}
+#define FP_STR(K, F, D)                                           \
+  Option {                                                        \
+    K, D, [](DaemonConfig& c, const std::string& v) { c.F = v; }, \
+        [](const DaemonConfig& c) { return c.F; }                 \
+  }
+#define FP_INT(K, F, D)                                                        \
+  Option {                                                                     \
+    K, D, [](DaemonConfig& c, const std::string& v) { c.F = ParseInt(K, v); }, \
+        [](const DaemonConfig& c) { return std::to_string(c.F); }              \
+  }
+#define FP_NUM(K, F, D)                                                           \
+  Option {                                                                        \
+    K, D, [](DaemonConfig& c, const std::string& v) { c.F = ParseDouble(K, v); }, \
+        [](const DaemonConfig& c) { return Num(c.F); }                            \
+  }
+#define FP_BOOL(K, F, D)                                                          \
+  Option {                                                                        \
+    K, D, [](DaemonConfig& c, const std::string& v) { c.F = ParseBool(K, v); },   \
+        [](const DaemonConfig& c) { return std::string(c.F ? "true" : "false"); } \
+  }
 
 const std::vector<Option>& Options() {
   static const std::vector<Option> options = {
       FP_STR("grpc.listen", grpc_listen, "gRPC address (host:port; port 0 picks a free one)"),
-      FP_INT("grpc.max_message_bytes", grpc_max_message_bytes, "largest accepted gRPC message; bigger ones get RESOURCE_EXHAUSTED"),
-      FP_STR("tls.cert", tls_cert, "PEM server certificate chain; set with tls.key to serve TLS (empty: plaintext)"),
+      FP_INT("grpc.max_message_bytes", grpc_max_message_bytes,
+             "largest accepted gRPC message; bigger ones get RESOURCE_EXHAUSTED"),
+      FP_STR("tls.cert", tls_cert,
+             "PEM server certificate chain; set with tls.key to serve TLS (empty: plaintext)"),
       FP_STR("tls.key", tls_key, "PEM private key of tls.cert"),
-      FP_STR("tls.client_ca", tls_client_ca, "PEM CA bundle; when set, clients must present a certificate it signed (mutual TLS)"),
-      FP_BOOL("udp.enabled", udp_enabled, "accept tracker frames over UDP (HMAC-SHA256 authenticated)"),
+      FP_STR("tls.client_ca", tls_client_ca,
+             "PEM CA bundle; when set, clients must present a certificate it signed (mutual TLS)"),
+      FP_BOOL("udp.enabled", udp_enabled,
+              "accept tracker frames over UDP (HMAC-SHA256 authenticated)"),
       FP_STR("udp.listen", udp_listen, "UDP bind address"),
-      FP_INT("udp.port", udp_port, "UDP port (0 picks a free one; reported in OpenSessionResponse)"),
-      FP_BOOL("metrics.enabled", metrics_enabled, "serve Prometheus /metrics and /healthz over HTTP"),
+      FP_INT("udp.port", udp_port,
+             "UDP port (0 picks a free one; reported in OpenSessionResponse)"),
+      FP_BOOL("metrics.enabled", metrics_enabled,
+              "serve Prometheus /metrics and /healthz over HTTP"),
       FP_STR("metrics.listen", metrics_listen, "HTTP bind address"),
       FP_INT("metrics.port", metrics_port, "HTTP port (0 picks a free one)"),
-      Option{"auth.tokens", "bearer tokens accepted for opening, streaming, closing and subscribing (comma-separated on the command line; empty: no auth)",
+      Option{"auth.tokens",
+             "bearer tokens accepted for opening, streaming, closing and subscribing "
+             "(comma-separated on the command line; empty: no auth)",
              [](DaemonConfig& c, const std::string& v) {
                c.auth_tokens.clear();
                std::stringstream s(v);
@@ -81,26 +98,44 @@ const std::vector<Option>& Options() {
                  if (!t.empty()) c.auth_tokens.push_back(t);
              },
              [](const DaemonConfig& c) {
-               return c.auth_tokens.empty() ? std::string() : std::to_string(c.auth_tokens.size()) + " token(s), redacted";
+               return c.auth_tokens.empty()
+                          ? std::string()
+                          : std::to_string(c.auth_tokens.size()) + " token(s), redacted";
              }},
-      FP_STR("model.path", model_path, "checkpoint to serve (empty: the shipped model/weights/fisherposer-default.fpck)"),
+      FP_STR("model.path", model_path,
+             "checkpoint to serve (empty: the shipped model/weights/fisherposer-default.fpck)"),
       FP_STR("model.device", model_device, "cpu or cuda (cuda:N)"),
       FP_INT("model.workers", model_workers, "inference workers, each with its own model replica"),
-      FP_INT("model.threads", model_threads, "CPU threads for the BLAS (0: one per core); LibTorch ops run on the worker thread"),
+      FP_INT("model.threads", model_threads,
+             "CPU threads for the BLAS (0: one per core); LibTorch ops run on the worker thread"),
       FP_INT("batch.max", batch_max, "most sessions solved in one network step"),
-      FP_INT("batch.max_queue_delay_us", batch_max_queue_delay_us, "longest a worker waits for a batch to fill (microseconds)"),
-      FP_INT("batch.max_queue", batch_max_queue, "sessions waiting for a worker before new frames are refused (backpressure)"),
+      FP_INT("batch.max_queue_delay_us", batch_max_queue_delay_us,
+             "longest a worker waits for a batch to fill (microseconds)"),
+      FP_INT("batch.max_queue", batch_max_queue,
+             "sessions waiting for a worker before new frames are refused (backpressure)"),
       FP_INT("sessions.max", sessions_max, "open sessions at most"),
-      FP_NUM("sessions.idle_timeout_s", sessions_idle_timeout_s, "a session with no traffic for this long is reaped"),
-      FP_NUM("sessions.rate_limit_hz", sessions_rate_limit_hz, "tracker samples per second per session (token bucket; 0: unlimited)"),
+      FP_NUM("sessions.idle_timeout_s", sessions_idle_timeout_s,
+             "a session with no traffic for this long is reaped"),
+      FP_NUM("sessions.rate_limit_hz", sessions_rate_limit_hz,
+             "tracker samples per second per session (token bucket; 0: unlimited)"),
       FP_NUM("sessions.rate_burst", sessions_rate_burst, "token bucket size"),
-      FP_INT("sessions.max_pending_frames", sessions_max_pending_frames, "model frames a session may fall behind; under overload older ones are skipped (solved with the last pose as history)"),
-      FP_INT("sessions.calibration_samples", sessions_calibration_samples, "standing samples whose median head height sets the scale when no user height is given"),
-      FP_NUM("sessions.max_position_m", sessions_max_position_m, "tracker positions farther from the origin are rejected"),
-      FP_NUM("sessions.max_time_leap_s", sessions_max_time_leap_s, "a sample this much newer than the last is rejected (30 in a row start a new timeline)"),
-      FP_INT("subscribers.queue", subscribers_queue, "pose frames buffered per stream or subscriber; a slow reader loses the oldest"),
-      FP_NUM("confidence.tracked_deg", confidence_tracked_deg, "expected error up to which a joint is flagged VALID|TRACKED"),
-      FP_NUM("confidence.valid_deg", confidence_valid_deg, "expected error up to which a joint is flagged VALID"),
+      FP_INT("sessions.max_pending_frames", sessions_max_pending_frames,
+             "model frames a session may fall behind; under overload older ones are skipped "
+             "(solved with the last pose as history)"),
+      FP_INT(
+          "sessions.calibration_samples", sessions_calibration_samples,
+          "standing samples whose median head height sets the scale when no user height is given"),
+      FP_NUM("sessions.max_position_m", sessions_max_position_m,
+             "tracker positions farther from the origin are rejected"),
+      FP_NUM(
+          "sessions.max_time_leap_s", sessions_max_time_leap_s,
+          "a sample this much newer than the last is rejected (30 in a row start a new timeline)"),
+      FP_INT("subscribers.queue", subscribers_queue,
+             "pose frames buffered per stream or subscriber; a slow reader loses the oldest"),
+      FP_NUM("confidence.tracked_deg", confidence_tracked_deg,
+             "expected error up to which a joint is flagged VALID|TRACKED"),
+      FP_NUM("confidence.valid_deg", confidence_valid_deg,
+             "expected error up to which a joint is flagged VALID"),
       FP_STR("logging.level", log_level, "trace, debug, info, warn, error, critical or off"),
   };
   return options;
@@ -112,7 +147,8 @@ const Option* Find(const std::string& key) {
   return nullptr;
 }
 
-void LoadNode(DaemonConfig& c, const YAML::Node& node, const std::string& prefix, const std::string& origin) {
+void LoadNode(DaemonConfig& c, const YAML::Node& node, const std::string& prefix,
+              const std::string& origin) {
   for (const auto& kv : node) {
     const std::string key = prefix + kv.first.as<std::string>();
     const YAML::Node& v = kv.second;
@@ -121,7 +157,9 @@ void LoadNode(DaemonConfig& c, const YAML::Node& node, const std::string& prefix
       continue;
     }
     const Option* o = Find(key);
-    if (!o) throw ConfigError(origin + ": unknown option '" + key + "' (see fisherposer serve --print-config)");
+    if (!o)
+      throw ConfigError(origin + ": unknown option '" + key +
+                        "' (see fisherposer serve --print-config)");
     if (v.IsSequence()) {
       std::string joined;
       for (const auto& item : v) joined += (joined.empty() ? "" : ",") + item.as<std::string>();
@@ -173,22 +211,29 @@ void DaemonConfig::LoadYamlFile(const std::string& path) {
 }
 
 void DaemonConfig::Validate() const {
-  if (tls_cert.empty() != tls_key.empty()) throw ConfigError("tls.cert and tls.key must be set together");
-  if (!tls_client_ca.empty() && tls_cert.empty()) throw ConfigError("tls.client_ca (mutual TLS) needs tls.cert and tls.key");
-  for (const auto& [name, port] : {std::pair<const char*, int64_t>{"udp.port", udp_port}, {"metrics.port", metrics_port}})
+  if (tls_cert.empty() != tls_key.empty())
+    throw ConfigError("tls.cert and tls.key must be set together");
+  if (!tls_client_ca.empty() && tls_cert.empty())
+    throw ConfigError("tls.client_ca (mutual TLS) needs tls.cert and tls.key");
+  for (const auto& [name, port] :
+       {std::pair<const char*, int64_t>{"udp.port", udp_port}, {"metrics.port", metrics_port}})
     if (port < 0 || port > 65535) throw ConfigError(std::string(name) + " must be 0..65535");
   if (model_workers < 1 || model_workers > 64) throw ConfigError("model.workers must be 1..64");
   if (batch_max < 1) throw ConfigError("batch.max must be at least 1");
   if (batch_max_queue < 1) throw ConfigError("batch.max_queue must be at least 1");
   if (sessions_max < 1) throw ConfigError("sessions.max must be at least 1");
   if (sessions_idle_timeout_s <= 0) throw ConfigError("sessions.idle_timeout_s must be positive");
-  if (sessions_calibration_samples < 1) throw ConfigError("sessions.calibration_samples must be at least 1");
+  if (sessions_calibration_samples < 1)
+    throw ConfigError("sessions.calibration_samples must be at least 1");
   if (subscribers_queue < 1) throw ConfigError("subscribers.queue must be at least 1");
-  if (grpc_max_message_bytes < 1024) throw ConfigError("grpc.max_message_bytes must be at least 1024");
+  if (grpc_max_message_bytes < 1024)
+    throw ConfigError("grpc.max_message_bytes must be at least 1024");
   static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
   bool level_ok = false;
   for (const char* l : levels) level_ok |= log_level == l;
-  if (!level_ok) throw ConfigError("logging.level must be one of trace, debug, info, warn, error, critical, off");
+  if (!level_ok)
+    throw ConfigError(
+        "logging.level must be one of trace, debug, info, warn, error, critical, off");
 }
 
 std::string DaemonConfig::ToYaml() const {
@@ -210,7 +255,8 @@ std::string DaemonConfig::ReferenceMarkdown() {
   const DaemonConfig defaults;
   std::ostringstream out;
   out << "| key | default | meaning |\n|---|---|---|\n";
-  for (const auto& o : Options()) out << "| `" << o.key << "` | `" << o.get(defaults) << "` | " << o.doc << " |\n";
+  for (const auto& o : Options())
+    out << "| `" << o.key << "` | `" << o.get(defaults) << "` | " << o.doc << " |\n";
   return out.str();
 }
 

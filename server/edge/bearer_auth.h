@@ -19,7 +19,9 @@ class BearerAuth {
     if (tokens_.empty()) return grpc::Status::OK;
     const auto& md = ctx.client_metadata();
     const auto it = md.find("authorization");
-    if (it == md.end()) return {grpc::StatusCode::UNAUTHENTICATED, "missing 'authorization: Bearer <token>' metadata"};
+    if (it == md.end())
+      return {grpc::StatusCode::UNAUTHENTICATED,
+              "missing 'authorization: Bearer <token>' metadata"};
     const std::string value(it->second.data(), it->second.size());
     const std::string prefix = "Bearer ";
     if (value.compare(0, prefix.size(), prefix) != 0)

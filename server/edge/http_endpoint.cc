@@ -13,7 +13,8 @@ namespace http = beast::http;
 namespace {
 
 struct Connection : std::enable_shared_from_this<Connection> {
-  Connection(asio::ip::tcp::socket s, const std::function<std::string()>& m, const std::function<bool()>& r)
+  Connection(asio::ip::tcp::socket s, const std::function<std::string()>& m,
+             const std::function<bool()>& r)
       : socket(std::move(s)), metrics(m), ready(r) {}
   void Start() {
     auto self = shared_from_this();
@@ -58,8 +59,8 @@ struct Connection : std::enable_shared_from_this<Connection> {
 
 }  // namespace
 
-HttpEndpoint::HttpEndpoint(const std::string& address, uint16_t port, std::function<std::string()> metrics_text,
-                           std::function<bool()> ready)
+HttpEndpoint::HttpEndpoint(const std::string& address, uint16_t port,
+                           std::function<std::string()> metrics_text, std::function<bool()> ready)
     : acceptor_(io_, asio::ip::tcp::endpoint(asio::ip::make_address(address), port)),
       metrics_text_(std::move(metrics_text)),
       ready_(std::move(ready)) {

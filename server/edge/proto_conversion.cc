@@ -7,7 +7,8 @@ void FromProto(const v1::DeviceSample& in, DevicePose* out) {
   const auto& p = in.pose().position();
   const auto& q = in.pose().orientation();
   out->position = Eigen::Vector3d(p.x(), p.y(), p.z());
-  out->orientation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());  // not normalised: validated later
+  out->orientation =
+      Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());  // not normalised: validated later
   const uint32_t need = v1::ORIENTATION_VALID | v1::POSITION_VALID;
   out->tracked = (in.flags() & need) == need;
 }

@@ -21,8 +21,9 @@ class TrackingService::StreamReactor final
     : public PoseStreamWriter<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>> {
  public:
   StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity)
-      : PoseStreamWriter(capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
-                                                             "Pose frames a slow reader lost (oldest first)")),
+      : PoseStreamWriter(
+            capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
+                                                "Pose frames a slow reader lost (oldest first)")),
         service_(service),
         core_(core) {
     service_.AddStream(this);
@@ -39,18 +40,21 @@ class TrackingService::StreamReactor final
     if (!session_) {
       session_ = core_.Touch(in_.session_id());
       if (!session_) {
-        RequestFinish({grpc::StatusCode::NOT_FOUND, "unknown session '" + in_.session_id() + "' (open it first)"});
+        RequestFinish({grpc::StatusCode::NOT_FOUND,
+                       "unknown session '" + in_.session_id() + "' (open it first)"});
         return;
       }
       SubscriptionFilter filter;
       filter.session_ids.insert(session_->info.id);
       token_ = core_.hub().Add(filter, sink());
     } else if (in_.session_id() != session_->info.id) {
-      RequestFinish({grpc::StatusCode::INVALID_ARGUMENT, "a stream carries one session; got '" + in_.session_id() +
-                                                             "' after '" + session_->info.id + "'"});
+      RequestFinish({grpc::StatusCode::INVALID_ARGUMENT, "a stream carries one session; got '" +
+                                                             in_.session_id() + "' after '" +
+                                                             session_->info.id + "'"});
       return;
     } else if (!core_.Touch(session_->info.id)) {
-      RequestFinish({grpc::StatusCode::NOT_FOUND, "session " + session_->info.id + " was closed or reaped"});
+      RequestFinish(
+          {grpc::StatusCode::NOT_FOUND, "session " + session_->info.id + " was closed or reaped"});
       return;
     }
     core_.Ingest(session_, FromProto(in_), received);  // bad samples are counted drops
@@ -72,11 +76,14 @@ class TrackingService::StreamReactor final
   PoseHub::Token token_ = 0;
 };
 
-class TrackingService::SubscribeReactor final : public PoseStreamWriter<grpc::ServerWriteReactor<v1::PoseFrame>> {
+class TrackingService::SubscribeReactor final
+    : public PoseStreamWriter<grpc::ServerWriteReactor<v1::PoseFrame>> {
  public:
-  SubscribeReactor(TrackingService& service, TrackingCore& core, size_t capacity, SubscriptionFilter filter)
-      : PoseStreamWriter(capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
-                                                             "Pose frames a slow reader lost (oldest first)")),
+  SubscribeReactor(TrackingService& service, TrackingCore& core, size_t capacity,
+                   SubscriptionFilter filter)
+      : PoseStreamWriter(
+            capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
+                                                "Pose frames a slow reader lost (oldest first)")),
         service_(service),
         core_(core) {
     service_.AddStream(this);
@@ -125,8 +132,10 @@ grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerConte
   TrackingCore& core = *core_;
   const float height = req->user_height_m();
   if (!std::isfinite(height) || height < 0 || (height > 0 && (height < 0.5f || height > 2.6f)))
-    return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT, "user_height_m must be 0 (estimate) or 0.5..2.6 m"});
-  if (req->room().size() > 128) return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT, "room name over 128 bytes"});
+    return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT,
+                      "user_height_m must be 0 (estimate) or 0.5..2.6 m"});
+  if (req->room().size() > 128)
+    return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT, "room name over 128 bytes"});
   LiveSessionHandle h;
   if (!req->resume_session_id().empty()) {
     SessionSecret secret{};
@@ -134,13 +143,16 @@ grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerConte
       return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT, "resume_secret must be 32 bytes"});
     std::memcpy(secret.data(), req->resume_secret().data(), secret.size());
     h = core.Resume(req->resume_session_id(), secret);
-    if (!h) return Done(ctx, {grpc::StatusCode::NOT_FOUND, "no open session with that id and secret (reaped?)"});
+    if (!h)
+      return Done(
+          ctx, {grpc::StatusCode::NOT_FOUND, "no open session with that id and secret (reaped?)"});
   } else {
     h = core.Open(req->room(), height);
     if (!h) return Done(ctx, {grpc::StatusCode::RESOURCE_EXHAUSTED, "session table full"});
   }
   resp->set_session_id(h->info.id);
-  resp->set_udp_secret(std::string(reinterpret_cast<const char*>(h->info.secret.data()), h->info.secret.size()));
+  resp->set_udp_secret(
+      std::string(reinterpret_cast<const char*>(h->info.secret.data()), h->info.secret.size()));
   {
     std::lock_guard<std::mutex> lock(mu_);
     resp->set_udp_port(info_.udp_port);
@@ -160,7 +172,8 @@ grpc::ServerUnaryReactor* TrackingService::CloseSession(grpc::CallbackServerCont
 }
 
 grpc::ServerUnaryReactor* TrackingService::GetServerInfo(grpc::CallbackServerContext* ctx,
-                                                         const v1::ServerInfoRequest*, v1::ServerInfo* resp) {
+                                                         const v1::ServerInfoRequest*,
+                                                         v1::ServerInfo* resp) {
   std::lock_guard<std::mutex> lock(mu_);
   resp->set_version(info_.version);
   resp->set_model_variant(info_.model_variant);
@@ -180,15 +193,17 @@ class RefusedStream final : public Base {
 };
 }  // namespace
 
-grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* TrackingService::Stream(grpc::CallbackServerContext* ctx) {
+grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* TrackingService::Stream(
+    grpc::CallbackServerContext* ctx) {
   if (auto s = Admit(*ctx); !s.ok())
     return new RefusedStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>>(s);
   return new StreamReactor(*this, *core_, subscriber_queue_);
 }
 
-grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(grpc::CallbackServerContext* ctx,
-                                                                    const v1::SubscribeRequest* req) {
-  if (auto s = Admit(*ctx); !s.ok()) return new RefusedStream<grpc::ServerWriteReactor<v1::PoseFrame>>(s);
+grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
+    grpc::CallbackServerContext* ctx, const v1::SubscribeRequest* req) {
+  if (auto s = Admit(*ctx); !s.ok())
+    return new RefusedStream<grpc::ServerWriteReactor<v1::PoseFrame>>(s);
   SubscriptionFilter filter;
   for (const auto& id : req->session_ids()) filter.session_ids.insert(id);
   filter.room = req->room();
@@ -216,7 +231,8 @@ size_t TrackingService::open_streams() const {
 void TrackingService::BeginShutdown() {
   shutting_down_ = true;
   std::lock_guard<std::mutex> lock(mu_);
-  for (auto* s : streams_) s->RequestFinish({grpc::StatusCode::UNAVAILABLE, "server shutting down"});
+  for (auto* s : streams_)
+    s->RequestFinish({grpc::StatusCode::UNAVAILABLE, "server shutting down"});
 }
 
 }  // namespace fisherposer::server

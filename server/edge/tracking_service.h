@@ -34,13 +34,17 @@ class TrackingService final : public v1::Tracking::CallbackService {
   void BeginShutdown();
   size_t open_streams() const;
 
-  grpc::ServerUnaryReactor* OpenSession(grpc::CallbackServerContext* ctx, const v1::OpenSessionRequest* req,
+  grpc::ServerUnaryReactor* OpenSession(grpc::CallbackServerContext* ctx,
+                                        const v1::OpenSessionRequest* req,
                                         v1::OpenSessionResponse* resp) override;
-  grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx, const v1::CloseSessionRequest* req,
+  grpc::ServerUnaryReactor* CloseSession(grpc::CallbackServerContext* ctx,
+                                         const v1::CloseSessionRequest* req,
                                          v1::CloseSessionResponse* resp) override;
-  grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* ctx, const v1::ServerInfoRequest* req,
+  grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* ctx,
+                                          const v1::ServerInfoRequest* req,
                                           v1::ServerInfo* resp) override;
-  grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* Stream(grpc::CallbackServerContext* ctx) override;
+  grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* Stream(
+      grpc::CallbackServerContext* ctx) override;
   grpc::ServerWriteReactor<v1::PoseFrame>* Subscribe(grpc::CallbackServerContext* ctx,
                                                      const v1::SubscribeRequest* req) override;
 

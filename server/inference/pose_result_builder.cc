@@ -24,7 +24,8 @@ const Eigen::Matrix3f kXrFromModel = YawMatrix(static_cast<float>(M_PI));
 }  // namespace
 
 PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction,
-                           const XrCalibration& calibration, const ConfidenceThresholds& thresholds) {
+                           const XrCalibration& calibration,
+                           const ConfidenceThresholds& thresholds) {
   JointRotations local;
   for (int j = 0; j < kBodyJoints; ++j) local[j] = prediction.model_rotations[j];
   local[0] = YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])) * local[0];

@@ -13,6 +13,7 @@
 namespace fisherposer::server {
 
 PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction,
-                           const XrCalibration& calibration, const ConfidenceThresholds& thresholds = {});
+                           const XrCalibration& calibration,
+                           const ConfidenceThresholds& thresholds = {});
 
 }  // namespace fisherposer::server

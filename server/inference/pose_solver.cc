@@ -68,10 +68,13 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindo
     auto history = initial.unsqueeze(0).repeat({L, 1});
     if (!rows.empty()) {
       const auto index = torch::tensor(rows, torch::kLong);
-      const auto prev_rot = torch::from_blob(prev_buf.data(), {L, kBodyJoints, 3, 3}).index_select(0, index);
-      history.index_copy_(0, index,
-                          PoseHistoryFromPrevious(prev_rot, yaw_all.index_select(0, torch::tensor(source_rows, torch::kLong)),
-                                                  yaw_all.index_select(0, index + first)));
+      const auto prev_rot =
+          torch::from_blob(prev_buf.data(), {L, kBodyJoints, 3, 3}).index_select(0, index);
+      history.index_copy_(
+          0, index,
+          PoseHistoryFromPrevious(prev_rot,
+                                  yaw_all.index_select(0, torch::tensor(source_rows, torch::kLong)),
+                                  yaw_all.index_select(0, index + first)));
     }
     p[b].narrow(0, 0, L).copy_(history);
     lengths[b] = L;
@@ -79,8 +82,11 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindo
   }
   const auto out = network_->Step(x.to(device_), p.to(device_), lengths.to(device_));
   const auto rot_out = out.rotation.cpu().contiguous();
-  const auto conc = out.concentration.defined() ? out.concentration.cpu().contiguous() : torch::Tensor();
-  const auto error_deg = conc.defined() ? SummarizeConcentration(conc).expected_error_deg.contiguous() : torch::Tensor();
+  const auto conc =
+      out.concentration.defined() ? out.concentration.cpu().contiguous() : torch::Tensor();
+  const auto error_deg = conc.defined()
+                             ? SummarizeConcentration(conc).expected_error_deg.contiguous()
+                             : torch::Tensor();
   std::vector<PosePrediction> result(B);
   for (int64_t b = 0; b < B; ++b) {
     auto& r = result[b];

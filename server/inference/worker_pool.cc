@@ -12,22 +12,26 @@ struct WorkerPool::Replica {
   PoseSolver solver;
 };
 
-WorkerPool::WorkerPool(const WorkerPoolOptions& options, const std::function<FisherPoserNetwork()>& make_replica,
-                       const Clock& clock, MetricsRegistry& metrics, PublishFn publish)
+WorkerPool::WorkerPool(const WorkerPoolOptions& options,
+                       const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
+                       MetricsRegistry& metrics, PublishFn publish)
     : options_(options),
       clock_(clock),
       publish_(std::move(publish)),
       batcher_(options.batcher),
       batches_(metrics.GetCounter("fisherposer_batches_total", "Network steps run by the workers")),
-      failures_(metrics.GetCounter("fisherposer_inference_failures_total", "Batches whose network step threw")),
-      refused_(metrics.GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
-                                  "reason=\"queue_full\"")),
+      failures_(metrics.GetCounter("fisherposer_inference_failures_total",
+                                   "Batches whose network step threw")),
+      refused_(metrics.GetCounter("fisherposer_frames_dropped_total",
+                                  "Frames or samples dropped, by reason", "reason=\"queue_full\"")),
       skipped_(metrics.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"overload\"")),
       batch_size_(metrics.GetHistogram("fisherposer_batch_size", "Sessions per network step",
                                        {1, 2, 4, 8, 16, 32, 64, 128, 256})),
       queue_delay_(metrics.GetHistogram("fisherposer_queue_delay_seconds",
-                                        "Newest input received to inference start", MetricsRegistry::LatencyBuckets())),
-      inference_time_(metrics.GetHistogram("fisherposer_inference_seconds", "Network step wall time",
+                                        "Newest input received to inference start",
+                                        MetricsRegistry::LatencyBuckets())),
+      inference_time_(metrics.GetHistogram("fisherposer_inference_seconds",
+                                           "Network step wall time",
                                            MetricsRegistry::LatencyBuckets())) {
   const torch::Device device(options.device);
   for (int w = 0; w < std::max(1, options.workers); ++w)
@@ -82,7 +86,8 @@ void WorkerPool::Run(size_t worker) {
   }
 }
 
-void WorkerPool::SolveBatch(size_t worker, std::vector<std::pair<std::string, LiveSessionHandle>>& batch) {
+void WorkerPool::SolveBatch(size_t worker,
+                            std::vector<std::pair<std::string, LiveSessionHandle>>& batch) {
   struct Item {
     LiveSessionHandle session;
     ModelWindow window{1};
@@ -105,7 +110,8 @@ void WorkerPool::SolveBatch(size_t worker, std::vector<std::pair<std::string, Li
     predictions = replicas_[worker]->solver.Solve(windows);
   } catch (const std::exception& e) {
     failures_.Inc();
-    spdlog::get("inference")->error("network step failed for {} sessions: {}", items.size(), e.what());
+    spdlog::get("inference")
+        ->error("network step failed for {} sessions: {}", items.size(), e.what());
   }
   const uint64_t end = clock_.NowNs();
   batches_.Inc();
@@ -119,8 +125,8 @@ void WorkerPool::SolveBatch(size_t worker, std::vector<std::pair<std::string, Li
     bool resubmit;
     std::shared_ptr<PoseResult> result;
     if (!predictions.empty()) {
-      result = std::make_shared<PoseResult>(BuildPoseResult(frame, predictions[i], items[i].calibration,
-                                                            options_.thresholds));
+      result = std::make_shared<PoseResult>(
+          BuildPoseResult(frame, predictions[i], items[i].calibration, options_.thresholds));
       result->session_id = h->info.id;
       result->room = h->info.room;
       result->inference_start_ns = start;

@@ -32,8 +32,9 @@ class WorkerPool {
  public:
   using PublishFn = std::function<void(SharedPoseResult)>;
   // make_replica is called once per worker (each gets its own copy of the weights).
-  WorkerPool(const WorkerPoolOptions& options, const std::function<FisherPoserNetwork()>& make_replica,
-             const Clock& clock, MetricsRegistry& metrics, PublishFn publish);
+  WorkerPool(const WorkerPoolOptions& options,
+             const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
+             MetricsRegistry& metrics, PublishFn publish);
   ~WorkerPool();
 
   // Runs one batch through every replica (first calls are slow: allocator, kernels).

@@ -33,7 +33,8 @@ Histogram::Snapshot Histogram::Read() const {
   return s;
 }
 
-MetricsRegistry::Family& MetricsRegistry::GetFamily(const std::string& name, const std::string& help,
+MetricsRegistry::Family& MetricsRegistry::GetFamily(const std::string& name,
+                                                    const std::string& help,
                                                     const std::string& type) {
   auto& f = families_[name];
   if (f.type.empty()) {
@@ -45,7 +46,8 @@ MetricsRegistry::Family& MetricsRegistry::GetFamily(const std::string& name, con
   return f;
 }
 
-Counter& MetricsRegistry::GetCounter(const std::string& name, const std::string& help, const std::string& labels) {
+Counter& MetricsRegistry::GetCounter(const std::string& name, const std::string& help,
+                                     const std::string& labels) {
   std::lock_guard<std::mutex> lock(mu_);
   auto& slot = GetFamily(name, help, "counter").counters[labels];
   if (!slot) slot = std::make_unique<Counter>();
@@ -60,7 +62,8 @@ Histogram& MetricsRegistry::GetHistogram(const std::string& name, const std::str
   return *f.histogram;
 }
 
-void MetricsRegistry::AddGauge(const std::string& name, const std::string& help, std::function<double()> read) {
+void MetricsRegistry::AddGauge(const std::string& name, const std::string& help,
+                               std::function<double()> read) {
   std::lock_guard<std::mutex> lock(mu_);
   GetFamily(name, help, "gauge").gauge = std::move(read);
 }
@@ -74,7 +77,8 @@ uint64_t MetricsRegistry::CounterValue(const std::string& name, const std::strin
 }
 
 std::vector<double> MetricsRegistry::LatencyBuckets() {
-  return {0.00025, 0.0005, 0.001, 0.002, 0.004, 0.008, 0.012, 0.016, 0.020, 0.033, 0.050, 0.1, 0.25, 1.0};
+  return {0.00025, 0.0005, 0.001, 0.002, 0.004, 0.008, 0.012,
+          0.016,   0.020,  0.033, 0.050, 0.1,   0.25,  1.0};
 }
 
 std::string MetricsRegistry::RenderText() const {

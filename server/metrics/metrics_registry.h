@@ -45,8 +45,10 @@ class Histogram {
 class MetricsRegistry {
  public:
   // labels: Prometheus label pairs without braces, e.g. `reason="bad_mac"` (may be empty).
-  Counter& GetCounter(const std::string& name, const std::string& help, const std::string& labels = "");
-  Histogram& GetHistogram(const std::string& name, const std::string& help, std::vector<double> upper_bounds);
+  Counter& GetCounter(const std::string& name, const std::string& help,
+                      const std::string& labels = "");
+  Histogram& GetHistogram(const std::string& name, const std::string& help,
+                          std::vector<double> upper_bounds);
   void AddGauge(const std::string& name, const std::string& help, std::function<double()> read);
   // Value of a counter (0 when it was never created); for tests and tools.
   uint64_t CounterValue(const std::string& name, const std::string& labels = "") const;

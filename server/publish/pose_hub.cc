@@ -13,7 +13,8 @@ PoseHub::Token PoseHub::Add(SubscriptionFilter filter, std::shared_ptr<PoseSink>
 
 void PoseHub::Remove(Token token) {
   std::unique_lock<std::shared_mutex> lock(mu_);
-  entries_.erase(std::remove_if(entries_.begin(), entries_.end(), [&](const Entry& e) { return e.token == token; }),
+  entries_.erase(std::remove_if(entries_.begin(), entries_.end(),
+                                [&](const Entry& e) { return e.token == token; }),
                  entries_.end());
 }
 

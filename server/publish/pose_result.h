@@ -32,7 +32,7 @@ struct PoseResult {
   std::string session_id;
   std::string room;
   uint64_t model_frame = 0;
-  uint64_t sample_time_ns = 0;  // client clock
+  uint64_t sample_time_ns = 0;                                 // client clock
   Eigen::Vector3f root_translation = Eigen::Vector3f::Zero();  // pelvis, OpenXR world
   // SMPL local rotations; joint 0 is the pelvis orientation in the OpenXR world.
   std::array<Eigen::Quaternionf, kBodyJoints> local_rotations;
@@ -41,7 +41,8 @@ struct PoseResult {
   bool has_confidence = false;
   Eigen::Vector3f head_position = Eigen::Vector3f::Zero();  // head joint the solve used (OpenXR)
   Eigen::Quaternionf head_orientation = Eigen::Quaternionf::Identity();
-  uint64_t received_ns = 0, inference_start_ns = 0, inference_end_ns = 0, published_ns = 0;  // server clock
+  uint64_t received_ns = 0, inference_start_ns = 0, inference_end_ns = 0,
+           published_ns = 0;  // server clock
 };
 
 using SharedPoseResult = std::shared_ptr<const PoseResult>;

@@ -30,7 +30,8 @@ LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t rec
     r.drop_reason = "rate_limited";
     return r;
   }
-  if (const auto reject = ValidateSample(sample, last_accepted_ ? &*last_accepted_ : nullptr, options_.limits)) {
+  if (const auto reject =
+          ValidateSample(sample, last_accepted_ ? &*last_accepted_ : nullptr, options_.limits)) {
     r.drop_reason = RejectReasonName(*reject);
     if (*reject == RejectReason::kTimeLeap && ++consecutive_leaps_ >= kLeapsBeforeNewTimeline) {
       last_accepted_.reset();

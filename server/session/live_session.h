@@ -36,7 +36,7 @@ struct LiveSessionOptions {
   double rate_limit_hz = 300.0;  // samples/s sustained (headsets send <= 120)
   double rate_burst = 60.0;
   size_t max_pending_frames = 2;  // frames behind before older ones are skipped
-  int calibration_samples = 15;  // standing head samples averaged (median) for the height
+  int calibration_samples = 15;   // standing head samples averaged (median) for the height
 };
 
 class LiveSession {
@@ -46,7 +46,7 @@ class LiveSession {
   struct IngestResult {
     // Why the sample was dropped (a counter label), or empty when accepted.
     std::string_view drop_reason;
-    bool submit = false;  // a frame entered the window: hand the session to the batcher
+    bool submit = false;     // a frame entered the window: hand the session to the batcher
     size_t frames_lost = 0;  // pending frames dropped for overload by this call
   };
   // `sample` in OpenXR convention; received_ns on the server clock.

@@ -49,15 +49,16 @@ void ConvertModelSampleToXr(TrackerSample& s, const XrCalibration& cal) {
     const Eigen::Matrix3d R = dev.orientation.toRotationMatrix();
     const Eigen::Vector3d device_pos = dev.position / cal.scale + R * kOffsets[d];
     dev.position = ModelToXrPosition(device_pos);
-    dev.orientation =
-        Eigen::Quaterniond(kYawPi.transpose() * R * DeviceToJointAxes(static_cast<TrackerDevice>(d)))
-            .normalized();
+    dev.orientation = Eigen::Quaterniond(kYawPi.transpose() * R *
+                                         DeviceToJointAxes(static_cast<TrackerDevice>(d)))
+                          .normalized();
   }
 }
 
 XrCalibration CalibrationForHeadJointHeight(double head_joint_height_m) {
   XrCalibration c;
-  if (head_joint_height_m > 0.5 && head_joint_height_m < 2.6) c.scale = kCanonicalHeadHeight / head_joint_height_m;
+  if (head_joint_height_m > 0.5 && head_joint_height_m < 2.6)
+    c.scale = kCanonicalHeadHeight / head_joint_height_m;
   return c;
 }
 

@@ -16,7 +16,8 @@ class RateLimiter {
   bool Allow(uint64_t now_ns) {
     if (rate_hz_ <= 0) return true;  // unlimited
     if (last_ns_ != 0 && now_ns > last_ns_)
-      tokens_ = std::min(burst_, tokens_ + static_cast<double>(now_ns - last_ns_) * 1e-9 * rate_hz_);
+      tokens_ =
+          std::min(burst_, tokens_ + static_cast<double>(now_ns - last_ns_) * 1e-9 * rate_hz_);
     last_ns_ = now_ns;
     if (tokens_ < 1.0) return false;
     tokens_ -= 1.0;

@@ -3,8 +3,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <boost/asio.hpp>
 #include <atomic>
+#include <boost/asio.hpp>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -40,10 +40,12 @@ bool WaitFor(Pred pred, int timeout_ms = 10000) {
 
 client::ReplayClip WalkClip(int frames, double phase = 0.0) {
   const auto walk = ProceduralWalk(frames, 60.0, phase);
-  return client::MakeReplayClip("walk", SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {});
+  return client::MakeReplayClip(
+      "walk", SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {});
 }
 
-v1::TrackerFrame Frame(const client::ReplayClip& clip, size_t k, const std::string& id, uint64_t t0 = 1'000'000'000) {
+v1::TrackerFrame Frame(const client::ReplayClip& clip, size_t k, const std::string& id,
+                       uint64_t t0 = 1'000'000'000) {
   auto s = clip.samples[k];
   s.sample_time_ns += t0;
   v1::TrackerFrame f;
@@ -136,7 +138,8 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
   ASSERT_TRUE(WaitFor([&] { return got.count >= 50; }));
   stream->CloseSending();
   stream->Finish();
-  const Eigen::Matrix3f xr_from_model = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()).toRotationMatrix();
+  const Eigen::Matrix3f xr_from_model =
+      Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()).toRotationMatrix();
   std::lock_guard<std::mutex> lock(got.mu);
   for (int64_t f = 0; f < 50; ++f) {
     const auto& pose = got.frames[f];
@@ -147,10 +150,13 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
       if (j == 0) R = xr_from_model.transpose() * R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b)
-          ASSERT_NEAR(R(a, b), reference.world_rotations[f][j][a][b].item<float>(), 2e-3) << "frame " << f << " joint " << j;
+          ASSERT_NEAR(R(a, b), reference.world_rotations[f][j][a][b].item<float>(), 2e-3)
+              << "frame " << f << " joint " << j;
       const auto& p = pose.joint_positions(j);
-      const Eigen::Vector3f model_p = xr_from_model.transpose() * Eigen::Vector3f(p.x(), p.y(), p.z());
-      for (int a = 0; a < 3; ++a) ASSERT_NEAR(model_p[a], reference.positions[f][j][a].item<float>(), 2e-3);
+      const Eigen::Vector3f model_p =
+          xr_from_model.transpose() * Eigen::Vector3f(p.x(), p.y(), p.z());
+      for (int a = 0; a < 3; ++a)
+        ASSERT_NEAR(model_p[a], reference.positions[f][j][a].item<float>(), 2e-3);
     }
   }
 }
@@ -181,8 +187,8 @@ TEST(Daemon, UdpPathAuthenticatesAndCountsGarbage) {
   unknown[4] = 'x';
   udp.SendRaw(unknown);
   ASSERT_TRUE(WaitFor([&] {
-    return Drops(*d, "udp_replay") == 1 && Drops(*d, "udp_bad_mac") == 1 && Drops(*d, "udp_too_short") == 1 &&
-           Drops(*d, "udp_unknown_session") == 1;
+    return Drops(*d, "udp_replay") == 1 && Drops(*d, "udp_bad_mac") == 1 &&
+           Drops(*d, "udp_too_short") == 1 && Drops(*d, "udp_unknown_session") == 1;
   }));
   sub->Cancel();
   sub->Wait();
@@ -233,11 +239,14 @@ TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
   duplicate.set_sample_time_ns(Frame(clip, 2, bad.id).sample_time_ns());
   auto leap = Frame(clip, 2, bad.id);
   leap.set_sample_time_ns(leap.sample_time_ns() + 3'600'000'000'000ull);
-  for (const auto& f : {nan, zero_q, far, backwards, duplicate, leap}) ASSERT_TRUE(bad_stream->Send(f));
-  for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(good_stream->Send(Frame(clip, k, good.id)));
+  for (const auto& f : {nan, zero_q, far, backwards, duplicate, leap})
+    ASSERT_TRUE(bad_stream->Send(f));
+  for (size_t k = 0; k < clip.samples.size(); ++k)
+    ASSERT_TRUE(good_stream->Send(Frame(clip, k, good.id)));
   ASSERT_TRUE(WaitFor([&] {
-    return Drops(*d, "not_finite") == 1 && Drops(*d, "bad_quaternion") == 1 && Drops(*d, "position_out_of_range") == 1 &&
-           Drops(*d, "time_backwards") == 1 && Drops(*d, "duplicate_sequence") == 1 && Drops(*d, "time_leap") == 1;
+    return Drops(*d, "not_finite") == 1 && Drops(*d, "bad_quaternion") == 1 &&
+           Drops(*d, "position_out_of_range") == 1 && Drops(*d, "time_backwards") == 1 &&
+           Drops(*d, "duplicate_sequence") == 1 && Drops(*d, "time_leap") == 1;
   }));
   ASSERT_TRUE(WaitFor([&] { return good_poses.count >= clip.samples.size(); }));
   // The bad session itself goes on after its rejected samples.
@@ -257,7 +266,8 @@ TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
   good_stream->CloseSending();
   EXPECT_TRUE(good_stream->Finish().ok());
   std::lock_guard<std::mutex> lock(good_poses.mu);
-  for (size_t i = 0; i < good_poses.frames.size(); ++i) EXPECT_EQ(good_poses.frames[i].model_frame(), i);
+  for (size_t i = 0; i < good_poses.frames.size(); ++i)
+    EXPECT_EQ(good_poses.frames[i].model_frame(), i);
 }
 
 TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
@@ -271,7 +281,8 @@ TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
   // The slow reader on its own connection with a small HTTP/2 window (no BDP growth), so its
   // backlog piles up in the daemon's queue rather than in socket buffers.
   auto slow_options = Local(*d);
-  slow_options.channel_args = {{GRPC_ARG_HTTP2_BDP_PROBE, 0}, {GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8192}};
+  slow_options.channel_args = {{GRPC_ARG_HTTP2_BDP_PROBE, 0},
+                               {GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8192}};
   TrackingClient slow_client(slow_options);
   auto slow = slow_client.Subscribe({}, "lobby", [&](const v1::PoseFrame&) {
     std::this_thread::sleep_for(std::chrono::milliseconds(25));
@@ -285,7 +296,8 @@ TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
   Collector own;
   auto stream = c.Stream(own.callback());
   for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
-  ASSERT_TRUE(WaitFor([&] { return own.count >= 600 && fast.count >= 600; }, 30000)) << own.count << " " << fast.count;
+  ASSERT_TRUE(WaitFor([&] { return own.count >= 600 && fast.count >= 600; }, 30000))
+      << own.count << " " << fast.count;
   EXPECT_GT(d->metrics().CounterValue("fisherposer_subscriber_frames_dropped_total"), 0u);
   EXPECT_LT(slow_count.load(), 600u);
   {
@@ -348,7 +360,8 @@ std::string HttpGet(int port, const std::string& target) {
   asio::io_context io;
   asio::ip::tcp::socket s(io);
   s.connect({asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
-  const std::string req = "GET " + target + " HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n";
+  const std::string req =
+      "GET " + target + " HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n";
   asio::write(s, asio::buffer(req));
   std::string out;
   boost::system::error_code ec;
@@ -375,7 +388,9 @@ TEST(Daemon, MetricsAndHealthOverHttp) {
   EXPECT_NE(HttpGet(d->metrics_port(), "/nope").find("404"), std::string::npos);
 }
 
-std::string Certs(const std::string& name) { return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/certs/" + name; }
+std::string Certs(const std::string& name) {
+  return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/certs/" + name;
+}
 
 TEST(Daemon, TlsAndMutualTls) {
   auto cfg = TestDaemonConfig();

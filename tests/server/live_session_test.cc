@@ -28,8 +28,10 @@ TrackerSample Standing(uint64_t k, double head_height = 1.535, double rate_hz = 
 TEST(OpenXrConversion, ModelToXrAndBackIsIdentity) {
   TrackerSample s;
   s.devices[kHeadDevice].position = {0.1, 1.6, -0.3};
-  s.devices[kHeadDevice].orientation = Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
-  s.devices[kRightHandDevice].orientation = Eigen::Quaterniond(Eigen::AngleAxisd(-1.2, Eigen::Vector3d::UnitY()));
+  s.devices[kHeadDevice].orientation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
+  s.devices[kRightHandDevice].orientation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(-1.2, Eigen::Vector3d::UnitY()));
   TrackerSample t = s;
   XrCalibration cal;
   cal.scale = 1.1;
@@ -69,7 +71,8 @@ TEST(LiveSession, GivenHeightSkipsEstimationAndRateLimitCounts) {
   for (uint64_t k = 0; k < 6; ++k)  // all at the same server instant
     limited += s.Ingest(Standing(k), 5'000'000'000ull).drop_reason == "rate_limited";
   EXPECT_EQ(limited, 3);
-  EXPECT_TRUE(s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull).drop_reason.empty());  // tokens refilled
+  EXPECT_TRUE(s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull)
+                  .drop_reason.empty());  // tokens refilled
 }
 
 TEST(LiveSession, OverloadSkipsOlderFramesButKeepsTheWindowContinuous) {
@@ -142,8 +145,10 @@ TEST(MetricsRegistry, RendersPrometheusText) {
   m.GetHistogram("lat_seconds", "latency", {0.01, 0.1}).Observe(0.05);
   m.AddGauge("g", "a gauge", [] { return 2.5; });
   const auto text = m.RenderText();
-  EXPECT_NE(text.find("# TYPE x_total counter\nx_total{reason=\"a\"} 3\n"), std::string::npos) << text;
-  EXPECT_NE(text.find("lat_seconds_bucket{le=\"0.01\"} 0\nlat_seconds_bucket{le=\"0.1\"} 1\n"), std::string::npos);
+  EXPECT_NE(text.find("# TYPE x_total counter\nx_total{reason=\"a\"} 3\n"), std::string::npos)
+      << text;
+  EXPECT_NE(text.find("lat_seconds_bucket{le=\"0.01\"} 0\nlat_seconds_bucket{le=\"0.1\"} 1\n"),
+            std::string::npos);
   EXPECT_NE(text.find("lat_seconds_count 1"), std::string::npos);
   EXPECT_NE(text.find("g 2.5"), std::string::npos);
   EXPECT_EQ(m.CounterValue("x_total", "reason=\"a\""), 3u);
@@ -152,7 +157,8 @@ TEST(MetricsRegistry, RendersPrometheusText) {
 
 TEST(DaemonConfig, YamlOverridesAndClearErrors) {
   DaemonConfig c;
-  c.LoadYamlText("grpc:\n  listen: 127.0.0.1:7000\nauth:\n  tokens: [a, b]\nbatch:\n  max: 8\n", "test.yaml");
+  c.LoadYamlText("grpc:\n  listen: 127.0.0.1:7000\nauth:\n  tokens: [a, b]\nbatch:\n  max: 8\n",
+                 "test.yaml");
   EXPECT_EQ(c.grpc_listen, "127.0.0.1:7000");
   EXPECT_EQ(c.auth_tokens, (std::vector<std::string>{"a", "b"}));
   EXPECT_EQ(c.batch_max, 8);
@@ -162,7 +168,9 @@ TEST(DaemonConfig, YamlOverridesAndClearErrors) {
     c.LoadYamlText("grpc:\n  lisen: x\n", "bad.yaml");
     FAIL();
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("bad.yaml: unknown option 'grpc.lisen'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bad.yaml: unknown option 'grpc.lisen'"),
+              std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(c.Set("batch.max", "eight"), ConfigError);
   EXPECT_THROW(c.LoadYamlText("grpc: [unclosed", "broken.yaml"), ConfigError);

@@ -16,7 +16,8 @@
 namespace fisherposer::testing {
 
 inline std::string WriteSmallCheckpoint(const std::string& name, uint64_t seed = 5) {
-  const auto dir = std::filesystem::temp_directory_path() / ("fisherposer-test-" + std::to_string(getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fisherposer-test-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string path = (dir / name).string();
   if (!std::filesystem::exists(path)) {
