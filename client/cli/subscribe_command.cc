@@ -8,13 +8,19 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <mutex>
 #include <sstream>
+
+#include <Eigen/Geometry>
+#include <torch/torch.h>
 
 #include "client/cli/command.h"
 #include "client/cli/connection_options.h"
 #include "client/cli/options.h"
 #include "client/lib/tracking_client.h"
+#include "model/bvh_writer.h"
+#include "model/smpl_motion.h"
 
 namespace fisherposer::cli {
 namespace po = boost::program_options;
@@ -45,12 +51,41 @@ std::string ToJson(const v1::PoseFrame& f) {
   return o.str();
 }
 
+// Poses of one session gathered for BVH export (SMPL world: the OpenXR world turned by pi
+// about +Y, as the daemon's conversion does).
+struct BvhTrack {
+  std::vector<float> rotations;  // [F,22,3,3]
+  std::vector<float> roots;      // [F,3]
+  void Add(const v1::PoseFrame& f) {
+    if (f.local_rotations_size() != 22) return;
+    for (int j = 0; j < 22; ++j) {
+      const auto& q = f.local_rotations(j);
+      Eigen::Matrix3f R = Eigen::Quaternionf(q.w(), q.x(), q.y(), q.z()).toRotationMatrix();
+      if (j == 0) R = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()).toRotationMatrix() * R;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) rotations.push_back(R(a, b));
+    }
+    const auto& r = f.root_translation();
+    roots.insert(roots.end(), {-r.x(), r.y(), -r.z()});
+  }
+  void Write(const std::string& path, const std::string& name) {
+    const int64_t n = static_cast<int64_t>(roots.size() / 3);
+    SmplMotion m;
+    m.name = name;
+    m.fps = 60.0;
+    m.world_local_rotations = torch::from_blob(rotations.data(), {n, 22, 3, 3}).clone();
+    m.root_positions = torch::from_blob(roots.data(), {n, 3}).clone();
+    WriteBvh(path, m);
+  }
+};
+
 }  // namespace
 
 int RunSubscribe(int argc, char** argv) {
   client::ClientOptions conn;
   std::vector<std::string> sessions;
-  std::string room, out_path;
+  std::string room, out_path, bvh_prefix;
+  int64_t min_poses = 0;
   bool json = false;
   int64_t count = 0;
   double seconds = 0;
@@ -60,6 +95,9 @@ int RunSubscribe(int argc, char** argv) {
       "session", po::value(&sessions)->composing(), "watch this session (repeatable)")(
       "json", po::bool_switch(&json), "JSON lines on stdout instead of one summary line per pose")(
       "out", po::value(&out_path)->default_value(""), "also record JSON lines to this file")(
+      "bvh", po::value(&bvh_prefix)->default_value(""),
+      "at the end, write each session's poses as BVH (PREFIX-<session>.bvh; opens in Blender)")(
+      "min-poses", po::value(&min_poses)->default_value(0), "exit with status 1 unless this many poses arrived")(
       "count", po::value(&count)->default_value(0), "stop after this many poses (0: no limit)")(
       "seconds", po::value(&seconds)->default_value(0.0),
       "stop after this long (0: until the server ends it)");
@@ -75,10 +113,12 @@ int RunSubscribe(int argc, char** argv) {
   std::mutex mu;
   std::condition_variable cv;
   std::atomic<int64_t> received{0};
+  std::map<std::string, BvhTrack> tracks;
   auto sub = client.Subscribe(sessions, room, [&](const v1::PoseFrame& f) {
     std::lock_guard<std::mutex> lock(mu);
     const std::string line = json || out.is_open() ? ToJson(f) : "";
     if (out.is_open()) out << line << '\n';
+    if (!bvh_prefix.empty()) tracks[f.session_id()].Add(f);
     if (json) {
       std::cout << line << '\n';
     } else {
@@ -93,7 +133,7 @@ int RunSubscribe(int argc, char** argv) {
           p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
           (f.times().published_ns() - f.times().received_ns()) * 1e-6);
     }
-    if (count > 0 && ++received >= count) cv.notify_all();
+    if (++received >= count && count > 0) cv.notify_all();
   });
   {
     std::unique_lock<std::mutex> lock(mu);
@@ -106,6 +146,15 @@ int RunSubscribe(int argc, char** argv) {
   if (seconds > 0 || count > 0) sub->Cancel();
   const auto status = sub->Wait();
   std::fflush(stdout);
+  for (auto& [id, track] : tracks) {
+    const std::string path = bvh_prefix + "-" + id + ".bvh";
+    track.Write(path, id);
+    std::cerr << "subscribe: wrote " << path << " (" << track.roots.size() / 3 << " frames)\n";
+  }
+  if (received < min_poses) {
+    std::cerr << "subscribe: " << received << " poses arrived, fewer than --min-poses " << min_poses << "\n";
+    return 1;
+  }
   if (!status.ok() && status.error_code() != grpc::StatusCode::CANCELLED) {
     std::cerr << "subscribe: " << status.error_message() << " (code " << status.error_code()
               << ")\n";

@@ -10,6 +10,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 for transport in grpc udp; do
   BUILD_DIR="$(dirname "$(dirname "$bin")")" MODEL="$model" TRANSPORT=$transport KEEP_POSES="$work/poses-$transport.jsonl" \
+    BVH_PREFIX="$work/bvh-$transport" \
     bash "$root/deploy/scripts/live-demo" 3 2 > "$work/demo-$transport.log" 2>&1 || { cat "$work/demo-$transport.log"; exit 1; }
   grep -q "replay done" "$work/demo-$transport.log"
   grep -q "\[daemon\] \[info\] stopped" "$work/demo-$transport.log"
@@ -18,6 +19,10 @@ for transport in grpc udp; do
   [ "$n" -ge 150 ] || { echo "only $n poses over $transport"; cat "$work/demo-$transport.log"; exit 1; }
   head -1 "$work/poses-$transport.jsonl" | grep -q '"joints":\[{"p":\['
   head -1 "$work/poses-$transport.jsonl" | grep -q '"error_deg"'
+  # Each session recorded as BVH too (Blender opens it).
+  ls "$work"/bvh-$transport-*.bvh > "$work/bvh-list.txt"
+  [ "$(wc -l < "$work/bvh-list.txt")" -eq 2 ]
+  head -1 "$(head -1 "$work/bvh-list.txt")" | grep -q HIERARCHY
   echo "$transport: $n poses"
 done
 # A config error is reported with the key, and the daemon exits non-zero.
