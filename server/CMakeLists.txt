@@ -38,12 +38,14 @@ target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherpose
 fisherposer_target_defaults(fisherposer_wire)
 
 # server/edge + the daemon: gRPC, UDP (Asio), HTTP (Beast), wiring.
+pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET GLOBAL liblo)
 add_library(fisherposer_server
+  outputs/vmc_output.cc
   edge/tracking_service.cc
   edge/udp_listener.cc
   edge/http_endpoint.cc
   daemon.cc
 )
 target_link_libraries(fisherposer_server PUBLIC fisherposer_server_inference fisherposer_wire Boost::boost
-                      PRIVATE OpenSSL::Crypto)
+                      PRIVATE OpenSSL::Crypto PkgConfig::LIBLO)
 fisherposer_target_defaults(fisherposer_server)

@@ -12,6 +12,7 @@
 #include "server/edge/http_endpoint.h"
 #include "server/edge/tracking_service.h"
 #include "server/edge/udp_listener.h"
+#include "server/outputs/vmc_output.h"
 #include "server/tracking_core.h"
 
 #ifndef FISHERPOSER_VERSION
@@ -123,7 +124,18 @@ void Daemon::Start() {
   core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_);
   core_->Start();  // warm-up
 
-  // 3. UDP, then serving.
+  // 3. Outputs beside the gRPC subscribers, UDP, then serving.
+  if (!config_.vmc_target.empty()) {
+    vmc_ = std::make_shared<VmcOutput>(config_.vmc_target, config_.vmc_session,
+                                       config_.vmc_max_rate_hz);
+    SubscriptionFilter filter;
+    if (!config_.vmc_session.empty()) filter.session_ids.insert(config_.vmc_session);
+    filter.room = config_.vmc_session.empty() ? config_.vmc_room : "";
+    core_->hub().Add(filter, vmc_);
+    log->info("VMC output to {} ({})", config_.vmc_target,
+              config_.vmc_session.empty() ? "room '" + config_.vmc_room + "'"
+                                          : "session " + config_.vmc_session);
+  }
   if (config_.udp_enabled) {
     udp_ = std::make_unique<UdpListener>(*core_, config_.udp_listen,
                                          static_cast<uint16_t>(config_.udp_port));

@@ -24,6 +24,7 @@ class TrackingCore;
 class TrackingService;
 class UdpListener;
 class HttpEndpoint;
+class VmcOutput;
 
 class Daemon {
  public:
@@ -44,6 +45,7 @@ class Daemon {
   MetricsRegistry& metrics() { return metrics_; }
   TrackingCore& core() { return *core_; }
   const std::string& model_description() const { return model_description_; }
+  const VmcOutput* vmc() const { return vmc_.get(); }
 
  private:
   void ReaperLoop();
@@ -58,6 +60,7 @@ class Daemon {
   std::unique_ptr<TrackingCore> core_;
   std::unique_ptr<UdpListener> udp_;
   std::unique_ptr<HttpEndpoint> http_;
+  std::shared_ptr<VmcOutput> vmc_;
   std::thread reaper_;
   std::mutex mu_;
   std::condition_variable cv_;

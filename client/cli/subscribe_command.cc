@@ -12,8 +12,8 @@
 #include <mutex>
 #include <sstream>
 
-#include <Eigen/Geometry>
 #include <torch/torch.h>
+#include <Eigen/Geometry>
 
 #include "client/cli/command.h"
 #include "client/cli/connection_options.h"
@@ -61,7 +61,10 @@ struct BvhTrack {
     for (int j = 0; j < 22; ++j) {
       const auto& q = f.local_rotations(j);
       Eigen::Matrix3f R = Eigen::Quaternionf(q.w(), q.x(), q.y(), q.z()).toRotationMatrix();
-      if (j == 0) R = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()).toRotationMatrix() * R;
+      if (j == 0)
+        R = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY())
+                .toRotationMatrix() *
+            R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) rotations.push_back(R(a, b));
     }
@@ -97,7 +100,8 @@ int RunSubscribe(int argc, char** argv) {
       "out", po::value(&out_path)->default_value(""), "also record JSON lines to this file")(
       "bvh", po::value(&bvh_prefix)->default_value(""),
       "at the end, write each session's poses as BVH (PREFIX-<session>.bvh; opens in Blender)")(
-      "min-poses", po::value(&min_poses)->default_value(0), "exit with status 1 unless this many poses arrived")(
+      "min-poses", po::value(&min_poses)->default_value(0),
+      "exit with status 1 unless this many poses arrived")(
       "count", po::value(&count)->default_value(0), "stop after this many poses (0: no limit)")(
       "seconds", po::value(&seconds)->default_value(0.0),
       "stop after this long (0: until the server ends it)");
@@ -152,7 +156,8 @@ int RunSubscribe(int argc, char** argv) {
     std::cerr << "subscribe: wrote " << path << " (" << track.roots.size() / 3 << " frames)\n";
   }
   if (received < min_poses) {
-    std::cerr << "subscribe: " << received << " poses arrived, fewer than --min-poses " << min_poses << "\n";
+    std::cerr << "subscribe: " << received << " poses arrived, fewer than --min-poses " << min_poses
+              << "\n";
     return 1;
   }
   if (!status.ok() && status.error_code() != grpc::StatusCode::CANCELLED) {

@@ -137,6 +137,12 @@ const std::vector<Option>& Options() {
       FP_NUM("confidence.valid_deg", confidence_valid_deg,
              "expected error up to which a joint is flagged VALID"),
       FP_STR("logging.level", log_level, "trace, debug, info, warn, error, critical or off"),
+      FP_STR("vmc.target", vmc_target,
+             "send one session as VMC (OSC/UDP) to host:port, e.g. 127.0.0.1:39539 (empty: off)"),
+      FP_STR("vmc.room", vmc_room, "VMC: drive the avatar from the first session of this room"),
+      FP_STR("vmc.session", vmc_session,
+             "VMC: drive the avatar from this session id (wins over vmc.room)"),
+      FP_NUM("vmc.max_rate_hz", vmc_max_rate_hz, "VMC: most bundles per second (0: every pose)"),
   };
   return options;
 }
@@ -226,6 +232,8 @@ void DaemonConfig::Validate() const {
   if (sessions_calibration_samples < 1)
     throw ConfigError("sessions.calibration_samples must be at least 1");
   if (subscribers_queue < 1) throw ConfigError("subscribers.queue must be at least 1");
+  if (!vmc_target.empty() && vmc_room.empty() && vmc_session.empty())
+    throw ConfigError("vmc.target needs vmc.room or vmc.session (which avatar to drive)");
   if (grpc_max_message_bytes < 1024)
     throw ConfigError("grpc.max_message_bytes must be at least 1024");
   static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};

@@ -50,6 +50,9 @@ struct DaemonConfig {
   double confidence_tracked_deg = 15;
   double confidence_valid_deg = 45;
   std::string log_level = "info";
+  std::string vmc_target;  // host:port; empty: no VMC output
+  std::string vmc_room, vmc_session;
+  double vmc_max_rate_hz = 60;
 
   // Sets one option from text ("section.name", value); throws ConfigError naming the key.
   void Set(const std::string& key, const std::string& value);

@@ -1,6 +1,7 @@
 // Integration tests of the real daemon: gRPC, UDP and HTTP on 127.0.0.1 port 0, driven with
 // the client library. Every wait is bounded (polling with a deadline).
 #include <gtest/gtest.h>
+#include <lo/lo.h>
 #include <torch/torch.h>
 
 #include <atomic>
@@ -386,6 +387,37 @@ TEST(Daemon, MetricsAndHealthOverHttp) {
   EXPECT_NE(metrics.find("# TYPE fisherposer_inference_seconds histogram"), std::string::npos);
   EXPECT_NE(metrics.find("fisherposer_sessions_opened_total 1"), std::string::npos);
   EXPECT_NE(HttpGet(d->metrics_port(), "/nope").find("404"), std::string::npos);
+}
+
+int CountOsc(const char* path, const char*, lo_arg**, int, lo_message, void* counter) {
+  if (std::string(path) == "/VMC/Ext/OK") ++*static_cast<std::atomic<int>*>(counter);
+  return 0;
+}
+
+TEST(Daemon, DrivesAVmcAvatarFromARoom) {
+  std::atomic<int> bundles{0};
+  lo_server_thread st = lo_server_thread_new(nullptr, nullptr);
+  ASSERT_NE(st, nullptr);
+  lo_server_thread_add_method(st, nullptr, nullptr, &CountOsc, &bundles);
+  lo_server_thread_start(st);
+  auto cfg = TestDaemonConfig();
+  cfg.vmc_target = "127.0.0.1:" + std::to_string(lo_server_thread_get_port(st));
+  cfg.vmc_room = "stage";
+  cfg.vmc_max_rate_hz = 0;
+  auto d = StartTestDaemon(cfg);
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("stage", 1.7f, &t).ok());
+  Collector got;
+  auto stream = c.Stream(got.callback());
+  const auto clip = WalkClip(30);
+  for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
+  EXPECT_TRUE(WaitFor([&] { return got.count >= 30 && bundles >= 30; })) << bundles.load();
+  stream->CloseSending();
+  stream->Finish();
+  d->Shutdown();
+  lo_server_thread_stop(st);
+  lo_server_thread_free(st);
 }
 
 std::string Certs(const std::string& name) {
