@@ -33,7 +33,7 @@ target_link_libraries(fisherposer_server_inference PUBLIC fisherposer_server_cor
 fisherposer_target_defaults(fisherposer_server_inference)
 
 # The wire conversions (protobuf <-> core), shared by the server edge and the client tools.
-add_library(fisherposer_wire edge/proto_conversion.cc)
+add_library(fisherposer_wire edge/proto_conversion.cc edge/ingress_recording.cc)
 target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherposer_proto)
 fisherposer_target_defaults(fisherposer_wire)
 

@@ -136,9 +136,13 @@ void Daemon::Start() {
               config_.vmc_session.empty() ? "room '" + config_.vmc_room + "'"
                                           : "session " + config_.vmc_session);
   }
+  if (!config_.recording_dir.empty()) {
+    recorder_ = std::make_unique<IngressRecorder>(config_.recording_dir);
+    log->info("recording every session's ingress to {}", config_.recording_dir);
+  }
   if (config_.udp_enabled) {
     udp_ = std::make_unique<UdpListener>(*core_, config_.udp_listen,
-                                         static_cast<uint16_t>(config_.udp_port));
+                                         static_cast<uint16_t>(config_.udp_port), recorder_.get());
     udp_port_ = udp_->port();
   }
   ServiceInfo info;
@@ -148,7 +152,7 @@ void Daemon::Start() {
   info.model_fps = 60.0f;
   info.window = mc.window;
   info.udp_port = static_cast<uint32_t>(udp_port_);
-  service_->Attach(core_.get(), info);
+  service_->Attach(core_.get(), info, recorder_.get());
   reaper_ = std::thread([this] { ReaperLoop(); });
   server_->GetHealthCheckService()->SetServingStatus(true);
   serving_ = true;

@@ -25,6 +25,7 @@ class TrackingService;
 class UdpListener;
 class HttpEndpoint;
 class VmcOutput;
+class IngressRecorder;
 
 class Daemon {
  public:
@@ -61,6 +62,7 @@ class Daemon {
   std::unique_ptr<UdpListener> udp_;
   std::unique_ptr<HttpEndpoint> http_;
   std::shared_ptr<VmcOutput> vmc_;
+  std::unique_ptr<IngressRecorder> recorder_;
   std::thread reaper_;
   std::mutex mu_;
   std::condition_variable cv_;

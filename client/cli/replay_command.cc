@@ -24,6 +24,7 @@ int RunReplay(int argc, char** argv) {
   client::ReplayRunOptions run;
   client::ReplayOptions source;
   std::vector<std::string> data;
+  std::string recording;
   double fps_override = 0, height_jitter = 0;
   bool fast = false;
   int wait_s = 10;
@@ -56,6 +57,20 @@ int RunReplay(int argc, char** argv) {
   if (!ParseOptions(argc, argv, opts)) return 0;
   (void)height_jitter;
   run.realtime = !fast;
+  if (!recording.empty()) {
+    const auto frames = server::ReadIngressRecording(recording);
+    client::TrackingClient client(conn);
+    if (!client.WaitForConnected(wait_s * 1000))
+      throw std::runtime_error("cannot connect to " + conn.target);
+    std::cout << "replay: recording " << recording << " (" << frames.size() << " frames) to "
+              << conn.target << std::endl;
+    const auto stats = client::ReplayRecording(client, frames, run);
+    std::printf("replay done: %lu frames sent, %lu poses received in %.1f s\n",
+                static_cast<unsigned long>(stats.sent), static_cast<unsigned long>(stats.poses),
+                stats.wall_s);
+    for (const auto& e : stats.errors) std::fprintf(stderr, "replay: %s\n", e.c_str());
+    return stats.sessions_failed > 0 ? 1 : 0;
+  }
   if (data.empty()) data.push_back(std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data");
   ConfigureTorchThreads(1);
   std::vector<client::ReplayClip> clips;

@@ -130,4 +130,45 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
   return stats;
 }
 
+ReplayStats ReplayRecording(TrackingClient& client,
+                            const std::vector<server::RecordedFrame>& frames,
+                            const ReplayRunOptions& o) {
+  ReplayStats stats;
+  SessionTicket ticket;
+  if (auto s = client.Open(o.room, o.user_height_m, &ticket); !s.ok()) {
+    stats.sessions_failed = 1;
+    stats.errors.push_back("open: " + s.error_message());
+    return stats;
+  }
+  std::mutex mu;
+  auto stream = client.Stream([&](const v1::PoseFrame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    ++stats.poses;
+    const auto& t = f.times();
+    if (t.published_ns() >= t.received_ns())
+      stats.latency_ms.push_back((t.published_ns() - t.received_ns()) * 1e-6);
+    if (o.on_pose) o.on_pose(0, f);
+  });
+  const auto start = SteadyTime::now();
+  const uint64_t first = frames.empty() ? 0 : frames.front().received_ns;
+  for (const auto& r : frames) {
+    if (o.realtime)
+      std::this_thread::sleep_until(start + std::chrono::nanoseconds(r.received_ns - first));
+    v1::TrackerFrame f = r.frame;
+    f.set_session_id(ticket.id);
+    if (!stream->Send(f)) {
+      ++stats.send_failures;
+      break;
+    }
+    ++stats.sent;
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(o.drain_s * 1000)));
+  stream->CloseSending();
+  const auto status = stream->Finish();
+  if (!status.ok()) stats.errors.push_back("stream: " + status.error_message());
+  client.Close(ticket.id);
+  stats.wall_s = std::chrono::duration<double>(SteadyTime::now() - start).count();
+  return stats;
+}
+
 }  // namespace fisherposer::client

@@ -12,6 +12,7 @@
 
 #include "client/lib/replay_source.h"
 #include "client/lib/tracking_client.h"
+#include "server/edge/ingress_recording.h"
 
 namespace fisherposer::client {
 
@@ -37,6 +38,13 @@ struct ReplayStats {
 
 ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips,
                       const ReplayRunOptions& options, const std::atomic<bool>* stop = nullptr);
+
+// A recorded session (server/edge/ingress_recording.h) into a new session, frame for frame as
+// recorded (sample times, sequence numbers, flags and any bad samples unchanged; only the
+// session id is replaced), paced by the recorded receive times or as fast as possible.
+ReplayStats ReplayRecording(TrackingClient& client,
+                            const std::vector<server::RecordedFrame>& frames,
+                            const ReplayRunOptions& options);
 
 // p in [0, 100] of unsorted values (nearest rank); 0 for none.
 double Percentile(std::vector<double> values, double p);

@@ -137,6 +137,7 @@ const std::vector<Option>& Options() {
       FP_NUM("confidence.valid_deg", confidence_valid_deg,
              "expected error up to which a joint is flagged VALID"),
       FP_STR("logging.level", log_level, "trace, debug, info, warn, error, critical or off"),
+      FP_STR("recording.dir", recording_dir, "record each session's raw ingress (frames + receive times) to DIR/<session>.fprec for QA replay (empty: off)"),
       FP_STR("vmc.target", vmc_target,
              "send one session as VMC (OSC/UDP) to host:port, e.g. 127.0.0.1:39539 (empty: off)"),
       FP_STR("vmc.room", vmc_room, "VMC: drive the avatar from the first session of this room"),

@@ -50,6 +50,7 @@ struct DaemonConfig {
   double confidence_tracked_deg = 15;
   double confidence_valid_deg = 45;
   std::string log_level = "info";
+  std::string recording_dir;  // non-empty: record every session's raw ingress there
   std::string vmc_target;  // host:port; empty: no VMC output
   std::string vmc_room, vmc_session;
   double vmc_max_rate_hz = 60;

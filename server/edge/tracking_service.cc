@@ -20,12 +20,14 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const grpc::Sta
 class TrackingService::StreamReactor final
     : public PoseStreamWriter<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>> {
  public:
-  StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity)
+  StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity,
+                IngressRecorder* recorder)
       : PoseStreamWriter(
             capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
                                                 "Pose frames a slow reader lost (oldest first)")),
         service_(service),
-        core_(core) {
+        core_(core),
+        recorder_(recorder) {
     service_.AddStream(this);
     StartRead(&in_);
   }
@@ -57,6 +59,7 @@ class TrackingService::StreamReactor final
           {grpc::StatusCode::NOT_FOUND, "session " + session_->info.id + " was closed or reaped"});
       return;
     }
+    if (recorder_) recorder_->Record(session_->info.id, in_, received);
     core_.Ingest(session_, FromProto(in_), received);  // bad samples are counted drops
     StartRead(&in_);
   }
@@ -71,6 +74,7 @@ class TrackingService::StreamReactor final
  private:
   TrackingService& service_;
   TrackingCore& core_;
+  IngressRecorder* recorder_;
   v1::TrackerFrame in_;
   LiveSessionHandle session_;
   PoseHub::Token token_ = 0;
@@ -106,10 +110,12 @@ class TrackingService::SubscribeReactor final
 TrackingService::TrackingService(BearerAuth auth, size_t subscriber_queue)
     : auth_(std::move(auth)), subscriber_queue_(subscriber_queue) {}
 
-void TrackingService::Attach(TrackingCore* core, const ServiceInfo& info) {
+void TrackingService::Attach(TrackingCore* core, const ServiceInfo& info,
+                             IngressRecorder* recorder) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     info_ = info;
+    recorder_ = recorder;
   }
   core_ = core;
 }
@@ -168,6 +174,7 @@ grpc::ServerUnaryReactor* TrackingService::CloseSession(grpc::CallbackServerCont
   if (auto s = auth_.Check(*ctx); !s.ok()) return Done(ctx, s);
   if (!core_.load()->Close(req->session_id()))
     return Done(ctx, {grpc::StatusCode::NOT_FOUND, "no open session '" + req->session_id() + "'"});
+  if (recorder_) recorder_->Close(req->session_id());
   return Done(ctx, grpc::Status::OK);
 }
 
@@ -197,7 +204,7 @@ grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* TrackingService::Strea
     grpc::CallbackServerContext* ctx) {
   if (auto s = Admit(*ctx); !s.ok())
     return new RefusedStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>>(s);
-  return new StreamReactor(*this, *core_, subscriber_queue_);
+  return new StreamReactor(*this, *core_, subscriber_queue_, recorder_);
 }
 
 grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(

@@ -11,6 +11,7 @@
 
 #include "fisherposer/v1/tracking.grpc.pb.h"
 #include "server/edge/bearer_auth.h"
+#include "server/edge/ingress_recording.h"
 #include "server/edge/pose_stream_writer.h"
 #include "server/tracking_core.h"
 
@@ -28,7 +29,8 @@ class TrackingService final : public v1::Tracking::CallbackService {
  public:
   TrackingService(BearerAuth auth, size_t subscriber_queue);
 
-  void Attach(TrackingCore* core, const ServiceInfo& info);
+  // recorder may be null (no recording).
+  void Attach(TrackingCore* core, const ServiceInfo& info, IngressRecorder* recorder = nullptr);
   void SetUdpPort(uint32_t port);
   // Refuse new work and end every open stream with UNAVAILABLE.
   void BeginShutdown();
@@ -61,6 +63,7 @@ class TrackingService final : public v1::Tracking::CallbackService {
   BearerAuth auth_;
   const size_t subscriber_queue_;
   std::atomic<TrackingCore*> core_{nullptr};
+  IngressRecorder* recorder_ = nullptr;
   std::atomic<bool> shutting_down_{false};
   mutable std::mutex mu_;
   ServiceInfo info_;

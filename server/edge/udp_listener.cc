@@ -8,8 +8,10 @@
 namespace fisherposer::server {
 namespace asio = boost::asio;
 
-UdpListener::UdpListener(TrackingCore& core, const std::string& address, uint16_t port)
+UdpListener::UdpListener(TrackingCore& core, const std::string& address, uint16_t port,
+                         IngressRecorder* recorder)
     : core_(core),
+      recorder_(recorder),
       socket_(io_, asio::ip::udp::endpoint(asio::ip::make_address(address), port)),
       datagrams_(
           core.metrics().GetCounter("fisherposer_udp_datagrams_total", "UDP datagrams received")) {
@@ -63,6 +65,7 @@ void UdpListener::Handle(size_t bytes) {
     return core_.CountDrop("udp_bad_payload");
   if (frame.session_id() != d.session_id || frame.sequence() != d.sequence)
     return core_.CountDrop("udp_header_mismatch");
+  if (recorder_) recorder_->Record(d.session_id, frame, received);
   core_.Ingest(h, FromProto(frame), received);
 }
 

@@ -10,13 +10,16 @@
 #include <string>
 #include <thread>
 
+#include "server/edge/ingress_recording.h"
 #include "server/tracking_core.h"
 
 namespace fisherposer::server {
 
 class UdpListener {
  public:
-  UdpListener(TrackingCore& core, const std::string& address, uint16_t port);
+  // recorder may be null (no recording).
+  UdpListener(TrackingCore& core, const std::string& address, uint16_t port,
+              IngressRecorder* recorder = nullptr);
   ~UdpListener();
   uint16_t port() const { return port_; }
   void Stop();
@@ -26,6 +29,7 @@ class UdpListener {
   void Handle(size_t bytes);
 
   TrackingCore& core_;
+  IngressRecorder* recorder_;
   boost::asio::io_context io_;
   boost::asio::ip::udp::socket socket_;
   boost::asio::ip::udp::endpoint sender_;

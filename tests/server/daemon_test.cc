@@ -8,9 +8,11 @@
 #include <boost/asio.hpp>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <mutex>
 #include <thread>
 
+#include "client/lib/replay_runner.h"
 #include "client/lib/replay_source.h"
 #include "client/lib/tracking_client.h"
 #include "client/lib/udp_tracker_sender.h"
@@ -387,6 +389,64 @@ TEST(Daemon, MetricsAndHealthOverHttp) {
   EXPECT_NE(metrics.find("# TYPE fisherposer_inference_seconds histogram"), std::string::npos);
   EXPECT_NE(metrics.find("fisherposer_sessions_opened_total 1"), std::string::npos);
   EXPECT_NE(HttpGet(d->metrics_port(), "/nope").find("404"), std::string::npos);
+}
+
+TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fisherposer-rec-" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  auto cfg = TestDaemonConfig();
+  cfg.recording_dir = dir.string();
+  const auto clip = WalkClip(80, 0.2);
+  Collector original;
+  std::string id;
+  {
+    auto d = StartTestDaemon(cfg);
+    TrackingClient c(Local(*d));
+    SessionTicket t;
+    ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
+    id = t.id;
+    auto stream = c.Stream(original.callback());
+    for (size_t k = 0; k < clip.samples.size(); ++k)
+      ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
+    auto nan = Frame(clip, 79, t.id);  // a bad sample is recorded (and dropped) too
+    nan.mutable_head()->mutable_pose()->mutable_position()->set_y(std::nanf(""));
+    ASSERT_TRUE(stream->Send(nan));
+    ASSERT_TRUE(WaitFor([&] { return original.count >= 80 && Drops(*d, "not_finite") == 1; }));
+    stream->CloseSending();
+    stream->Finish();
+    ASSERT_TRUE(c.Close(t.id).ok());
+  }
+  const auto frames = server::ReadIngressRecording((dir / (id + ".fprec")).string());
+  ASSERT_EQ(frames.size(), 81u);
+  EXPECT_GT(frames[80].received_ns, frames[0].received_ns);
+
+  cfg.recording_dir.clear();
+  auto d = StartTestDaemon(cfg);
+  TrackingClient c(Local(*d));
+  Collector replayed;
+  client::ReplayRunOptions o;
+  o.realtime = false;
+  o.user_height_m = 1.7f;
+  o.drain_s = 0.2;
+  o.on_pose = [&](int, const v1::PoseFrame& f) { replayed.callback()(f); };
+  const auto stats = client::ReplayRecording(c, frames, o);
+  EXPECT_EQ(stats.sent, 81u);
+  ASSERT_TRUE(WaitFor([&] { return replayed.count >= 80; }));
+  EXPECT_EQ(Drops(*d, "not_finite"), 1u);
+  std::lock_guard<std::mutex> la(original.mu), lb(replayed.mu);
+  for (size_t i = 0; i < 80; ++i) {
+    ASSERT_EQ(replayed.frames[i].model_frame(), original.frames[i].model_frame());
+    for (int j = 0; j < 22; ++j) {
+      const auto &p = replayed.frames[i].joint_positions(j),
+                 &q = original.frames[i].joint_positions(j);
+      ASSERT_NEAR(p.x(), q.x(), 1e-5);
+      ASSERT_NEAR(p.y(), q.y(), 1e-5);
+      ASSERT_NEAR(p.z(), q.z(), 1e-5);
+    }
+  }
+  EXPECT_THROW(server::ReadIngressRecording((dir / "missing.fprec").string()), std::runtime_error);
+  std::filesystem::remove_all(dir);
 }
 
 int CountOsc(const char* path, const char*, lo_arg**, int, lo_message, void* counter) {
