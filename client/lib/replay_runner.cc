@@ -19,6 +19,23 @@ uint64_t NowNs() {
           .count());
 }
 
+// Waits until no new pose has arrived for quiet_s (the daemon has caught up), at most 30 s.
+void WaitQuiet(const std::function<uint64_t()>& poses, double quiet_s) {
+  const auto give_up = SteadyTime::now() + std::chrono::seconds(30);
+  uint64_t last = poses();
+  auto last_change = SteadyTime::now();
+  while (SteadyTime::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const uint64_t now = poses();
+    if (now != last) {
+      last = now;
+      last_change = SteadyTime::now();
+    } else if (SteadyTime::now() - last_change >= std::chrono::duration<double>(quiet_s)) {
+      return;
+    }
+  }
+}
+
 }  // namespace
 
 double Percentile(std::vector<double> v, double p) {
@@ -104,7 +121,7 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
       }
       if (done || o.seconds <= 0) break;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(o.drain_s * 1000)));
+    WaitQuiet([&] { return poses.load(); }, o.drain_s);
     grpc::Status status;
     if (stream) {
       stream->CloseSending();
@@ -162,7 +179,12 @@ ReplayStats ReplayRecording(TrackingClient& client,
     }
     ++stats.sent;
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(o.drain_s * 1000)));
+  WaitQuiet(
+      [&] {
+        std::lock_guard<std::mutex> lock(mu);
+        return stats.poses;
+      },
+      o.drain_s);
   stream->CloseSending();
   const auto status = stream->Finish();
   if (!status.ok()) stats.errors.push_back("stream: " + status.error_message());

@@ -24,7 +24,7 @@ struct ReplayRunOptions {
   double seconds = 0;  // > 0: loop clips until this long; 0: each session plays its clip once
   std::string room = "replay";
   float user_height_m = 0;  // 0: the daemon estimates it
-  double drain_s = 1.0;     // wait this long for the last poses after sending
+  double drain_s = 1.0;     // after sending, wait until no pose arrived for this long
   // Called from stream reader threads (keep it short and thread-safe).
   std::function<void(int session, const v1::PoseFrame&)> on_pose;
 };
