@@ -14,6 +14,7 @@ add_executable(fisherposer
   subscribe_command.cc
   bench_command.cc
   hid_adapter_command.cc
+  openxr_adapter_command.cc
 )
-target_link_libraries(fisherposer PRIVATE fisherposer_model fisherposer_server fisherposer_client fisherposer_hid_adapter Boost::program_options)
+target_link_libraries(fisherposer PRIVATE fisherposer_model fisherposer_server fisherposer_client fisherposer_hid_adapter fisherposer_openxr_adapter Boost::program_options)
 fisherposer_target_defaults(fisherposer)

@@ -23,6 +23,7 @@ int RunReplay(int argc, char** argv);
 int RunSubscribe(int argc, char** argv);
 int RunBench(int argc, char** argv);
 int RunHidAdapter(int argc, char** argv);
+int RunOpenXrAdapter(int argc, char** argv);
 
 // Where the default shipped model lives (relative to the executable or the source tree).
 std::string DefaultModelPath();

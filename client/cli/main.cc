@@ -16,6 +16,8 @@ const Command kCommands[] = {
     {"subscribe", "watch sessions or a room: pose lines or JSON lines", fisherposer::cli::RunSubscribe},
     {"hid-adapter", "6-DoF HID trackers (report layout from a config) -> a daemon session",
      fisherposer::cli::RunHidAdapter},
+    {"openxr-adapter", "a headless OpenXR client beside the headset app -> a daemon session",
+     fisherposer::cli::RunOpenXrAdapter},
     {"bench", "load generator: latency percentiles and the most sessions at 60 Hz", fisherposer::cli::RunBench},
     {"demo", "stream a synthetic walk through the model and print poses as they come out",
      fisherposer::cli::RunDemo},

@@ -1,0 +1,71 @@
+// fisherposer openxr-adapter: runs beside a headset app as a headless OpenXR client and
+// streams the HMD and controller grip poses to a daemon session, one sample per runtime frame.
+// Runs until SIGINT or SIGTERM.
+#include <boost/program_options.hpp>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+
+#include "adapters/openxr/openxr_tracker_source.h"
+#include "client/cli/command.h"
+#include "client/cli/connection_options.h"
+#include "client/cli/options.h"
+#include "client/lib/tracking_client.h"
+#include "server/edge/proto_conversion.h"
+
+namespace fisherposer::cli {
+namespace po = boost::program_options;
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop = true; }
+}  // namespace
+
+int RunOpenXrAdapter(int argc, char** argv) {
+  client::ClientOptions conn;
+  std::string room;
+  float height = 0;
+  int64_t frames = 0;
+  po::options_description opts("fisherposer openxr-adapter [options]");
+  opts.add_options()("help,h", "show this help")("room", po::value(&room)->default_value(""),
+                                                 "room to join")(
+      "height", po::value(&height)->default_value(0.0f), "user height in metres (0: estimated)")(
+      "frames", po::value(&frames)->default_value(0),
+      "stop after this many samples (0: until a signal)");
+  AddConnectionOptions(opts, &conn);
+  if (!ParseOptions(argc, argv, opts)) return 0;
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+
+  adapters::OpenXrTrackerSource source;
+  client::TrackingClient client(conn);
+  client::SessionTicket ticket;
+  if (auto s = client.Open(room, height, &ticket); !s.ok())
+    throw std::runtime_error("open: " + s.error_message());
+  std::atomic<uint64_t> poses{0};
+  auto stream = client.Stream([&](const v1::PoseFrame&) { ++poses; });
+  std::printf("openxr-adapter: runtime '%s', session %s\n", source.runtime_name().c_str(),
+              ticket.id.c_str());
+  int64_t sent = 0;
+  while (!g_stop && (frames == 0 || sent < frames)) {
+    const auto sample = source.Next();
+    if (!sample) continue;
+    v1::TrackerFrame f;
+    server::ToProto(*sample, ticket.id, &f);
+    if (!stream->Send(f)) break;
+    if (++sent % 300 == 0) {
+      std::printf("openxr-adapter: %ld samples sent, %lu poses back\n", static_cast<long>(sent),
+                  static_cast<unsigned long>(poses.load()));
+      std::fflush(stdout);
+    }
+  }
+  stream->CloseSending();
+  const auto status = stream->Finish();
+  client.Close(ticket.id);
+  if (!status.ok()) std::cerr << "openxr-adapter: stream ended: " << status.error_message() << "\n";
+  return 0;
+}
+
+}  // namespace fisherposer::cli
