@@ -15,20 +15,45 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const grpc::Sta
 
 }  // namespace
 
-// The client's tracker stream: the first frame names the session (opened beforehand); every
-// frame goes through the core; the session's own poses come back on the same stream.
-class TrackingService::StreamReactor final
-    : public PoseStreamWriter<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>> {
+// What both stream reactors share: registration with the service (for shutdown), the
+// slow-reader drop counter, and leaving the hub and the service when gRPC is done with them.
+template <typename Reactor>
+class ServiceStream : public PoseStreamWriter<Reactor> {
  public:
-  StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity,
-                IngressRecorder* recorder)
-      : PoseStreamWriter(
+  ServiceStream(TrackingService& service, TrackingCore& core, size_t capacity)
+      : PoseStreamWriter<Reactor>(
             capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
                                                 "Pose frames a slow reader lost (oldest first)")),
         service_(service),
-        core_(core),
-        recorder_(recorder) {
+        core_(core) {
     service_.AddStream(this);
+  }
+  void OnDone() override {
+    if (token_) core_.hub().Remove(token_);
+    this->DetachSink();
+    service_.RemoveStream(this);
+    delete this;
+  }
+
+ protected:
+  void Attach(SubscriptionFilter filter) {
+    token_ = core_.hub().Add(std::move(filter), this->sink());
+  }
+  TrackingService& service_;
+  TrackingCore& core_;
+
+ private:
+  PoseHub::Token token_ = 0;
+};
+
+// The client's tracker stream: the first frame names the session (opened beforehand); every
+// frame goes through the core; the session's own poses come back on the same stream.
+class TrackingService::StreamReactor final
+    : public ServiceStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>> {
+ public:
+  StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity,
+                IngressRecorder* recorder)
+      : ServiceStream(service, core, capacity), recorder_(recorder) {
     StartRead(&in_);
   }
 
@@ -48,7 +73,7 @@ class TrackingService::StreamReactor final
       }
       SubscriptionFilter filter;
       filter.session_ids.insert(session_->info.id);
-      token_ = core_.hub().Add(filter, sink());
+      Attach(std::move(filter));
     } else if (in_.session_id() != session_->info.id) {
       RequestFinish({grpc::StatusCode::INVALID_ARGUMENT, "a stream carries one session; got '" +
                                                              in_.session_id() + "' after '" +
@@ -64,47 +89,21 @@ class TrackingService::StreamReactor final
     StartRead(&in_);
   }
 
-  void OnDone() override {
-    if (token_) core_.hub().Remove(token_);
-    DetachSink();
-    service_.RemoveStream(this);
-    delete this;
-  }
-
  private:
-  TrackingService& service_;
-  TrackingCore& core_;
   IngressRecorder* recorder_;
   v1::TrackerFrame in_;
   LiveSessionHandle session_;
-  PoseHub::Token token_ = 0;
 };
 
 class TrackingService::SubscribeReactor final
-    : public PoseStreamWriter<grpc::ServerWriteReactor<v1::PoseFrame>> {
+    : public ServiceStream<grpc::ServerWriteReactor<v1::PoseFrame>> {
  public:
   SubscribeReactor(TrackingService& service, TrackingCore& core, size_t capacity,
                    SubscriptionFilter filter)
-      : PoseStreamWriter(
-            capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
-                                                "Pose frames a slow reader lost (oldest first)")),
-        service_(service),
-        core_(core) {
-    service_.AddStream(this);
-    token_ = core_.hub().Add(std::move(filter), sink());
+      : ServiceStream(service, core, capacity) {
+    Attach(std::move(filter));
   }
   void OnCancel() override { RequestFinish({grpc::StatusCode::CANCELLED, "subscriber cancelled"}); }
-  void OnDone() override {
-    core_.hub().Remove(token_);
-    DetachSink();
-    service_.RemoveStream(this);
-    delete this;
-  }
-
- private:
-  TrackingService& service_;
-  TrackingCore& core_;
-  PoseHub::Token token_ = 0;
 };
 
 TrackingService::TrackingService(BearerAuth auth, size_t subscriber_queue)
