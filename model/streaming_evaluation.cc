@@ -13,8 +13,11 @@ namespace fisherposer {
 
 std::vector<StreamedSequence> StreamSequences(
     FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers, int64_t max_batch,
-    const std::vector<torch::Tensor>* ground_truth_history) {
+    const std::vector<torch::Tensor>* ground_truth_history,
+    const std::function<void(int64_t, int64_t)>& progress) {
   torch::NoGradGuard no_grad;
+  int64_t total_frames = 0, done_frames = 0;
+  for (const auto& tr : trackers) total_frames += tr.positions.size(0);
   net->eval();
   const int W = net->config().window;
   std::vector<StreamedSequence> out(trackers.size());
@@ -51,6 +54,8 @@ std::vector<StreamedSequence> StreamSequences(
         lengths[k] = w.length();
       }
       const auto step = net->Step(x, p, lengths);
+      done_frames += n;
+      if (progress && t % 250 == 0) progress(done_frames, total_frames);
       for (int64_t k = 0; k < n; ++k) {
         const int64_t b = active[k];
         if (ground_truth_history) {
@@ -72,6 +77,7 @@ std::vector<StreamedSequence> StreamSequences(
                                           trackers[order[first + b]].positions.select(1, 0));
     }
   }
+  if (progress) progress(done_frames, total_frames);
   return out;
 }
 

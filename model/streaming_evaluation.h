@@ -3,6 +3,7 @@
 // daemon batches sessions).
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include <torch/types.h>
@@ -23,9 +24,11 @@ struct StreamedSequence {
 // trackers[i]: the sequence's tracker signals [F,3,3] / [F,3,3,3] at 60 fps.
 // ground_truth_history (optional, world local rotations [F,22,3,3] per sequence): feed these
 // as pose history instead of the model's own predictions (teacher forcing), to measure what
-// autoregression costs.
-std::vector<StreamedSequence> StreamSequences(FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers,
-                                              int64_t max_batch = 64,
-                                              const std::vector<torch::Tensor>* ground_truth_history = nullptr);
+// autoregression costs. progress (optional) is called now and then with the frames streamed
+// so far and the total.
+std::vector<StreamedSequence> StreamSequences(
+    FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers, int64_t max_batch = 64,
+    const std::vector<torch::Tensor>* ground_truth_history = nullptr,
+    const std::function<void(int64_t done_frames, int64_t total_frames)>& progress = {});
 
 }  // namespace fisherposer

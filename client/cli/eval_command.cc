@@ -176,7 +176,15 @@ int RunEval(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<torch::Tensor> gt_history;
     for (const auto& c : clips) gt_history.push_back(c.world_local_rotations);
-    const auto streamed = StreamSequences(loaded.network, trackers, 64, history == "ground-truth" ? &gt_history : nullptr);
+    auto report = [&](int64_t done, int64_t total) {
+      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::cerr << "eval: " << r.name << ": " << done << "/" << total << " frames"
+                << (done > 0 && done < total ? ", ETA " + std::to_string(static_cast<int>(el * (total - done) / done)) + " s"
+                                             : std::string())
+                << std::endl;
+    };
+    const auto streamed =
+        StreamSequences(loaded.network, trackers, 64, history == "ground-truth" ? &gt_history : nullptr, report);
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::vector<SequenceMetrics> per_seq;
     std::vector<torch::Tensor> pred_err, actual_err;
