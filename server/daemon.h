@@ -46,7 +46,6 @@ class Daemon {
   MetricsRegistry& metrics() { return metrics_; }
   TrackingCore& core() { return *core_; }
   const std::string& model_description() const { return model_description_; }
-  const VmcOutput* vmc() const { return vmc_.get(); }
 
  private:
   void ReaperLoop();

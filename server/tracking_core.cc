@@ -108,10 +108,7 @@ std::string_view TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample 
     return r.drop_reason;
   }
   samples_accepted_.Inc();
-  if (r.submit && !workers_.Submit(h)) {
-    std::lock_guard<std::mutex> lock(h->mu);
-    h->state->CancelInFlight();
-  }
+  if (r.submit) workers_.Submit(h);
   return {};
 }
 

@@ -51,7 +51,7 @@ struct Trial {
 int RunBench(int argc, char** argv) {
   client::ClientOptions conn;
   std::string sessions_list, model;
-  bool search = false;
+  bool search = false, external = false;
   double seconds = 8, p99_limit = 20;
   int max_sessions = 64, workers = 1, delay_us = 1000, threads = 0;
   po::options_description opts("fisherposer bench [options]");
@@ -68,17 +68,10 @@ int RunBench(int argc, char** argv) {
       "threads", po::value(&threads)->default_value(0),
       "in-process daemon: BLAS threads (0: one per core)")(
       "max-queue-delay-us", po::value(&delay_us)->default_value(1000),
-      "in-process daemon: batcher delay")("external", po::bool_switch(),
+      "in-process daemon: batcher delay")("external", po::bool_switch(&external),
                                           "use --target instead of an in-process daemon");
   AddConnectionOptions(opts, &conn);
-  po::variables_map vm;
-  po::store(po::parse_command_line(argc, argv, opts), vm);
-  if (vm.count("help")) {
-    std::cout << opts << "\n";
-    return 0;
-  }
-  po::notify(vm);
-  const bool external = vm["external"].as<bool>();
+  if (!ParseOptions(argc, argv, opts)) return 0;
 
   std::unique_ptr<server::Daemon> daemon;
   if (!external) {

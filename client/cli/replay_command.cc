@@ -25,7 +25,7 @@ int RunReplay(int argc, char** argv) {
   client::ReplayOptions source;
   std::vector<std::string> data;
   std::string recording;
-  double fps_override = 0, height_jitter = 0;
+  double fps_override = 0;
   bool fast = false;
   int wait_s = 10;
   po::options_description opts("fisherposer replay [options]");
@@ -55,7 +55,6 @@ int RunReplay(int argc, char** argv) {
                                      "wait this long for the daemon to come up");
   AddConnectionOptions(opts, &conn);
   if (!ParseOptions(argc, argv, opts)) return 0;
-  (void)height_jitter;
   run.realtime = !fast;
   if (!recording.empty()) {
     const auto frames = server::ReadIngressRecording(recording);

@@ -72,11 +72,6 @@ class PoseStreamWriter : public Reactor, public FinishableStream {
     if (finish_requested_) DoFinish();
   }
 
-  uint64_t dropped() const {
-    std::lock_guard<std::recursive_mutex> lock(mu_);
-    return dropped_here_;
-  }
-
  protected:
   std::shared_ptr<Sink> sink() {
     if (!sink_) sink_ = std::make_shared<Sink>(this);
@@ -97,7 +92,6 @@ class PoseStreamWriter : public Reactor, public FinishableStream {
     if (finish_requested_) return;
     if (queue_.size() >= capacity_) {
       queue_.pop_front();
-      ++dropped_here_;
       dropped_.Inc();
     }
     queue_.push_back(pose);
@@ -123,7 +117,6 @@ class PoseStreamWriter : public Reactor, public FinishableStream {
   v1::PoseFrame out_;
   bool writing_ = false, finish_requested_ = false, finished_ = false;
   grpc::Status pending_status_;
-  uint64_t dropped_here_ = 0;
   std::shared_ptr<Sink> sink_;
 };
 

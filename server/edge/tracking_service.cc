@@ -119,11 +119,6 @@ void TrackingService::Attach(TrackingCore* core, const ServiceInfo& info,
   core_ = core;
 }
 
-void TrackingService::SetUdpPort(uint32_t port) {
-  std::lock_guard<std::mutex> lock(mu_);
-  info_.udp_port = port;
-}
-
 grpc::Status TrackingService::Admit(const grpc::CallbackServerContext& ctx) const {
   if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
   if (!core_) return {grpc::StatusCode::UNAVAILABLE, "model loading; retry shortly"};
@@ -227,11 +222,6 @@ void TrackingService::AddStream(FinishableStream* s) {
 void TrackingService::RemoveStream(FinishableStream* s) {
   std::lock_guard<std::mutex> lock(mu_);
   streams_.erase(s);
-}
-
-size_t TrackingService::open_streams() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return streams_.size();
 }
 
 void TrackingService::BeginShutdown() {

@@ -31,10 +31,8 @@ class TrackingService final : public v1::Tracking::CallbackService {
 
   // recorder may be null (no recording).
   void Attach(TrackingCore* core, const ServiceInfo& info, IngressRecorder* recorder = nullptr);
-  void SetUdpPort(uint32_t port);
   // Refuse new work and end every open stream with UNAVAILABLE.
   void BeginShutdown();
-  size_t open_streams() const;
 
   grpc::ServerUnaryReactor* OpenSession(grpc::CallbackServerContext* ctx,
                                         const v1::OpenSessionRequest* req,

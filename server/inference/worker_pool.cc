@@ -8,10 +8,6 @@
 
 namespace fisherposer::server {
 
-struct WorkerPool::Replica {
-  PoseSolver solver;
-};
-
 WorkerPool::WorkerPool(const WorkerPoolOptions& options,
                        const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
                        MetricsRegistry& metrics, PublishFn publish)
@@ -35,7 +31,7 @@ WorkerPool::WorkerPool(const WorkerPoolOptions& options,
                                            MetricsRegistry::LatencyBuckets())) {
   const torch::Device device(options.device);
   for (int w = 0; w < std::max(1, options.workers); ++w)
-    replicas_.push_back(std::make_unique<Replica>(Replica{PoseSolver(make_replica(), device)}));
+    replicas_.push_back(std::make_unique<PoseSolver>(make_replica(), device));
   metrics.AddGauge("fisherposer_batcher_queued", "Sessions waiting for a worker",
                    [this] { return static_cast<double>(batcher_.queued()); });
 }
@@ -54,7 +50,7 @@ void WorkerPool::WarmUp(int window) {
     w.Push(f);
   }
   for (auto& r : replicas_)
-    for (int rep = 0; rep < 3; ++rep) r->solver.Solve({&w});
+    for (int rep = 0; rep < 3; ++rep) r->Solve({&w});
 }
 
 void WorkerPool::Start() {
@@ -66,6 +62,9 @@ bool WorkerPool::Submit(const LiveSessionHandle& session) {
   if (r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kQueueFull ||
       r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kClosed) {
     refused_.Inc();
+    // Not queued: the frame stays unsolved and the session's next ingest starts the next one.
+    std::lock_guard<std::mutex> lock(session->mu);
+    session->state->CancelInFlight();
     return false;
   }
   return true;
@@ -107,7 +106,7 @@ void WorkerPool::SolveBatch(size_t worker,
   const uint64_t start = clock_.NowNs();
   std::vector<PosePrediction> predictions;
   try {
-    predictions = replicas_[worker]->solver.Solve(windows);
+    predictions = replicas_[worker]->Solve(windows);
   } catch (const std::exception& e) {
     failures_.Inc();
     spdlog::get("inference")
@@ -141,10 +140,7 @@ void WorkerPool::SolveBatch(size_t worker,
       result->published_ns = clock_.NowNs();
       publish_(result);
     }
-    if (resubmit && !Submit(h)) {
-      std::lock_guard<std::mutex> lock(h->mu);
-      h->state->CancelInFlight();
-    }
+    if (resubmit) Submit(h);
   }
 }
 

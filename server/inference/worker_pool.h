@@ -14,6 +14,7 @@
 
 #include "model/fisherposer_network.h"
 #include "server/inference/dynamic_batcher.h"
+#include "server/inference/pose_solver.h"
 #include "server/metrics/metrics_registry.h"
 #include "server/publish/pose_result.h"
 #include "server/session/clock.h"
@@ -40,7 +41,9 @@ class WorkerPool {
   // Runs one batch through every replica (first calls are slow: allocator, kernels).
   void WarmUp(int window);
   void Start();
-  // Queues a session whose newest window frame awaits its pose; false when refused.
+  // Queues a session whose newest window frame awaits its pose; when refused (queue full,
+  // stopped) it counts the drop, takes the frame out of flight and returns false.
+  // Call without the session's lock held.
   bool Submit(const LiveSessionHandle& session);
   // Stops taking work, finishes what is queued, joins the threads.
   void Stop();
@@ -53,8 +56,7 @@ class WorkerPool {
   const Clock& clock_;
   PublishFn publish_;
   DynamicBatcher<LiveSessionHandle> batcher_;
-  struct Replica;
-  std::vector<std::unique_ptr<Replica>> replicas_;
+  std::vector<std::unique_ptr<PoseSolver>> replicas_;
   std::vector<std::thread> threads_;
   Counter &batches_, &failures_, &refused_, &skipped_;
   Histogram &batch_size_, &queue_delay_, &inference_time_;
