@@ -21,6 +21,7 @@
 #include "client/lib/tracking_client.h"
 #include "model/bvh_writer.h"
 #include "model/smpl_motion.h"
+#include "server/session/openxr_conversion.h"
 
 namespace fisherposer::cli {
 namespace po = boost::program_options;
@@ -51,8 +52,8 @@ std::string ToJson(const v1::PoseFrame& f) {
   return o.str();
 }
 
-// Poses of one session gathered for BVH export (SMPL world: the OpenXR world turned by pi
-// about +Y, as the daemon's conversion does).
+// Poses of one session gathered for BVH export, turned back from the OpenXR world into the
+// SMPL world with the daemon's own conversion.
 struct BvhTrack {
   std::vector<float> rotations;  // [F,22,3,3]
   std::vector<float> roots;      // [F,3]
@@ -61,15 +62,13 @@ struct BvhTrack {
     for (int j = 0; j < 22; ++j) {
       const auto& q = f.local_rotations(j);
       Eigen::Matrix3f R = Eigen::Quaternionf(q.w(), q.x(), q.y(), q.z()).toRotationMatrix();
-      if (j == 0)
-        R = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY())
-                .toRotationMatrix() *
-            R;
+      if (j == 0) R = server::XrModelWorldTurn().cast<float>() * R;
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b) rotations.push_back(R(a, b));
     }
     const auto& r = f.root_translation();
-    roots.insert(roots.end(), {-r.x(), r.y(), -r.z()});
+    const Eigen::Vector3d root = server::XrToModelPosition(Eigen::Vector3d(r.x(), r.y(), r.z()));
+    for (int a = 0; a < 3; ++a) roots.push_back(static_cast<float>(root[a]));
   }
   void Write(const std::string& path, const std::string& name) {
     const int64_t n = static_cast<int64_t>(roots.size() / 3);

@@ -35,6 +35,16 @@ std::shared_ptr<grpc::Channel> MakeChannel(const ClientOptions& o) {
   return grpc::CreateCustomChannel(o.target, grpc::SslCredentials(ssl), args);
 }
 
+// A thread that hands every pose the stream yields to `on_pose`, until the stream ends.
+template <typename Reader>
+std::thread ReadPoses(Reader* reader, PoseCallback on_pose) {
+  return std::thread([reader, on_pose = std::move(on_pose)] {
+    v1::PoseFrame f;
+    while (reader->Read(&f))
+      if (on_pose) on_pose(f);
+  });
+}
+
 }  // namespace
 
 TrackerStream::~TrackerStream() {
@@ -148,12 +158,7 @@ std::unique_ptr<TrackerStream> TrackingClient::Stream(PoseCallback on_pose) {
   std::unique_ptr<TrackerStream> s(new TrackerStream());
   Prepare(&s->context_);
   s->stream_ = stub_->Stream(&s->context_);
-  auto* raw = s.get();
-  s->reader_ = std::thread([raw, on_pose = std::move(on_pose)] {
-    v1::PoseFrame f;
-    while (raw->stream_->Read(&f))
-      if (on_pose) on_pose(f);
-  });
+  s->reader_ = ReadPoses(s->stream_.get(), std::move(on_pose));
   return s;
 }
 
@@ -166,12 +171,7 @@ std::unique_ptr<Subscription> TrackingClient::Subscribe(const std::vector<std::s
   for (const auto& id : session_ids) req.add_session_ids(id);
   req.set_room(room);
   s->reader_ = stub_->Subscribe(&s->context_, req);
-  auto* raw = s.get();
-  s->thread_ = std::thread([raw, on_pose = std::move(on_pose)] {
-    v1::PoseFrame f;
-    while (raw->reader_->Read(&f))
-      if (on_pose) on_pose(f);
-  });
+  s->thread_ = ReadPoses(s->reader_.get(), std::move(on_pose));
   return s;
 }
 

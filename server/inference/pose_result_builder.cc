@@ -19,7 +19,10 @@ Eigen::Matrix3f YawMatrix(float yaw) {
   return Eigen::AngleAxisf(yaw, Eigen::Vector3f::UnitY()).toRotationMatrix();
 }
 
-const Eigen::Matrix3f kXrFromModel = YawMatrix(static_cast<float>(M_PI));
+const Eigen::Matrix3f& XrFromModel() {
+  static const Eigen::Matrix3f m = XrModelWorldTurn().cast<float>();
+  return m;
+}
 
 }  // namespace
 
@@ -37,14 +40,14 @@ PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& predic
   r.model_frame = frame.index;
   r.sample_time_ns = frame.sample_time_ns;
   r.received_ns = frame.received_ns;
-  local[0] = kXrFromModel * local[0];
+  local[0] = XrFromModel() * local[0];
   for (int j = 0; j < kBodyJoints; ++j) {
     r.local_rotations[j] = Eigen::Quaternionf(local[j]).normalized();
-    r.joint_positions[j] = kXrFromModel * ((pose.positions[j] + shift) * inv_scale);
+    r.joint_positions[j] = XrFromModel() * ((pose.positions[j] + shift) * inv_scale);
   }
   r.root_translation = r.joint_positions[0];
-  r.head_position = kXrFromModel * (frame.position[kHeadDevice] * inv_scale);
-  r.head_orientation = Eigen::Quaternionf(kXrFromModel * frame.rotation[kHeadDevice]).normalized();
+  r.head_position = XrFromModel() * (frame.position[kHeadDevice] * inv_scale);
+  r.head_orientation = Eigen::Quaternionf(XrFromModel() * frame.rotation[kHeadDevice]).normalized();
   r.has_confidence = prediction.has_concentration;
   if (r.has_confidence) {
     for (int j = 0; j < kBodyJoints; ++j) {

@@ -10,6 +10,12 @@ constexpr double kCanonicalHeadHeight = 1.535;
 constexpr double kHeadJointPerStature = 0.90;
 }  // namespace
 
+const Eigen::Matrix3d& XrModelWorldTurn() {
+  // Function-local, so other translation units may use it during their static initialisation.
+  static const Eigen::Matrix3d turn = (Eigen::Matrix3d() << -1, 0, 0, 0, 1, 0, 0, 0, -1).finished();
+  return turn;
+}
+
 Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p) { return kYawPi * p; }
 Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p) { return kYawPi * p; }
 

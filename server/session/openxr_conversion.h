@@ -22,7 +22,8 @@ struct XrCalibration {
   double scale = 1.0;
 };
 
-// World: rotation by pi about +Y (OpenXR -Z forward -> SMPL +Z forward).
+// World: rotation by pi about +Y (OpenXR -Z forward -> SMPL +Z forward); its own inverse.
+const Eigen::Matrix3d& XrModelWorldTurn();
 Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p);
 Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p);
 

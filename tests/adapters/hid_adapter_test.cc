@@ -159,14 +159,10 @@ right_hand: { position: { offset: 0, type: f64 }, orientation: { offset: 12, typ
 }
 
 TEST(HidTrackerSource, SurvivesUnplugAndReplugAndStreamsIntoTheDaemon) {
-  auto daemon = testing::StartTestDaemon(testing::TestDaemonConfig());
-  client::ClientOptions o;
-  o.target = "127.0.0.1:" + std::to_string(daemon->grpc_port());
-  client::TrackingClient c(o);
-  client::SessionTicket t;
-  ASSERT_TRUE(c.Open("hid", 0, &t).ok());
-  std::atomic<size_t> poses{0};
-  auto stream = c.Stream([&](const v1::PoseFrame&) { ++poses; });
+  testing::StreamingSession session("hid");  // height estimated from the standing head
+  auto& stream = session.stream;
+  auto& poses = session.poses;
+  const auto& t = session.ticket;
 
   auto script = std::make_shared<Script>();
   for (int k = 0; k < 40; ++k) script->reports.push_back(Report(0.001 * k));

@@ -52,14 +52,10 @@ TEST_F(OpenXrAdapter, ReadsHeadAndGripsThroughTheLoader) {
 }
 
 TEST_F(OpenXrAdapter, StreamsIntoTheDaemon) {
-  auto daemon = testing::StartTestDaemon(testing::TestDaemonConfig());
-  client::ClientOptions o;
-  o.target = "127.0.0.1:" + std::to_string(daemon->grpc_port());
-  client::TrackingClient c(o);
-  client::SessionTicket t;
-  ASSERT_TRUE(c.Open("xr", 0, &t).ok());
-  std::atomic<size_t> poses{0};
-  auto stream = c.Stream([&](const v1::PoseFrame&) { ++poses; });
+  testing::StreamingSession session("xr");  // height estimated from the standing head
+  auto& stream = session.stream;
+  auto& poses = session.poses;
+  const auto& t = session.ticket;
   OpenXrTrackerSource source;
   size_t sent = 0;
   for (int k = 0; k < 400 && sent < 90; ++k) {  // 1 s of a 90 Hz runtime

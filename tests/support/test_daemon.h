@@ -5,10 +5,12 @@
 #include <torch/torch.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <filesystem>
 #include <memory>
 #include <string>
 
+#include "client/lib/tracking_client.h"
 #include "model/checkpoint.h"
 #include "server/daemon.h"
 #include "tests/support/small_model_config.h"
@@ -51,5 +53,26 @@ inline std::unique_ptr<server::Daemon> StartTestDaemon(const server::DaemonConfi
   d->Start();
   return d;
 }
+
+// A test daemon with one open session and its tracker stream, counting the poses that come
+// back (for adapter tests that only need "samples in, poses out").
+struct StreamingSession {
+  explicit StreamingSession(const std::string& room, float user_height_m = 0)
+      : daemon(StartTestDaemon(TestDaemonConfig())), client(Options(*daemon)) {
+    const auto status = client.Open(room, user_height_m, &ticket);
+    if (!status.ok()) throw std::runtime_error("open: " + status.error_message());
+    stream = client.Stream([this](const v1::PoseFrame&) { ++poses; });
+  }
+  static client::ClientOptions Options(const server::Daemon& d) {
+    client::ClientOptions o;
+    o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
+    return o;
+  }
+  std::unique_ptr<server::Daemon> daemon;
+  client::TrackingClient client;
+  client::SessionTicket ticket;
+  std::atomic<size_t> poses{0};
+  std::unique_ptr<client::TrackerStream> stream;
+};
 
 }  // namespace fisherposer::testing
