@@ -1,2 +1,3 @@
+add_subdirectory(web-viewer)
 add_subdirectory(lib)
 add_subdirectory(cli)

@@ -43,6 +43,10 @@ add_library(fisherposer_server
   outputs/vmc_output.cc
   edge/tracking_service.cc
   edge/udp_listener.cc
+  edge/url_query.cc
+  edge/static_files.cc
+  edge/viewer_messages.cc
+  edge/viewer_feed.cc
   edge/http_endpoint.cc
   daemon.cc
 )

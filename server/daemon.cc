@@ -74,9 +74,14 @@ void Daemon::Start() {
     throw std::runtime_error("cannot listen for gRPC on " + config_.grpc_listen);
   server_->GetHealthCheckService()->SetServingStatus(false);
   if (config_.metrics_enabled) {
-    http_ = std::make_unique<HttpEndpoint>(
-        config_.metrics_listen, static_cast<uint16_t>(config_.metrics_port),
-        [this] { return metrics_.RenderText(); }, [this] { return serving_.load(); });
+    HttpEndpointOptions h;
+    h.address = config_.metrics_listen;
+    h.port = static_cast<uint16_t>(config_.metrics_port);
+    h.metrics_text = [this] { return metrics_.RenderText(); };
+    h.ready = [this] { return serving_.load(); };
+    if (config_.viewer_enabled) h.viewer_root = config_.viewer_root;
+    h.viewer_tokens = config_.auth_tokens;
+    http_ = std::make_unique<HttpEndpoint>(std::move(h));
     metrics_port_ = http_->port();
   }
   log->info("gRPC on port {} ({}), metrics on {}", grpc_port_,
@@ -135,6 +140,15 @@ void Daemon::Start() {
     log->info("VMC output to {} ({})", config_.vmc_target,
               config_.vmc_session.empty() ? "room '" + config_.vmc_room + "'"
                                           : "session " + config_.vmc_session);
+  }
+  if (http_ && config_.viewer_enabled) {
+    ViewerFeedOptions v;
+    v.max_clients = static_cast<size_t>(config_.viewer_max_clients);
+    v.queue = static_cast<size_t>(config_.viewer_queue);
+    v.thresholds = o.workers.thresholds;
+    http_->AttachViewerFeed(core_->hub(), v, metrics_);
+    log->info("web viewer on http://{}:{}/viewer/{}", config_.metrics_listen, metrics_port_,
+              config_.viewer_root.empty() ? " (no page files: viewer.root unset)" : "");
   }
   if (!config_.recording_dir.empty()) {
     recorder_ = std::make_unique<IngressRecorder>(config_.recording_dir);

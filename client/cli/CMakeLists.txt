@@ -18,3 +18,7 @@ add_executable(fisherposer
 )
 target_link_libraries(fisherposer PRIVATE fisherposer_model fisherposer_server fisherposer_client fisherposer_hid_adapter fisherposer_openxr_adapter Boost::program_options)
 fisherposer_target_defaults(fisherposer)
+# `serve` serves the viewer files the build assembled unless viewer.root says otherwise.
+set_source_files_properties(default_model.cc PROPERTIES
+  COMPILE_DEFINITIONS FISHERPOSER_VIEWER_DIR="${FISHERPOSER_VIEWER_DIR}")
+add_dependencies(fisherposer fisherposer_web_viewer)

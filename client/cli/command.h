@@ -27,5 +27,6 @@ int RunOpenXrAdapter(int argc, char** argv);
 
 // Where the default shipped model lives (relative to the executable or the source tree).
 std::string DefaultModelPath();
+std::string DefaultViewerRoot();
 
 }  // namespace fisherposer::cli

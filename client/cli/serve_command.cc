@@ -63,6 +63,7 @@ int RunServe(int argc, char** argv) {
   if (workers > 0) config.model_workers = workers;
   if (!log_level.empty()) config.log_level = log_level;
   for (const auto& t : tokens) config.auth_tokens.push_back(t);
+  if (config.viewer_root.empty()) config.viewer_root = DefaultViewerRoot();
   config.Validate();
   if (print_config) {
     std::cout << config.ToYaml();
@@ -82,6 +83,10 @@ int RunServe(int argc, char** argv) {
   std::cout << "fisherposer serve: serving " << daemon.model_description() << " | gRPC port "
             << daemon.grpc_port() << ", UDP port " << daemon.udp_port() << ", metrics port "
             << daemon.metrics_port() << std::endl;
+  if (config.metrics_enabled && config.viewer_enabled)
+    std::cout << "fisherposer serve: web viewer at http://"
+              << (config.metrics_listen == "0.0.0.0" ? "127.0.0.1" : config.metrics_listen) << ':'
+              << daemon.metrics_port() << "/viewer/" << std::endl;
   if (!ready_file.empty()) {
     std::ofstream out(ready_file + ".tmp");
     out << "{\"grpc_port\": " << daemon.grpc_port() << ", \"udp_port\": " << daemon.udp_port()

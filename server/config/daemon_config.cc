@@ -84,9 +84,17 @@ const std::vector<Option>& Options() {
       FP_INT("udp.port", udp_port,
              "UDP port (0 picks a free one; reported in OpenSessionResponse)"),
       FP_BOOL("metrics.enabled", metrics_enabled,
-              "serve Prometheus /metrics and /healthz over HTTP"),
+              "serve HTTP: Prometheus /metrics, /healthz and the web viewer (/viewer/)"),
       FP_STR("metrics.listen", metrics_listen, "HTTP bind address"),
       FP_INT("metrics.port", metrics_port, "HTTP port (0 picks a free one)"),
+      FP_BOOL("viewer.enabled", viewer_enabled,
+              "serve the live web viewer on the HTTP port (/viewer/, WebSocket /viewer/ws)"),
+      FP_STR("viewer.root", viewer_root,
+             "directory of the viewer's page and three.js (empty: the one the build made, "
+             "build/share/viewer)"),
+      FP_INT("viewer.max_clients", viewer_max_clients, "open viewer pages at most"),
+      FP_INT("viewer.queue", viewer_queue,
+             "poses buffered per viewer page; a page that falls behind loses the oldest"),
       Option{"auth.tokens",
              "bearer tokens accepted for opening, streaming, closing and subscribing "
              "(comma-separated on the command line; empty: no auth)",
@@ -137,7 +145,9 @@ const std::vector<Option>& Options() {
       FP_NUM("confidence.valid_deg", confidence_valid_deg,
              "expected error up to which a joint is flagged VALID"),
       FP_STR("logging.level", log_level, "trace, debug, info, warn, error, critical or off"),
-      FP_STR("recording.dir", recording_dir, "record each session's raw ingress (frames + receive times) to DIR/<session>.fprec for QA replay (empty: off)"),
+      FP_STR("recording.dir", recording_dir,
+             "record each session's raw ingress (frames + receive times) to DIR/<session>.fprec "
+             "for QA replay (empty: off)"),
       FP_STR("vmc.target", vmc_target,
              "send one session as VMC (OSC/UDP) to host:port, e.g. 127.0.0.1:39539 (empty: off)"),
       FP_STR("vmc.room", vmc_room, "VMC: drive the avatar from the first session of this room"),
@@ -233,6 +243,8 @@ void DaemonConfig::Validate() const {
   if (sessions_calibration_samples < 1)
     throw ConfigError("sessions.calibration_samples must be at least 1");
   if (subscribers_queue < 1) throw ConfigError("subscribers.queue must be at least 1");
+  if (viewer_max_clients < 1) throw ConfigError("viewer.max_clients must be at least 1");
+  if (viewer_queue < 1) throw ConfigError("viewer.queue must be at least 1");
   if (!vmc_target.empty() && vmc_room.empty() && vmc_session.empty())
     throw ConfigError("vmc.target needs vmc.room or vmc.session (which avatar to drive)");
   if (grpc_max_message_bytes < 1024)

@@ -30,6 +30,10 @@ struct DaemonConfig {
   bool metrics_enabled = true;
   std::string metrics_listen = "0.0.0.0";
   int64_t metrics_port = 9464;
+  bool viewer_enabled = true;
+  std::string viewer_root;  // empty: the build's share/viewer (set by `serve`)
+  int64_t viewer_max_clients = 16;
+  int64_t viewer_queue = 30;
   std::vector<std::string> auth_tokens;
   std::string model_path;  // empty: the shipped model
   std::string model_device = "cpu";
@@ -51,7 +55,7 @@ struct DaemonConfig {
   double confidence_valid_deg = 45;
   std::string log_level = "info";
   std::string recording_dir;  // non-empty: record every session's raw ingress there
-  std::string vmc_target;  // host:port; empty: no VMC output
+  std::string vmc_target;     // host:port; empty: no VMC output
   std::string vmc_room, vmc_session;
   double vmc_max_rate_hz = 60;
 

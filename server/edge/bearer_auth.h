@@ -1,11 +1,13 @@
 // Bearer-token check on gRPC calls: `authorization: Bearer <token>` metadata against the
-// tokens of the config (compared in constant time). No tokens configured = auth off.
+// tokens of the config (compared in constant time). No tokens configured = auth off. The
+// HTTP side uses Accepts for the web viewer's ?token=.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
 #include <openssl/crypto.h>
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace fisherposer::server {
@@ -26,12 +28,17 @@ class BearerAuth {
     const std::string prefix = "Bearer ";
     if (value.compare(0, prefix.size(), prefix) != 0)
       return {grpc::StatusCode::UNAUTHENTICATED, "authorization metadata is not a bearer token"};
-    const std::string token = value.substr(prefix.size());
+    if (!Accepts(value.substr(prefix.size())))
+      return {grpc::StatusCode::PERMISSION_DENIED, "unknown bearer token"};
+    return grpc::Status::OK;
+  }
+
+  // Whether `token` is one of the configured tokens (constant time per token).
+  bool Accepts(std::string_view token) const {
     bool ok = false;
     for (const auto& t : tokens_)
       ok |= t.size() == token.size() && CRYPTO_memcmp(t.data(), token.data(), t.size()) == 0;
-    if (!ok) return {grpc::StatusCode::PERMISSION_DENIED, "unknown bearer token"};
-    return grpc::Status::OK;
+    return ok;
   }
 
  private:

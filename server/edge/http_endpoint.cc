@@ -2,68 +2,174 @@
 
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
 
+#include <chrono>
 #include <memory>
+#include <mutex>
+
+#include "server/edge/bearer_auth.h"
+#include "server/edge/url_query.h"
 
 namespace fisherposer::server {
 namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
+namespace websocket = beast::websocket;
+
+using Request = http::request<http::string_body>;
+using Response = http::response<http::string_body>;
+
+struct HttpEndpoint::Router {
+  explicit Router(HttpEndpointOptions o) : options(std::move(o)), auth(options.viewer_tokens) {
+    if (!options.viewer_root.empty()) files.emplace(options.viewer_root);
+  }
+
+  std::shared_ptr<ViewerFeed> Feed() const {
+    std::lock_guard<std::mutex> lock(mu);
+    return feed;
+  }
+
+  // A refusal for a viewer WebSocket request, or nothing when it may upgrade.
+  std::optional<Response> RefuseViewer(const RequestTarget& target, const Request& req) const {
+    const auto refuse = [&](http::status status, const std::string& why) {
+      Response r{status, req.version()};
+      r.set(http::field::content_type, "text/plain");
+      r.body() = why + "\n";
+      return r;
+    };
+    if (target.Param("room").size() > 128)
+      return refuse(http::status::bad_request, "room over 128 bytes");
+    if (auth.enabled() && !auth.Accepts(target.Param("token")))
+      return refuse(http::status::unauthorized, "the viewer needs ?token=<one of auth.tokens>");
+    const auto f = Feed();
+    if (!f) return refuse(http::status::service_unavailable, "the daemon is starting");
+    if (f->Full())
+      return refuse(http::status::service_unavailable, "too many viewers (viewer.max_clients)");
+    return std::nullopt;
+  }
+
+  Response Respond(const Request& req) const {
+    Response r{http::status::ok, req.version()};
+    r.set(http::field::server, "fisherposer");
+    const auto text = [&](http::status status, std::string body) {
+      r.result(status);
+      r.set(http::field::content_type, "text/plain");
+      r.body() = std::move(body);
+    };
+    const auto redirect = [&](http::status status, const char* location) {
+      r.result(status);
+      r.set(http::field::location, location);
+    };
+    const RequestTarget target =
+        ParseRequestTarget(std::string_view(req.target().data(), req.target().size()));
+    const std::string& path = target.path;
+    const std::string viewer_prefix = "/viewer/";
+    if (req.method() != http::verb::get) {
+      text(http::status::method_not_allowed, "GET only\n");
+    } else if (path == "/metrics") {
+      r.set(http::field::content_type, "text/plain; version=0.0.4");
+      r.body() = options.metrics_text();
+    } else if (path == "/healthz") {
+      const bool ok = options.ready();
+      text(ok ? http::status::ok : http::status::service_unavailable,
+           ok ? "serving\n" : "not serving\n");
+    } else if (path == "/") {
+      redirect(http::status::found, "/viewer/");
+    } else if (path == "/viewer") {
+      redirect(http::status::moved_permanently, "/viewer/");
+    } else if (path == "/viewer/ws") {
+      text(http::status::upgrade_required, "the live feed is a WebSocket\n");
+    } else if (path.compare(0, viewer_prefix.size(), viewer_prefix) == 0) {
+      auto file =
+          files ? files->Lookup(std::string_view(path).substr(viewer_prefix.size())) : std::nullopt;
+      if (file) {
+        r.set(http::field::content_type, file->content_type);
+        r.set(http::field::cache_control, "no-cache");
+        r.body() = std::move(file->body);
+      } else {
+        text(http::status::not_found, files
+                                          ? "no such viewer file\n"
+                                          : "the viewer's files are not installed (viewer.root)\n");
+      }
+    } else {
+      text(http::status::not_found, "endpoints: /metrics /healthz /viewer/\n");
+    }
+    r.keep_alive(req.keep_alive());
+    r.prepare_payload();
+    return r;
+  }
+
+  const HttpEndpointOptions options;
+  const BearerAuth auth;
+  std::optional<StaticFiles> files;
+  mutable std::mutex mu;
+  std::shared_ptr<ViewerFeed> feed;
+};
 
 namespace {
 
-struct Connection : std::enable_shared_from_this<Connection> {
-  Connection(asio::ip::tcp::socket s, const std::function<std::string()>& m,
-             const std::function<bool()>& r)
-      : socket(std::move(s)), metrics(m), ready(r) {}
-  void Start() {
-    auto self = shared_from_this();
-    http::async_read(socket, buffer, request, [self](beast::error_code ec, size_t) {
-      if (!ec) self->Respond();
-    });
+// One HTTP/1.1 connection: requests in turn until the peer closes, idles out (30 s) or
+// upgrades to the viewer's WebSocket, which then belongs to the feed.
+class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
+ public:
+  HttpConnection(asio::ip::tcp::socket socket, std::shared_ptr<const HttpEndpoint::Router> router)
+      : stream_(std::move(socket)), router_(std::move(router)) {}
+
+  void Read() {
+    parser_.emplace();
+    parser_->body_limit(16 * 1024);
+    stream_.expires_after(std::chrono::seconds(30));
+    http::async_read(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, size_t) { self->OnRead(ec); });
   }
-  void Respond() {
-    response.version(request.version());
-    response.keep_alive(false);
-    response.set(http::field::server, "fisherposer");
-    const std::string target(request.target());
-    if (request.method() != http::verb::get) {
-      response.result(http::status::method_not_allowed);
-      response.body() = "GET only\n";
-    } else if (target == "/metrics") {
-      response.result(http::status::ok);
-      response.set(http::field::content_type, "text/plain; version=0.0.4");
-      response.body() = metrics();
-    } else if (target == "/healthz") {
-      const bool ok = ready();
-      response.result(ok ? http::status::ok : http::status::service_unavailable);
-      response.body() = ok ? "serving\n" : "not serving\n";
-    } else {
-      response.result(http::status::not_found);
-      response.body() = "endpoints: /metrics /healthz\n";
+
+ private:
+  void OnRead(beast::error_code ec) {
+    if (ec) {
+      stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, ec);
+      return;
     }
-    response.prepare_payload();
-    auto self = shared_from_this();
-    http::async_write(socket, response, [self](beast::error_code, size_t) {
-      beast::error_code ignored;
-      self->socket.shutdown(asio::ip::tcp::socket::shutdown_send, ignored);
+    Request req = parser_->release();
+    const RequestTarget target =
+        ParseRequestTarget(std::string_view(req.target().data(), req.target().size()));
+    if (target.path == "/viewer/ws" && websocket::is_upgrade(req)) {
+      auto refusal = router_->RefuseViewer(target, req);
+      if (!refusal) {
+        stream_.expires_never();
+        router_->Feed()->Accept(stream_.release_socket(), std::move(req), target.Param("room"));
+        return;
+      }
+      refusal->set(http::field::server, "fisherposer");
+      refusal->keep_alive(false);
+      refusal->prepare_payload();
+      response_ = std::move(*refusal);
+    } else {
+      response_ = router_->Respond(req);
+    }
+    http::async_write(stream_, response_, [self = shared_from_this()](beast::error_code e, size_t) {
+      if (e || !self->response_.keep_alive()) {
+        self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
+        return;
+      }
+      self->Read();
     });
   }
-  asio::ip::tcp::socket socket;
-  const std::function<std::string()>& metrics;
-  const std::function<bool()>& ready;
-  beast::flat_buffer buffer;
-  http::request<http::string_body> request;
-  http::response<http::string_body> response;
+
+  beast::tcp_stream stream_;
+  std::shared_ptr<const HttpEndpoint::Router> router_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  Response response_;
 };
 
 }  // namespace
 
-HttpEndpoint::HttpEndpoint(const std::string& address, uint16_t port,
-                           std::function<std::string()> metrics_text, std::function<bool()> ready)
-    : acceptor_(io_, asio::ip::tcp::endpoint(asio::ip::make_address(address), port)),
-      metrics_text_(std::move(metrics_text)),
-      ready_(std::move(ready)) {
+HttpEndpoint::HttpEndpoint(HttpEndpointOptions options)
+    : acceptor_(io_,
+                asio::ip::tcp::endpoint(asio::ip::make_address(options.address), options.port)),
+      router_(std::make_shared<Router>(std::move(options))) {
   port_ = acceptor_.local_endpoint().port();
   Accept();
   thread_ = std::thread([this] { io_.run(); });
@@ -71,7 +177,16 @@ HttpEndpoint::HttpEndpoint(const std::string& address, uint16_t port,
 
 HttpEndpoint::~HttpEndpoint() { Stop(); }
 
+void HttpEndpoint::AttachViewerFeed(PoseHub& hub, ViewerFeedOptions options,
+                                    MetricsRegistry& metrics) {
+  auto feed = std::make_shared<ViewerFeed>(hub, options, metrics);
+  std::lock_guard<std::mutex> lock(router_->mu);
+  router_->feed = std::move(feed);
+}
+
 void HttpEndpoint::Stop() {
+  if (stopped_.exchange(true)) return;
+  if (auto feed = router_->Feed()) feed->Stop();  // close frames go out on the running thread
   io_.stop();
   if (thread_.joinable()) thread_.join();
 }
@@ -79,7 +194,7 @@ void HttpEndpoint::Stop() {
 void HttpEndpoint::Accept() {
   acceptor_.async_accept([this](beast::error_code ec, asio::ip::tcp::socket socket) {
     if (ec == asio::error::operation_aborted) return;
-    if (!ec) std::make_shared<Connection>(std::move(socket), metrics_text_, ready_)->Start();
+    if (!ec) std::make_shared<HttpConnection>(std::move(socket), router_)->Read();
     Accept();
   });
 }

@@ -1,34 +1,59 @@
-// The daemon's small HTTP side (Boost.Beast, one thread): GET /metrics (Prometheus text),
-// GET /healthz (200 once the model is loaded and warmed up, 503 before and while shutting
-// down; for probes that cannot speak gRPC health). One request per connection.
+// The daemon's HTTP side (Boost.Beast, one thread):
+//   GET /metrics       Prometheus text
+//   GET /healthz       200 once the model is loaded and warmed up, 503 before and while
+//                      shutting down (for probes that cannot speak gRPC health)
+//   GET /viewer/...    the web viewer's files (page, script, vendored three.js)
+//   GET /viewer/ws     WebSocket upgrade: the live pose feed (?room=NAME, or every session;
+//                      ?token=T when bearer tokens are configured)
+//   GET /              redirects to /viewer/
+// Connections are kept alive between requests and time out when idle.
 #pragma once
 
 #include <boost/asio.hpp>
 
 #include <atomic>
 #include <functional>
+#include <memory>
+#include <optional>
 #include <string>
 #include <thread>
+#include <vector>
+
+#include "server/edge/static_files.h"
+#include "server/edge/viewer_feed.h"
 
 namespace fisherposer::server {
 
+struct HttpEndpointOptions {
+  std::string address = "127.0.0.1";
+  uint16_t port = 0;
+  std::function<std::string()> metrics_text;
+  std::function<bool()> ready;
+  std::string viewer_root;                 // empty: no viewer files
+  std::vector<std::string> viewer_tokens;  // non-empty: /viewer/ws needs ?token= one of them
+};
+
 class HttpEndpoint {
  public:
-  HttpEndpoint(const std::string& address, uint16_t port, std::function<std::string()> metrics_text,
-               std::function<bool()> ready);
+  explicit HttpEndpoint(HttpEndpointOptions options);
   ~HttpEndpoint();
   uint16_t port() const { return port_; }
+  // The live feed, once the pipeline exists (until then /viewer/ws answers 503).
+  void AttachViewerFeed(PoseHub& hub, ViewerFeedOptions options, MetricsRegistry& metrics);
   void Stop();
+
+  // Routing, shared by every connection (runs on the HTTP thread).
+  struct Router;
 
  private:
   void Accept();
 
   boost::asio::io_context io_;
   boost::asio::ip::tcp::acceptor acceptor_;
-  std::function<std::string()> metrics_text_;
-  std::function<bool()> ready_;
+  std::shared_ptr<Router> router_;
   uint16_t port_ = 0;
   std::thread thread_;
+  std::atomic<bool> stopped_{false};
 };
 
 }  // namespace fisherposer::server

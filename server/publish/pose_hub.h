@@ -1,6 +1,6 @@
 // Fan-out of solved poses to subscribers: each subscriber is a sink with a filter (a set of
-// session ids, or a room); Publish hands every matching sink the same shared result. Sinks
-// must not block (the gRPC edge queues into a bounded drop-oldest buffer), so a slow
+// session ids, a room, or everyone); Publish hands every matching sink the same shared result.
+// Sinks must not block (the gRPC edge queues into a bounded drop-oldest buffer), so a slow
 // subscriber can never slow the pipeline or other subscribers.
 #pragma once
 
@@ -25,8 +25,9 @@ class PoseSink {
 struct SubscriptionFilter {
   std::set<std::string> session_ids;  // match these sessions...
   std::string room;                   // ...or everyone in this room (when non-empty)
+  bool everyone = false;              // ...or every session (operator views)
   bool Matches(const PoseResult& p) const {
-    return session_ids.count(p.session_id) > 0 || (!room.empty() && p.room == room);
+    return everyone || session_ids.count(p.session_id) > 0 || (!room.empty() && p.room == room);
   }
 };
 

@@ -14,6 +14,7 @@
 #include "client/lib/tracking_client.h"
 #include "server/edge/proto_conversion.h"
 #include "tests/support/test_daemon.h"
+#include "tests/support/wait_for.h"
 
 namespace fisherposer::adapters {
 namespace {
@@ -106,13 +107,7 @@ class FakeBackend final : public HidBackend {
   std::shared_ptr<Script> s_;
 };
 
-template <typename Pred>
-bool WaitFor(Pred p, int ms = 10000) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
-  while (!p() && std::chrono::steady_clock::now() < end)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  return p();
-}
+using testing::WaitFor;
 
 TEST(ReportLayout, DecodesEveryFieldTypeAndChecksTheReport) {
   const auto layout = ReportLayout::FromYamlText(kLayout);

@@ -22,6 +22,8 @@
 #include "server/edge/proto_conversion.h"
 #include "server/tracking_core.h"
 #include "tests/support/test_daemon.h"
+#include "tests/support/wait_for.h"
+#include "tests/support/walk_frames.h"
 
 namespace fisherposer {
 namespace {
@@ -30,31 +32,9 @@ using client::SessionTicket;
 using client::TrackingClient;
 using testing::StartTestDaemon;
 using testing::TestDaemonConfig;
-
-template <typename Pred>
-bool WaitFor(Pred pred, int timeout_ms = 10000) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
-  while (std::chrono::steady_clock::now() < end) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return pred();
-}
-
-client::ReplayClip WalkClip(int frames, double phase = 0.0) {
-  const auto walk = ProceduralWalk(frames, 60.0, phase);
-  return client::MakeReplayClip(
-      "walk", SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {});
-}
-
-v1::TrackerFrame Frame(const client::ReplayClip& clip, size_t k, const std::string& id,
-                       uint64_t t0 = 1'000'000'000) {
-  auto s = clip.samples[k];
-  s.sample_time_ns += t0;
-  v1::TrackerFrame f;
-  server::ToProto(s, id, &f);
-  return f;
-}
+using testing::Frame;
+using testing::WaitFor;
+using testing::WalkClip;
 
 client::ClientOptions Local(const server::Daemon& d) {
   client::ClientOptions o;

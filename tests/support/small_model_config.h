@@ -6,7 +6,8 @@
 
 namespace fisherposer::testing {
 
-inline ModelConfig SmallModelConfig(ModelVariant variant = ModelVariant::kFull, int width = 32, int window = 12) {
+inline ModelConfig SmallModelConfig(ModelVariant variant = ModelVariant::kFull, int width = 32,
+                                    int window = 12) {
   ModelConfig c;
   c.variant = variant;
   c.model_dim = width;

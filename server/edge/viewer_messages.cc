@@ -1,0 +1,133 @@
+#include "server/edge/viewer_messages.h"
+
+#include <cmath>
+#include <cstdio>
+
+#include "model/skeleton.h"
+
+namespace fisherposer::server {
+namespace {
+
+// Length of the valid UTF-8 sequence starting at s[i], or 0.
+size_t Utf8SequenceLength(std::string_view s, size_t i) {
+  const auto byte = [&](size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = byte(i);
+  size_t n = 0;
+  unsigned char min_second = 0x80, max_second = 0xBF;
+  if (c >= 0xC2 && c <= 0xDF) {
+    n = 2;
+  } else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    if (c == 0xE0) min_second = 0xA0;  // overlong
+    if (c == 0xED) max_second = 0x9F;  // surrogates
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    if (c == 0xF0) min_second = 0x90;
+    if (c == 0xF4) max_second = 0x8F;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  if (byte(i + 1) < min_second || byte(i + 1) > max_second) return 0;
+  for (size_t k = 2; k < n; ++k)
+    if ((byte(i + k) & 0xC0) != 0x80) return 0;
+  return n;
+}
+
+void AppendNumber(std::string& out, double v, const char* format) {
+  if (!std::isfinite(v)) {
+    out += "null";
+    return;
+  }
+  char buf[32];
+  const int n = std::snprintf(buf, sizeof buf, format, v);
+  out.append(buf, static_cast<size_t>(n));
+}
+
+}  // namespace
+
+std::string JsonString(std::string_view text) {
+  std::string out = "\"";
+  for (size_t i = 0; i < text.size();) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x80) {
+      if (c == '"' || c == '\\') {
+        out += '\\';
+        out += static_cast<char>(c);
+      } else if (c < 0x20) {
+        char buf[8];
+        std::snprintf(buf, sizeof buf, "\\u%04x", c);
+        out += buf;
+      } else {
+        out += static_cast<char>(c);
+      }
+      ++i;
+      continue;
+    }
+    const size_t n = Utf8SequenceLength(text, i);
+    if (n == 0) {
+      out += "\xEF\xBF\xBD";
+      ++i;
+    } else {
+      out.append(text.substr(i, n));
+      i += n;
+    }
+  }
+  out += '"';
+  return out;
+}
+
+std::string ViewerHelloJson(const std::string& room, const ConfidenceThresholds& thresholds) {
+  std::string out = "{\"type\":\"hello\",\"room\":" + JsonString(room) + ",\"joints\":[";
+  for (int j = 0; j < kNumJoints; ++j) {
+    if (j) out += ',';
+    out += JsonString(kJointNames[static_cast<size_t>(j)]);
+  }
+  out += "],\"parents\":[";
+  for (int j = 0; j < kNumJoints; ++j) {
+    if (j) out += ',';
+    out += std::to_string(kParents[static_cast<size_t>(j)]);
+  }
+  out += "],\"tracked_deg\":";
+  AppendNumber(out, thresholds.tracked_deg, "%g");
+  out += ",\"valid_deg\":";
+  AppendNumber(out, thresholds.valid_deg, "%g");
+  out += '}';
+  return out;
+}
+
+std::string ViewerPoseJson(const PoseResult& pose) {
+  const auto ms = [](uint64_t later, uint64_t earlier) {
+    return later >= earlier ? static_cast<double>(later - earlier) * 1e-6 : 0.0;
+  };
+  std::string out;
+  out.reserve(1024);
+  out += "{\"type\":\"pose\",\"session\":" + JsonString(pose.session_id) +
+         ",\"room\":" + JsonString(pose.room) + ",\"frame\":" + std::to_string(pose.model_frame) +
+         ",\"t_ms\":";
+  AppendNumber(out, static_cast<double>(pose.sample_time_ns) * 1e-6, "%.1f");
+  out += ",\"latency_ms\":";
+  AppendNumber(out, ms(pose.published_ns, pose.received_ns), "%.2f");
+  out += ",\"solve_ms\":";
+  AppendNumber(out, ms(pose.inference_end_ns, pose.inference_start_ns), "%.2f");
+  out += ",\"p\":[";
+  for (size_t j = 0; j < pose.joint_positions.size(); ++j)
+    for (int a = 0; a < 3; ++a) {
+      if (j || a) out += ',';
+      AppendNumber(out, pose.joint_positions[j][a], "%.4f");
+    }
+  out += "],\"e\":";
+  if (!pose.has_confidence) {
+    out += "null}";
+    return out;
+  }
+  out += '[';
+  for (size_t j = 0; j < pose.confidence.size(); ++j) {
+    if (j) out += ',';
+    AppendNumber(out, pose.confidence[j].expected_error_deg, "%.1f");
+  }
+  out += "]}";
+  return out;
+}
+
+}  // namespace fisherposer::server

@@ -1,0 +1,24 @@
+// The web viewer's WebSocket messages, as compact JSON text (the page's only input):
+//   {"type":"hello", "room", "joints":[names], "parents":[...], "tracked_deg", "valid_deg"}
+//     once per connection: the skeleton and the confidence thresholds used for the colours.
+//   {"type":"pose", "session", "room", "frame", "t_ms", "latency_ms", "solve_ms",
+//    "p":[x,y,z, ... 22 joints, OpenXR world, metres], "e":[expected error deg per joint]|null}
+//     one per published pose. latency_ms is receive -> publish inside the daemon; solve_ms the
+//     network's share of it.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "server/publish/pose_result.h"
+
+namespace fisherposer::server {
+
+std::string ViewerHelloJson(const std::string& room, const ConfidenceThresholds& thresholds);
+std::string ViewerPoseJson(const PoseResult& pose);
+
+// A JSON string literal (quotes included); invalid UTF-8 becomes U+FFFD, since a browser fails
+// a WebSocket whose text frame is not UTF-8.
+std::string JsonString(std::string_view text);
+
+}  // namespace fisherposer::server
