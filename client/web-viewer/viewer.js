@@ -47,7 +47,8 @@ renderer.setPixelRatio(window.devicePixelRatio);
 container.appendChild(renderer.domElement);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x15181d);
-const grid = new THREE.GridHelper(20, 40, 0x464c55, 0x2a2f37);
+// Kept in front of the camera: lines that cross the near plane vanish in some software renderers.
+const grid = new THREE.GridHelper(6, 12, 0x464c55, 0x2a2f37);
 scene.add(grid);
 // OpenXR world: +Y up, the user starts facing -Z; the camera stands in front of them.
 const camera = new THREE.PerspectiveCamera(45, 1, 0.05, 100);
@@ -181,7 +182,7 @@ function reslot() {
 }
 
 // --- the feed ----------------------------------------------------------------------------
-const stats = { connected: false, hello: false, messages: 0, poses: 0, drawnFrames: 0,
+const stats = { connected: false, hello: false, messages: 0, poses: 0, poseBytes: 0, drawnFrames: 0,
                 badMessages: 0, reconnects: 0, lastError: '' };
 let frozen = false;  // tests freeze the scene to compare a screenshot with known positions
 let retryMs = 500;
@@ -208,7 +209,10 @@ function connect() {
     let msg;
     try { msg = JSON.parse(event.data); } catch (e) { stats.badMessages += 1; return; }
     if (msg.type === 'hello') onHello(msg);
-    else if (msg.type === 'pose') onPose(msg);
+    else if (msg.type === 'pose') {
+      stats.poseBytes += event.data.length;
+      onPose(msg);
+    }
   };
   ws.onclose = (event) => {
     stats.connected = false;

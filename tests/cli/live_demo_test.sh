@@ -30,3 +30,6 @@ if "$bin" serve --set grpc.lisen=x > "$work/bad.log" 2>&1; then echo "bad config
 grep -q "unknown option 'grpc.lisen'" "$work/bad.log"
 "$bin" serve --print-reference > "$work/ref.md"
 grep -q "sessions.idle_timeout_s" "$work/ref.md"
+# docs/configuration.md ends with that same table: it cannot drift from the option table.
+diff <(sed -n '/^| key | default | meaning |$/,$p' "$root/docs/configuration.md") "$work/ref.md" \
+  || { echo "docs/configuration.md is stale: regenerate its table with serve --print-reference"; exit 1; }

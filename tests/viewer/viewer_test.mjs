@@ -163,6 +163,7 @@ await page.evaluate(() => window.fpViewer.freeze(false));
 
 const stats = await page.evaluate(() => window.fpViewer.stats);
 if (stats.badMessages) fail(`${stats.badMessages} malformed messages`);
+log(`feed: ${stats.poses} pose messages, ${(stats.poseBytes / Math.max(1, stats.poses)).toFixed(0)} bytes each on average`);
 if (pageErrors.length) fail('page errors: ' + pageErrors.join('; '));
 
 // --- shutdown: the page notices ------------------------------------------------------------
