@@ -82,7 +82,8 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
     sidx[j] = map.source[j].empty() ? -1 : src.FindJoint(map.source[j]);
     if (!map.source[j].empty() && sidx[j] < 0)
       throw std::invalid_argument(src.path + ": joint map '" + map.name + "' needs source joint '" +
-                                  map.source[j] + "' (for " + std::string(kJointNames[j]) + "), not in the file");
+                                  map.source[j] + "' (for " + std::string(kJointNames[j]) +
+                                  "), not in the file");
   }
   // Nearest mapped SMPL ancestor of each joint, and the mapped descendants of each joint.
   std::array<int, kNumJoints> mapped_ancestor;
@@ -94,9 +95,10 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
     if (sidx[j] >= 0 && a >= 0) {
       descendants[a].push_back(j);
       if (!IsAncestor(src, sidx[a], sidx[j]))
-        throw std::invalid_argument(src.path + ": source joint '" + map.source[j] + "' is not below '" +
-                                    map.source[a] + "' as SMPL's " + std::string(kJointNames[j]) +
-                                    " is below " + std::string(kJointNames[a]));
+        throw std::invalid_argument(src.path + ": source joint '" + map.source[j] +
+                                    "' is not below '" + map.source[a] + "' as SMPL's " +
+                                    std::string(kJointNames[j]) + " is below " +
+                                    std::string(kJointNames[a]));
     }
   }
   if (sidx[kPelvis] < 0) throw std::invalid_argument("joint map must map pelvis");
@@ -128,7 +130,8 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
     // through its left/right children about it; otherwise least squares over all bones.
     int left = -1, right = -1, straight = -1;
     for (int d : descendants[j]) {
-      if (Mirror(d) >= 0 && std::find(descendants[j].begin(), descendants[j].end(), Mirror(d)) != descendants[j].end()) {
+      if (Mirror(d) >= 0 && std::find(descendants[j].begin(), descendants[j].end(), Mirror(d)) !=
+                                descendants[j].end()) {
         left = d;
         right = Mirror(d);
       } else if (kJointRegion[d] == kTorso) {
@@ -136,8 +139,22 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
       }
     }
     auto lateral_ok = [&](const Vector3d& primary, const Vector3d& lateral) {
-      return primary.norm() > 1e-9 && (lateral - lateral.dot(primary.normalized()) * primary.normalized()).norm() > 1e-6;
+      return primary.norm() > 1e-9 &&
+             (lateral - lateral.dot(primary.normalized()) * primary.normalized()).norm() > 1e-6;
     };
+    // Where the source starts both sides at one point, take the left/right line from the next
+    // mapped joints down, in both skeletons alike: CMU ASF starts the neck and both
+    // clavicles at the thorax end, so spine3's left/right line is only seen at the shoulders
+    // (without this, spine3 fell back to a least-squares fit over three identical directions,
+    // which leaves its turn about the spine free: the upper body and head came out reversed).
+    auto only_child = [&](int d) { return descendants[d].size() == 1 ? descendants[d][0] : -1; };
+    const double tiny = 1e-6 * std::max(1.0, src_rest(j).norm());
+    while (left >= 0 && (src_rest(left) - src_rest(right)).norm() < tiny) {
+      const int l = only_child(left), r = only_child(right);
+      if (l < 0 || r < 0 || Mirror(l) != r) break;
+      left = l;
+      right = r;
+    }
     if (left >= 0 && straight >= 0 &&
         lateral_ok(tgt_rest(straight) - tgt_rest(j), tgt_rest(left) - tgt_rest(right)) &&
         lateral_ok(src_rest(straight) - src_rest(j), src_rest(left) - src_rest(right))) {
@@ -152,7 +169,8 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
       Q[j] = Qa;
     }
   }
-  if (!(len_source > 0)) throw std::invalid_argument(src.path + ": source skeleton has no mapped bones");
+  if (!(len_source > 0))
+    throw std::invalid_argument(src.path + ": source skeleton has no mapped bones");
   const double scale = len_target / len_source;
 
   const int F = src.num_frames();
@@ -168,8 +186,10 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
     std::array<Matrix3d, kNumJoints> G;
     JointRotations local;
     for (int j = 0; j < kNumJoints; ++j) {
-      if (sidx[j] >= 0) G[j] = W * pose.rotations[sidx[j]] * W.transpose() * Q[j].transpose();
-      else G[j] = G[kParents[j]];
+      if (sidx[j] >= 0)
+        G[j] = W * pose.rotations[sidx[j]] * W.transpose() * Q[j].transpose();
+      else
+        G[j] = G[kParents[j]];
       const Matrix3d L = kParents[j] < 0 ? G[j] : Matrix3d(G[kParents[j]].transpose() * G[j]);
       local[j] = L.cast<float>();
       for (int a = 0; a < 3; ++a)
@@ -204,7 +224,8 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
     low_source[f] = 1e9;
     for (int j : {kLeftAnkle, kRightAnkle, kLeftFoot, kRightFoot}) {
       low_target[f] = std::min<double>(low_target[f], tgt.positions[j].y());
-      if (sidx[j] >= 0) low_source[f] = std::min(low_source[f], scale * (W * pose.positions[sidx[j]]).y());
+      if (sidx[j] >= 0)
+        low_source[f] = std::min(low_source[f], scale * (W * pose.positions[sidx[j]]).y());
     }
   }
   // Keep the source's feet-above-floor height on average (the skeletons' legs differ).

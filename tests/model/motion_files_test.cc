@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+#include <cstdio>
 
 #include <filesystem>
 #include <fstream>
@@ -18,7 +19,9 @@
 namespace fisherposer {
 namespace {
 
-std::string Fixture(const std::string& name) { return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/" + name; }
+std::string Fixture(const std::string& name) {
+  return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/" + name;
+}
 
 TEST(BvhLoader, ReadsBandaiChannelsAndPositionChannels) {
   const auto m = LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"));
@@ -31,15 +34,18 @@ TEST(BvhLoader, ReadsBandaiChannelsAndPositionChannels) {
   EXPECT_NEAR(m.local_translations[0][hips].y(), 88.7826, 1e-3);
   // Frame 0 of Hips: "-3.129430 88.782600 534.439000 -86.024900 2.763960 176.001000" with
   // Zrotation Xrotation Yrotation order: R = Rz Rx Ry.
-  const Eigen::Matrix3d expected = (Eigen::AngleAxisd(-86.0249 * M_PI / 180, Eigen::Vector3d::UnitZ()) *
-                                    Eigen::AngleAxisd(2.76396 * M_PI / 180, Eigen::Vector3d::UnitX()) *
-                                    Eigen::AngleAxisd(176.001 * M_PI / 180, Eigen::Vector3d::UnitY()))
-                                       .toRotationMatrix();
+  const Eigen::Matrix3d expected =
+      (Eigen::AngleAxisd(-86.0249 * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+       Eigen::AngleAxisd(2.76396 * M_PI / 180, Eigen::Vector3d::UnitX()) *
+       Eigen::AngleAxisd(176.001 * M_PI / 180, Eigen::Vector3d::UnitY()))
+          .toRotationMatrix();
   EXPECT_TRUE(m.local_rotations[0][hips].isApprox(expected, 1e-5));
 }
 
 TEST(BvhLoader, MalformedFilesNameTheLine) {
-  const std::string good = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation Zrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n1 2 3\n";
+  const std::string good =
+      "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation "
+      "Zrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n1 2 3\n";
   EXPECT_NO_THROW(ParseBvh(good, "g.bvh"));
   auto expect_error = [](const std::string& text, const std::string& fragment) {
     try {
@@ -53,7 +59,8 @@ TEST(BvhLoader, MalformedFilesNameTheLine) {
   expect_error("HIERARCHY\nROOT a\n{\n CHANNELS 1 Wrotation\n", "bad.bvh:4: unknown channel");
   expect_error(good.substr(0, good.size() - 3), "unexpected end of file");
   expect_error(good + "4\n", "more values than");
-  expect_error("HIERARCHY\nROOT a\n{\n}\nMOTION\nFrames: 1\nFrame Time: 0\n", "Frame Time must be positive");
+  expect_error("HIERARCHY\nROOT a\n{\n}\nMOTION\nFrames: 1\nFrame Time: 0\n",
+               "Frame Time must be positive");
   EXPECT_THROW(LoadBvh("/nonexistent.bvh"), MotionFileError);
 }
 
@@ -80,9 +87,10 @@ TEST(JointMaps, DetectionParsingAndErrors) {
 // Retargeting fidelity: mean angle between corresponding bones, per clip.
 TEST(Retarget, FidelityOnEveryBuiltInBvhSkeleton) {
   for (const auto& [file, limb_limit, all_limit] :
-       std::vector<std::tuple<std::string, double, double>>{{"bandai_walk_active_024_first30.bvh", 1.0, 6.0},
-                                                            {"cmu_131_02_first60.bvh", 5.0, 5.0},
-                                                            {"cmu_daz_salsa_01_first30.bvh", 1.0, 12.0}}) {
+       std::vector<std::tuple<std::string, double, double>>{
+           {"bandai_walk_active_024_first30.bvh", 1.0, 6.0},
+           {"cmu_131_02_first60.bvh", 5.0, 5.0},
+           {"cmu_daz_salsa_01_first30.bvh", 1.0, 12.0}}) {
     RetargetReport r;
     const auto src = LoadBvh(Fixture(file));
     const auto m = Retarget(src, DetectJointMap(src), &r);
@@ -109,8 +117,39 @@ TEST(Retarget, BandaiWalkFacesWhereItGoes) {
   EXPECT_GT((forward * disp).sum().item<double>() / disp.norm().item<double>(), 0.8);
   // Left is +X of the body: the left hip is on the pelvis' +X side.
   const auto pose = ForwardKinematics(m.world_local_rotations, m.root_positions, RestOffsets());
-  const auto local = torch::matmul(pose.global_rotations[0][0].t(), pose.positions[0][kLeftHip] - pose.positions[0][kPelvis]);
+  const auto local = torch::matmul(pose.global_rotations[0][0].t(),
+                                   pose.positions[0][kLeftHip] - pose.positions[0][kPelvis]);
   EXPECT_GT(local[0].item<double>(), 0.03);
+}
+
+// Mean |yaw of joint j's forward axis - yaw of the pelvis' forward axis| over a clip, degrees.
+double MeanYawFromPelvisDeg(const SmplMotion& m, int j) {
+  const auto pose = ForwardKinematics(m.world_local_rotations, m.root_positions, RestOffsets());
+  const auto pelvis = pose.global_rotations.select(1, kPelvis).select(-1, 2);  // [F,3] forward
+  const auto head = pose.global_rotations.select(1, j).select(-1, 2);
+  const auto yaw = [](const torch::Tensor& f) {
+    return torch::atan2(f.select(1, 0), f.select(1, 2));
+  };
+  const auto d = torch::remainder(yaw(head) - yaw(pelvis) + M_PI, 2 * M_PI) - M_PI;
+  return d.abs().mean().item<double>() * 180.0 / M_PI;
+}
+
+TEST(Retarget, HeadFacesWhereTheBodyFacesOnEveryFixtureSkeleton) {
+  // The head is a leaf: only its chain's rest calibration fixes its yaw. CMU ASF starts the
+  // neck and both clavicles at one point (the thorax end), so the spine3 frame must come from
+  // the next joints down (the shoulders) or the whole upper body, head tracker included, can
+  // come out turned about the spine (it did: 166 degrees on 02_01).
+  const std::vector<std::pair<std::string, SourceMotion>> clips = {
+      {"bandai", LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"))},
+      {"cmu-131", LoadBvh(Fixture("cmu_131_02_first60.bvh"))},
+      {"cmu-asf", LoadAsfAmc(Fixture("cmu_02.asf"), Fixture("cmu_02_01_first40.amc"))}};
+  for (const auto& [name, src] : clips) {
+    const auto m = Retarget(src, DetectJointMap(src), nullptr);
+    EXPECT_LT(MeanYawFromPelvisDeg(m, kHead), 30.0) << name;
+    EXPECT_LT(MeanYawFromPelvisDeg(m, kSpine3), 30.0) << name;  // the chest too
+    std::printf("%s: head %.1f deg, chest %.1f deg from the pelvis' heading\n", name.c_str(),
+                MeanYawFromPelvisDeg(m, kHead), MeanYawFromPelvisDeg(m, kSpine3));
+  }
 }
 
 TEST(Resample, IntegerRatioPicksFramesAndSlerpInterpolates) {
@@ -121,12 +160,14 @@ TEST(Resample, IntegerRatioPicksFramesAndSlerpInterpolates) {
   EXPECT_TRUE(torch::allclose(r.world_local_rotations[7], m.world_local_rotations[14], 1e-5, 1e-5));
   EXPECT_TRUE(torch::allclose(r.root_positions[7], m.root_positions[14], 1e-6, 1e-6));
   const auto up = ResampleMotion(m, 240);  // halfway frames lie between their neighbours
-  EXPECT_EQ(up.num_frames(), 119);  // the header's 0.0083333 s is snapped to 120 fps
-  EXPECT_TRUE(torch::allclose(up.root_positions[1], (m.root_positions[0] + m.root_positions[1]) / 2, 1e-5, 1e-5));
+  EXPECT_EQ(up.num_frames(), 119);         // the header's 0.0083333 s is snapped to 120 fps
+  EXPECT_TRUE(torch::allclose(up.root_positions[1], (m.root_positions[0] + m.root_positions[1]) / 2,
+                              1e-5, 1e-5));
 }
 
 TEST(MotionCache, RoundTripAndBvhExportReloads) {
-  const auto dir = std::filesystem::temp_directory_path() / ("fp_motion_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fp_motion_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   MotionLoadOptions opts;
   const auto loaded = LoadMotionFile(Fixture("bandai_walk_active_024_first30.bvh"), opts);
@@ -135,13 +176,15 @@ TEST(MotionCache, RoundTripAndBvhExportReloads) {
   const auto back = LoadMotionCache((dir / "c.fpmc").string());
   ASSERT_EQ(back.size(), 1u);
   EXPECT_EQ(back[0].name, loaded.motion.name);
-  EXPECT_TRUE(torch::allclose(back[0].world_local_rotations, loaded.motion.world_local_rotations, 1e-5, 1e-5));
+  EXPECT_TRUE(torch::allclose(back[0].world_local_rotations, loaded.motion.world_local_rotations,
+                              1e-5, 1e-5));
   // The exported BVH, read back with our own loader, has the same joint positions.
   WriteBvh((dir / "e.bvh").string(), loaded.motion);
   const auto again = LoadBvh((dir / "e.bvh").string());
   EXPECT_EQ(again.num_frames(), 59);
   const auto p0 = SourceForwardKinematics(again, 10);
-  const auto ref = ForwardKinematics(loaded.motion.world_local_rotations[10], loaded.motion.root_positions[10], RestOffsets());
+  const auto ref = ForwardKinematics(loaded.motion.world_local_rotations[10],
+                                     loaded.motion.root_positions[10], RestOffsets());
   for (int j = 0; j < kNumJoints; ++j) {
     const int i = again.FindJoint(std::string(kJointNames[j]));  // file order is depth-first
     ASSERT_GE(i, 0);
@@ -166,14 +209,16 @@ TEST(AsfAmcLoader, CmuWalkRetargetsFacingForward) {
   const auto forward = m.world_local_rotations.select(1, 0).select(-1, 2).mean(0);
   EXPECT_GT((forward * disp).sum().item<double>() / disp.norm().item<double>(), 0.7);
   // Malformed AMC lines name the file and line.
-  const auto dir = std::filesystem::temp_directory_path() / ("fp_amc_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fp_amc_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::ofstream((dir / "bad.amc").string()) << ":FULLY-SPECIFIED\n1\nroot 1 2 3 4 5\n";
   try {
     LoadAsfAmc(Fixture("cmu_02.asf"), (dir / "bad.amc").string());
     ADD_FAILURE();
   } catch (const MotionFileError& e) {
-    EXPECT_NE(std::string(e.what()).find("bad.amc:3: root needs 6 values"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bad.amc:3: root needs 6 values"), std::string::npos)
+        << e.what();
   }
   std::filesystem::remove_all(dir);
 }
@@ -181,10 +226,12 @@ TEST(AsfAmcLoader, CmuWalkRetargetsFacingForward) {
 TEST(TrackerSynthesis, TrackersAreHeadAndWristsFromForwardKinematics) {
   const auto walk = ProceduralWalk(20, 60.0);
   const auto t = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
-  const auto pose = ForwardKinematics(walk.world_local_rotations, walk.root_positions, RestOffsets());
+  const auto pose =
+      ForwardKinematics(walk.world_local_rotations, walk.root_positions, RestOffsets());
   EXPECT_TRUE(torch::allclose(t.positions.select(1, 0), pose.positions.select(1, kHead)));
   EXPECT_TRUE(torch::allclose(t.positions.select(1, 2), pose.positions.select(1, kRightWrist)));
-  EXPECT_TRUE(torch::allclose(t.rotations.select(1, 1), pose.global_rotations.select(1, kLeftWrist)));
+  EXPECT_TRUE(
+      torch::allclose(t.rotations.select(1, 1), pose.global_rotations.select(1, kLeftWrist)));
 }
 
 TEST(TrackerSynthesis, RealismOptionsDoWhatTheySay) {
@@ -195,7 +242,8 @@ TEST(TrackerSynthesis, RealismOptionsDoWhatTheySay) {
   TrackerRealism offsets;
   offsets.device_offsets = true;
   const auto o = ApplyTrackerRealism(clean, offsets);
-  EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][0].item<float>(), std::hypot(0.09, 0.08), 1e-5);
+  EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][0].item<float>(),
+              std::hypot(0.09, 0.08), 1e-5);
   EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][1].item<float>(), 0.08, 1e-5);
   TrackerRealism noise;
   noise.position_noise_m = 0.01;
@@ -207,12 +255,16 @@ TEST(TrackerSynthesis, RealismOptionsDoWhatTheySay) {
   drop.dropouts_per_minute = 60;  // about 10 per device in 10 s
   drop.dropout_max_frames = 10;
   const auto d = ApplyTrackerRealism(clean, drop);
-  const auto frozen = ((d.positions.narrow(0, 1, 599) - d.positions.narrow(0, 0, 599)).norm(2, -1) == 0).sum().item<int64_t>();
+  const auto frozen =
+      ((d.positions.narrow(0, 1, 599) - d.positions.narrow(0, 0, 599)).norm(2, -1) == 0)
+          .sum()
+          .item<int64_t>();
   EXPECT_GT(frozen, 5);
   EXPECT_LT(frozen, 400);
   TrackerRealism tall;
   tall.height_scale = 1.1;
-  EXPECT_NEAR(ApplyTrackerRealism(clean, tall).positions[0][0][1].item<float>(), clean.positions[0][0][1].item<float>() * 1.1, 1e-5);
+  EXPECT_NEAR(ApplyTrackerRealism(clean, tall).positions[0][0][1].item<float>(),
+              clean.positions[0][0][1].item<float>() * 1.1, 1e-5);
 }
 
 }  // namespace
