@@ -46,6 +46,28 @@ include(GoogleTest)
 
 add_compile_definitions(FISHERPOSER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+# npm packages pinned by a folder's package.json + package-lock.json, installed with `npm ci`
+# into <build>/npm (node_modules never lands in the source tree). Sets <out_var> to the stamp
+# file to depend on.
+find_program(NPM_PROGRAM npm)
+if(NOT NPM_PROGRAM)
+  message(FATAL_ERROR "npm not found: run deploy/scripts/install-deps (it installs Debian's npm)")
+endif()
+function(fisherposer_npm_ci what out_var)
+  set(npm_dir ${CMAKE_CURRENT_BINARY_DIR}/npm)
+  add_custom_command(
+    OUTPUT ${npm_dir}/installed.stamp
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${npm_dir}
+    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/package.json
+            ${CMAKE_CURRENT_SOURCE_DIR}/package-lock.json ${npm_dir}/
+    COMMAND ${NPM_PROGRAM} ci --prefix ${npm_dir} --no-audit --no-fund --prefer-offline --loglevel=error
+    COMMAND ${CMAKE_COMMAND} -E touch ${npm_dir}/installed.stamp
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/package.json ${CMAKE_CURRENT_SOURCE_DIR}/package-lock.json
+    COMMENT "npm ci: ${what}"
+    VERBATIM)
+  set(${out_var} ${npm_dir}/installed.stamp PARENT_SCOPE)
+endfunction()
+
 add_subdirectory(model)
 add_subdirectory(proto)
 add_subdirectory(server)

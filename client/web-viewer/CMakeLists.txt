@@ -1,25 +1,11 @@
 # The web viewer's files, assembled in build/share/viewer for the daemon to serve: the page
 # itself plus three.js from npm (pinned by package-lock.json, installed with `npm ci` into the
 # build tree; nothing is fetched at run time).
-find_program(NPM_PROGRAM npm)
-if(NOT NPM_PROGRAM)
-  message(FATAL_ERROR "npm not found: run deploy/scripts/install-deps (it installs Debian's npm)")
-endif()
-
 set(FISHERPOSER_VIEWER_DIR ${PROJECT_BINARY_DIR}/share/viewer CACHE INTERNAL "web viewer files")
 set(npm_dir ${CMAKE_CURRENT_BINARY_DIR}/npm)
 set(three_dir ${npm_dir}/node_modules/three)
 
-add_custom_command(
-  OUTPUT ${npm_dir}/installed.stamp
-  COMMAND ${CMAKE_COMMAND} -E make_directory ${npm_dir}
-  COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/package.json
-          ${CMAKE_CURRENT_SOURCE_DIR}/package-lock.json ${npm_dir}/
-  COMMAND ${NPM_PROGRAM} ci --prefix ${npm_dir} --no-audit --no-fund --prefer-offline --loglevel=error
-  COMMAND ${CMAKE_COMMAND} -E touch ${npm_dir}/installed.stamp
-  DEPENDS package.json package-lock.json
-  COMMENT "npm ci: three.js for the web viewer"
-  VERBATIM)
+fisherposer_npm_ci("three.js for the web viewer" npm_stamp)
 
 set(vendor ${FISHERPOSER_VIEWER_DIR}/vendor/three)
 set(vendored
@@ -32,7 +18,7 @@ add_custom_command(
           ${three_dir}/LICENSE ${vendor}/
   COMMAND ${CMAKE_COMMAND} -E copy ${three_dir}/examples/jsm/controls/OrbitControls.js
           ${vendor}/addons/controls/
-  DEPENDS ${npm_dir}/installed.stamp
+  DEPENDS ${npm_stamp}
   COMMENT "web viewer: vendoring three.js"
   VERBATIM)
 

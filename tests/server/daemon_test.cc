@@ -21,6 +21,7 @@
 #include "model/tracker_synthesis.h"
 #include "server/edge/proto_conversion.h"
 #include "server/tracking_core.h"
+#include "tests/support/http_get.h"
 #include "tests/support/test_daemon.h"
 #include "tests/support/wait_for.h"
 #include "tests/support/walk_frames.h"
@@ -30,9 +31,10 @@ namespace {
 
 using client::SessionTicket;
 using client::TrackingClient;
+using testing::Frame;
+using testing::HttpGet;
 using testing::StartTestDaemon;
 using testing::TestDaemonConfig;
-using testing::Frame;
 using testing::WaitFor;
 using testing::WalkClip;
 
@@ -336,25 +338,6 @@ TEST(Daemon, IdleSessionsAreReapedAndReleasedOnceUnderRaces) {
   reaper.join();
   core.ReapIdle();
   EXPECT_EQ(core.released() - released0, 200u);
-}
-
-std::string HttpGet(int port, const std::string& target) {
-  namespace asio = boost::asio;
-  asio::io_context io;
-  asio::ip::tcp::socket s(io);
-  s.connect({asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
-  const std::string req =
-      "GET " + target + " HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n";
-  asio::write(s, asio::buffer(req));
-  std::string out;
-  boost::system::error_code ec;
-  char buf[4096];
-  for (;;) {
-    const size_t n = s.read_some(asio::buffer(buf), ec);
-    out.append(buf, n);
-    if (ec) break;
-  }
-  return out;
 }
 
 TEST(Daemon, MetricsAndHealthOverHttp) {

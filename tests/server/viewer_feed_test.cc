@@ -16,6 +16,7 @@
 
 #include "client/lib/tracking_client.h"
 #include "server/tracking_core.h"
+#include "tests/support/http_get.h"
 #include "tests/support/test_daemon.h"
 #include "tests/support/wait_for.h"
 #include "tests/support/walk_frames.h"
@@ -27,6 +28,7 @@ namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace websocket = beast::websocket;
 using testing::Frame;
+using testing::HttpGet;
 using testing::StartTestDaemon;
 using testing::TestDaemonConfig;
 using testing::WaitFor;
@@ -95,26 +97,6 @@ class ViewerClient {
   std::atomic<bool> ended_{false};
   std::atomic<uint16_t> close_code_{0};
 };
-
-// The whole response to one request (GET target, or `raw` as it is), read until the close.
-std::string HttpGet(int port, const std::string& target, const std::string& raw = "") {
-  asio::io_context io;
-  asio::ip::tcp::socket s(io);
-  s.connect({asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
-  const std::string req =
-      raw.empty() ? "GET " + target + " HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n"
-                  : raw;
-  asio::write(s, asio::buffer(req));
-  std::string out;
-  boost::system::error_code ec;
-  char buf[4096];
-  for (;;) {
-    const size_t n = s.read_some(asio::buffer(buf), ec);
-    out.append(buf, n);
-    if (ec) break;
-  }
-  return out;
-}
 
 // The status a WebSocket upgrade request gets, sent by hand (Beast 1.74's handshake does not
 // hand back the response of a refused upgrade).

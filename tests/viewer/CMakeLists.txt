@@ -8,20 +8,11 @@ if(NOT NODE_PROGRAM OR NOT CHROMIUM_PROGRAM)
 endif()
 
 set(npm_dir ${CMAKE_CURRENT_BINARY_DIR}/npm)
-add_custom_command(
-  OUTPUT ${npm_dir}/installed.stamp
-  COMMAND ${CMAKE_COMMAND} -E make_directory ${npm_dir}
-  COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/package.json
-          ${CMAKE_CURRENT_SOURCE_DIR}/package-lock.json ${npm_dir}/
-  COMMAND ${NPM_PROGRAM} ci --prefix ${npm_dir} --no-audit --no-fund --prefer-offline --loglevel=error
-  COMMAND ${CMAKE_COMMAND} -E touch ${npm_dir}/installed.stamp
-  DEPENDS package.json package-lock.json
-  COMMENT "npm ci: puppeteer-core and pngjs for the viewer test"
-  VERBATIM)
+fisherposer_npm_ci("puppeteer-core and pngjs for the viewer test" npm_stamp)
 add_custom_command(
   OUTPUT ${npm_dir}/viewer_test.mjs
   COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/viewer_test.mjs ${npm_dir}/
-  DEPENDS viewer_test.mjs ${npm_dir}/installed.stamp
+  DEPENDS viewer_test.mjs ${npm_stamp}
   VERBATIM)
 add_custom_target(fisherposer_viewer_test ALL DEPENDS ${npm_dir}/viewer_test.mjs)
 
