@@ -58,6 +58,7 @@ LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t rec
       r.frames_lost += Accept(s, t);
     }
     calibration_buffer_.clear();
+    catch_up_ = pending_.size();
   } else {
     ConvertXrSampleToModel(sample, calibration_);
     r.frames_lost += Accept(sample, received_ns);
@@ -101,16 +102,19 @@ size_t LiveSession::Accept(TrackerSample model_sample, uint64_t received_ns) {
 
 bool LiveSession::StartNext() {
   if (in_flight_ || pending_.empty()) return false;
-  // Behind by more than the allowance: the older frames enter the window unsolved (their
-  // trackers still count; their pose history is the last solved pose), so latency stays
-  // bounded and the window stays continuous.
-  while (pending_.size() > std::max<size_t>(1, options_.max_pending_frames)) {
+  // Behind by more than the allowance (the calibration backlog widens it until it is solved):
+  // the older frames enter the window unsolved (their trackers still count; their pose
+  // history is the last solved pose), so latency stays bounded and the window stays
+  // continuous.
+  const size_t allowed = std::max<size_t>({1, options_.max_pending_frames, catch_up_});
+  while (pending_.size() > allowed) {
     window_.Push(pending_.front());
     pending_.pop_front();
     ++skipped_;
   }
   window_.Push(pending_.front());
   pending_.pop_front();
+  if (catch_up_ > 0) --catch_up_;
   in_flight_ = true;
   return true;
 }

@@ -9,7 +9,10 @@
 // previous frame's prediction is back (so every frame sees its predecessor's pose as history,
 // exactly as offline streaming does); frames due meanwhile wait in a pending queue. A session
 // more than max_pending_frames behind skips the older ones (they join the window unsolved,
-// counted) instead of falling further behind.
+// counted) instead of falling further behind. The exception is the backlog that height
+// estimation creates by design (the first calibration_samples wait for the height): those
+// frames are all solved in turn, so a session starts from its own predictions as offline
+// streaming does, not from a rest-pose history.
 #pragma once
 
 #include <cstdint>
@@ -90,6 +93,7 @@ class LiveSession {
   bool in_flight_ = false;
   int consecutive_leaps_ = 0;
   uint64_t skipped_ = 0;
+  size_t catch_up_ = 0;  // pending frames of the calibration backlog, solved without skipping
   AntiReplayWindow anti_replay_;
 };
 

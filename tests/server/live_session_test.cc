@@ -95,6 +95,31 @@ TEST(LiveSession, OverloadSkipsOlderFramesButKeepsTheWindowContinuous) {
   EXPECT_FALSE(s.Complete(p));  // nothing pending
 }
 
+TEST(LiveSession, TheCalibrationBacklogIsSolvedFrameByFrame) {
+  // The first samples wait for the height estimate, then arrive as one backlog: every one of
+  // those frames is solved in turn (none skipped as overload, none left with a rest-pose
+  // history), and only later backlogs are trimmed to max_pending_frames.
+  LiveSessionOptions o;
+  o.rate_limit_hz = 0;
+  o.calibration_samples = 15;
+  LiveSession s(o, 0.0f);
+  for (uint64_t k = 0; k < 14; ++k) EXPECT_FALSE(s.Ingest(Standing(k, 1.60), 0).submit);
+  ASSERT_TRUE(s.Ingest(Standing(14, 1.60), 0).submit);
+  PosePrediction p;
+  uint64_t solved = 1;
+  for (uint64_t expected = 1; s.Complete(p); ++expected, ++solved) {
+    EXPECT_EQ(s.solving().index, expected);
+    p.frame_index = s.solving().index;
+  }
+  EXPECT_EQ(solved, 15u);
+  EXPECT_EQ(s.TakeSkipped(), 0u);
+  // Afterwards the usual allowance applies again.
+  ASSERT_TRUE(s.Ingest(Standing(15, 1.60), 0).submit);
+  for (uint64_t k = 16; k < 22; ++k) EXPECT_FALSE(s.Ingest(Standing(k, 1.60), 0).submit);
+  EXPECT_TRUE(s.Complete(p));
+  EXPECT_EQ(s.TakeSkipped(), 4u);  // 6 pending, 2 allowed
+}
+
 TEST(LiveSession, RejectsBadSamplesAndStartsANewTimelineAfterAClockJump) {
   LiveSessionOptions o;
   o.rate_limit_hz = 0;
