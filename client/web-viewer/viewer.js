@@ -82,6 +82,11 @@ const jointGeometry = new THREE.SphereGeometry(JOINT_RADIUS_M, 16, 12);
 const boneGeometry = new THREE.CylinderGeometry(BONE_RADIUS_M, BONE_RADIUS_M, 1, 10);
 boneGeometry.translate(0, 0.5, 0);  // spans y = 0..1, scaled to the bone's length
 const Y_AXIS = new THREE.Vector3(0, 1, 0);
+function median(values) {
+  if (!values.length) return NaN;
+  const sorted = [...values].sort((a, b) => a - b);
+  return sorted[Math.floor(sorted.length / 2)];
+}
 
 class Skeleton {
   constructor(id) {
@@ -100,6 +105,7 @@ class Skeleton {
     this.errors = new Array(n).fill(null);
     this.arrivals = [];    // receive times (ms) over the last second, for fps
     this.latencies = [];   // last 60 server latencies (ms)
+    this.endToEnd = [];    // last 60 daemon receive -> page receive (ms, wall clocks)
     this.solveMs = 0;
     this.lastSeen = 0;
     this.frames = 0;
@@ -128,6 +134,8 @@ class Skeleton {
     while (this.arrivals.length && this.arrivals[0] < now - 1000) this.arrivals.shift();
     this.latencies.push(msg.latency_ms);
     if (this.latencies.length > 60) this.latencies.shift();
+    this.endToEnd.push(Date.now() - msg.recv_unix_ms);
+    if (this.endToEnd.length > 60) this.endToEnd.shift();
     this.solveMs = msg.solve_ms;
   }
 
@@ -157,10 +165,12 @@ class Skeleton {
   }
 
   fps() { return this.arrivals.length; }
-  medianLatency() {
-    if (!this.latencies.length) return NaN;
-    const sorted = [...this.latencies].sort((a, b) => a - b);
-    return sorted[Math.floor(sorted.length / 2)];
+  medianLatency() { return median(this.latencies); }
+  // Receive at the daemon -> here. Only meaningful when both clocks agree (same machine, or
+  // NTP-synchronised); shown as unknown when it comes out negative or over a minute.
+  medianEndToEnd() {
+    const m = median(this.endToEnd);
+    return m >= 0 && m < 60000 ? m : NaN;
   }
   meanError() {
     const known = this.errors.filter((e) => e !== null);
@@ -269,6 +279,7 @@ function updateHud(now) {
     const mean = s.meanError();
     return `<tr data-session="${s.id}"><td><span class="dot" style="background:${cssHex(confidenceHex(mean))}"></span>${s.id.slice(0, 8)}</td>` +
       `<td class="fps">${s.fps()}</td><td class="latency">${fmt(s.medianLatency())} ms</td>` +
+      `<td class="e2e">${fmt(s.medianEndToEnd())} ms</td>` +
       `<td>${fmt(s.solveMs)} ms</td><td>${fmt(mean)}°</td></tr>`;
   });
   document.querySelector('#sessions tbody').innerHTML = rows.join('');
@@ -323,7 +334,8 @@ function probes() {
 window.fpViewer = {
   stats,
   sessions: () => [...sessions.values()].map((s) => ({
-    id: s.id, fps: s.fps(), latencyMs: s.medianLatency(), frames: s.frames, meanError: s.meanError() })),
+    id: s.id, fps: s.fps(), latencyMs: s.medianLatency(), endToEndMs: s.medianEndToEnd(),
+    frames: s.frames, meanError: s.meanError() })),
   freeze: (on) => { frozen = !!on; },
   probes,
   confidenceHex,

@@ -94,7 +94,7 @@ class ViewerConnection : public PoseSink, public std::enable_shared_from_this<Vi
       pose = queue_.front();
       queue_.pop_front();
     }
-    out_ = ViewerPoseJson(*pose);
+    out_ = ViewerPoseJson(*pose, SteadyToUnixNs());
     ws_.async_write(asio::buffer(out_),
                     [self = shared_from_this()](beast::error_code e, size_t) { self->OnWrite(e); });
   }

@@ -1,5 +1,6 @@
 #include "server/edge/viewer_messages.h"
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 
@@ -96,7 +97,14 @@ std::string ViewerHelloJson(const std::string& room, const ConfidenceThresholds&
   return out;
 }
 
-std::string ViewerPoseJson(const PoseResult& pose) {
+int64_t SteadyToUnixNs() {
+  using std::chrono::duration_cast;
+  using std::chrono::nanoseconds;
+  return duration_cast<nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count() -
+         duration_cast<nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string ViewerPoseJson(const PoseResult& pose, int64_t steady_to_unix_ns) {
   const auto ms = [](uint64_t later, uint64_t earlier) {
     return later >= earlier ? static_cast<double>(later - earlier) * 1e-6 : 0.0;
   };
@@ -110,6 +118,10 @@ std::string ViewerPoseJson(const PoseResult& pose) {
   AppendNumber(out, ms(pose.published_ns, pose.received_ns), "%.2f");
   out += ",\"solve_ms\":";
   AppendNumber(out, ms(pose.inference_end_ns, pose.inference_start_ns), "%.2f");
+  out += ",\"recv_unix_ms\":";
+  AppendNumber(
+      out, static_cast<double>(static_cast<int64_t>(pose.received_ns) + steady_to_unix_ns) * 1e-6,
+      "%.1f");
   out += ",\"p\":[";
   for (size_t j = 0; j < pose.joint_positions.size(); ++j)
     for (int a = 0; a < 3; ++a) {

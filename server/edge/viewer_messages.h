@@ -2,9 +2,11 @@
 //   {"type":"hello", "room", "joints":[names], "parents":[...], "tracked_deg", "valid_deg"}
 //     once per connection: the skeleton and the confidence thresholds used for the colours.
 //   {"type":"pose", "session", "room", "frame", "t_ms", "latency_ms", "solve_ms",
-//    "p":[x,y,z, ... 22 joints, OpenXR world, metres], "e":[expected error deg per joint]|null}
+//    "recv_unix_ms", "p":[x,y,z, ... 22 joints, OpenXR world, metres],
+//    "e":[expected error deg per joint]|null}
 //     one per published pose. latency_ms is receive -> publish inside the daemon; solve_ms the
-//     network's share of it.
+//     network's share of it; recv_unix_ms when the daemon received the newest sample, on the
+//     wall clock, so a page on a clock-synchronised machine can show receive -> on screen.
 #pragma once
 
 #include <string>
@@ -15,7 +17,9 @@
 namespace fisherposer::server {
 
 std::string ViewerHelloJson(const std::string& room, const ConfidenceThresholds& thresholds);
-std::string ViewerPoseJson(const PoseResult& pose);
+// steady_to_unix_ns: wall clock minus the daemon's steady clock, now (see SteadyToUnixNs).
+std::string ViewerPoseJson(const PoseResult& pose, int64_t steady_to_unix_ns);
+int64_t SteadyToUnixNs();
 
 // A JSON string literal (quotes included); invalid UTF-8 becomes U+FFFD, since a browser fails
 // a WebSocket whose text frame is not UTF-8.

@@ -111,9 +111,10 @@ TEST(ViewerMessages, PoseCarriesPositionsErrorsAndTimes) {
     p.confidence[static_cast<size_t>(j)].expected_error_deg = static_cast<float>(j);
   }
   p.has_confidence = true;
-  std::string json = ViewerPoseJson(p);
+  std::string json = ViewerPoseJson(p, 1'700'000'000'000'000'000);
   EXPECT_EQ(json.rfind("{\"type\":\"pose\",\"session\":\"abc\",\"room\":\"lobby\",\"frame\":42,"
-                       "\"t_ms\":1500.0,\"latency_ms\":6.25,\"solve_ms\":3.50,\"p\":[0.0000,1.0000,"
+                       "\"t_ms\":1500.0,\"latency_ms\":6.25,\"solve_ms\":3.50,"
+                       "\"recv_unix_ms\":1700000000001.0,\"p\":[0.0000,1.0000,"
                        "-2.0000,0.1000,",
                        0),
             0u)
@@ -123,7 +124,7 @@ TEST(ViewerMessages, PoseCarriesPositionsErrorsAndTimes) {
   // A NaN never reaches the page as a bare token JSON.parse would reject.
   p.joint_positions[3].x() = std::nanf("");
   p.has_confidence = false;
-  json = ViewerPoseJson(p);
+  json = ViewerPoseJson(p, 0);
   EXPECT_NE(json.find("null,1.0000,-2.0000"), std::string::npos) << json;
   EXPECT_EQ(json.substr(json.size() - 11), "],\"e\":null}");
 }

@@ -6,7 +6,7 @@
 //     and at the screen position of each drawn joint the colour its confidence calls for;
 //   - on SIGTERM the page shows it lost the daemon.
 // Usage: node viewer_test.mjs --bin build/bin/fisherposer [--model CKPT] [--screenshot OUT.png]
-//        [--seconds 8]
+//        [--seconds 30]
 import { spawn } from 'node:child_process';
 import fs from 'node:fs';
 import os from 'node:os';
@@ -17,12 +17,13 @@ import puppeteer from 'puppeteer-core';
 const args = Object.fromEntries(
   process.argv.slice(2).reduce((pairs, a, i, all) => (a.startsWith('--') ? [...pairs, [a.slice(2), all[i + 1]]] : pairs), []));
 const bin = args.bin;
-const seconds = Number(args.seconds ?? 8);
+const seconds = Number(args.seconds ?? 30);  // replays are stopped once the checks are done
 const chromium = process.env.CHROMIUM ?? '/usr/bin/chromium';
 if (!bin) throw new Error('--bin PATH/TO/fisherposer is required');
 
 const work = fs.mkdtempSync(path.join(os.tmpdir(), 'fp-viewer-'));
 const children = [];
+const pageErrors = [];
 let browser;
 const log = (...m) => console.log('[viewer-test]', ...m);
 function fail(message) {
@@ -41,7 +42,9 @@ async function until(what, pred, timeoutMs) {
   for (;;) {
     const v = await pred();
     if (v) return v;
-    if (Date.now() > end) fail(`timed out after ${timeoutMs} ms waiting for ${what}`);
+    if (Date.now() > end)
+      fail(`timed out after ${timeoutMs} ms waiting for ${what}` +
+           (pageErrors.length ? '; page errors: ' + pageErrors.join('; ') : ''));
     await sleep(100);
   }
 }
@@ -75,7 +78,6 @@ browser = await puppeteer.launch({
 });
 const page = await browser.newPage();
 await page.setViewport({ width: 1024, height: 640 });
-const pageErrors = [];
 page.on('pageerror', (e) => pageErrors.push(String(e)));
 page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
 const response = await page.goto(`${base}/viewer/?room=qa`);
@@ -131,13 +133,18 @@ if (sessions.length !== 2) fail(`expected the 2 sessions of room qa, the page sh
 for (const s of sessions) {
   if (!(s.fps >= 10)) fail(`session ${s.id}: fps readout ${s.fps}`);
   if (!(s.latencyMs >= 0 && s.latencyMs < 1000)) fail(`session ${s.id}: latency readout ${s.latencyMs}`);
+  // Same machine, same wall clock: daemon receive -> page is known, and not under the
+  // daemon's own share of it by more than clock-reading noise.
+  if (!(s.endToEndMs >= s.latencyMs - 5 && s.endToEndMs < 2000)) fail(`session ${s.id}: e2e readout ${s.endToEndMs} (daemon ${s.latencyMs})`);
 }
 const rows = await page.$$eval('#sessions tbody tr', (trs) => trs.map((tr) => ({
   fps: Number(tr.querySelector('.fps').textContent),
-  latency: parseFloat(tr.querySelector('.latency').textContent) })));
-if (rows.length !== 2 || rows.some((r) => !(r.fps >= 10) || !Number.isFinite(r.latency)))
+  latency: parseFloat(tr.querySelector('.latency').textContent),
+  e2e: parseFloat(tr.querySelector('.e2e').textContent) })));
+if (rows.length !== 2 || rows.some((r) => !(r.fps >= 10) || !Number.isFinite(r.latency) || !Number.isFinite(r.e2e)))
   fail('HUD rows: ' + JSON.stringify(rows));
-log('readouts:', rows.map((r) => `${r.fps} fps, ${r.latency} ms`).join(' | '), `(sessions ${shown.map((s) => s.id.slice(0, 8))})`);
+log('readouts:', rows.map((r) => `${r.fps} fps, daemon ${r.latency} ms, e2e ${r.e2e} ms`).join(' | '),
+    `(sessions ${shown.map((s) => s.id.slice(0, 8))})`);
 
 // Freeze the scene, then compare the screenshot with where and how the page drew each joint.
 await page.evaluate(() => window.fpViewer.freeze(true));
