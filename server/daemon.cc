@@ -81,6 +81,7 @@ void Daemon::Start() {
     h.ready = [this] { return serving_.load(); };
     if (config_.viewer_enabled) h.viewer_root = config_.viewer_root;
     h.viewer_tokens = config_.auth_tokens;
+    h.viewer_origins = config_.viewer_allowed_origins;
     http_ = std::make_unique<HttpEndpoint>(std::move(h));
     metrics_port_ = http_->port();
   }

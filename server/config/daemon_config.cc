@@ -95,6 +95,21 @@ const std::vector<Option>& Options() {
       FP_INT("viewer.max_clients", viewer_max_clients, "open viewer pages at most"),
       FP_INT("viewer.queue", viewer_queue,
              "poses buffered per viewer page; a page that falls behind loses the oldest"),
+      Option{"viewer.allowed_origins",
+             "web origins besides the daemon's own whose pages may open the feed, e.g. "
+             "https://viewer.example.org behind a proxy (comma-separated)",
+             [](DaemonConfig& c, const std::string& v) {
+               c.viewer_allowed_origins.clear();
+               std::stringstream s(v);
+               std::string o;
+               while (std::getline(s, o, ','))
+                 if (!o.empty()) c.viewer_allowed_origins.push_back(o);
+             },
+             [](const DaemonConfig& c) {
+               std::string out;
+               for (const auto& o : c.viewer_allowed_origins) out += (out.empty() ? "" : ",") + o;
+               return out;
+             }},
       Option{"auth.tokens",
              "bearer tokens accepted for opening, streaming, closing and subscribing "
              "(comma-separated on the command line; empty: no auth)",

@@ -34,6 +34,7 @@ struct DaemonConfig {
   std::string viewer_root;  // empty: the build's share/viewer (set by `serve`)
   int64_t viewer_max_clients = 16;
   int64_t viewer_queue = 30;
+  std::vector<std::string> viewer_allowed_origins;  // besides the daemon's own
   std::vector<std::string> auth_tokens;
   std::string model_path;  // empty: the shipped model
   std::string model_device = "cpu";

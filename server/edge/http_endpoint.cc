@@ -4,6 +4,7 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <mutex>
@@ -38,6 +39,17 @@ struct HttpEndpoint::Router {
       r.body() = why + "\n";
       return r;
     };
+    // A browser names the page that opens a WebSocket; only the daemon's own page may read
+    // the feed, so another site open in the operator's browser cannot (programs that send no
+    // Origin are not browsers and are let through, to the token check).
+    const auto origin = req[http::field::origin];
+    if (!origin.empty()) {
+      const std::string host(req[http::field::host]);
+      const auto& allowed = options.viewer_origins;
+      if (origin != "http://" + host && origin != "https://" + host &&
+          std::find(allowed.begin(), allowed.end(), std::string(origin)) == allowed.end())
+        return refuse(http::status::forbidden, "cross-origin viewer connections are refused");
+    }
     if (target.Param("room").size() > 128)
       return refuse(http::status::bad_request, "room over 128 bytes");
     if (auth.enabled() && !auth.Accepts(target.Param("token")))

@@ -4,7 +4,8 @@
 //                      shutting down (for probes that cannot speak gRPC health)
 //   GET /viewer/...    the web viewer's files (page, script, vendored three.js)
 //   GET /viewer/ws     WebSocket upgrade: the live pose feed (?room=NAME, or every session;
-//                      ?token=T when bearer tokens are configured)
+//                      ?token=T when bearer tokens are configured; browsers only from the
+//                      daemon's own origin or viewer_origins)
 //   GET /              redirects to /viewer/
 // Connections are kept alive between requests and time out when idle.
 #pragma once
@@ -31,6 +32,7 @@ struct HttpEndpointOptions {
   std::function<bool()> ready;
   std::string viewer_root;                 // empty: no viewer files
   std::vector<std::string> viewer_tokens;  // non-empty: /viewer/ws needs ?token= one of them
+  std::vector<std::string> viewer_origins;  // browser origins allowed besides the daemon's own
 };
 
 class HttpEndpoint {

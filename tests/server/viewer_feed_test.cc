@@ -100,12 +100,13 @@ class ViewerClient {
 
 // The status a WebSocket upgrade request gets, sent by hand (Beast 1.74's handshake does not
 // hand back the response of a refused upgrade).
-int UpgradeStatus(int port, const std::string& target) {
+int UpgradeStatus(int port, const std::string& target, const std::string& extra_headers = "") {
   const auto r = HttpGet(port, "",
                          "GET " + target +
                              " HTTP/1.1\r\nHost: localhost\r\nConnection: Upgrade\r\n"
                              "Upgrade: websocket\r\nSec-WebSocket-Version: 13\r\n"
-                             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
+                             "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n" +
+                             extra_headers + "\r\n");
   return r.size() > 12 ? std::stoi(r.substr(9, 3)) : 0;
 }
 
@@ -170,6 +171,7 @@ TEST(ViewerFeed, RefusalsAreClearAndFilesStayInsideTheRoot) {
   config.viewer_root = (dir / "page").string();
   config.auth_tokens = {"s3cret"};
   config.viewer_max_clients = 1;
+  config.viewer_allowed_origins = {"https://viewer.example.org"};
   auto d = StartTestDaemon(config);
   const int port = d->metrics_port();
 
@@ -189,10 +191,19 @@ TEST(ViewerFeed, RefusalsAreClearAndFilesStayInsideTheRoot) {
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws"), 401);
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=guess"), 401);
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret&room=" + std::string(200, 'r')), 400);
+  // Another site open in the same browser cannot read the feed, even with the token.
+  EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret", "Origin: http://evil.example\r\n"), 403);
   ViewerClient ok;
   ASSERT_EQ(ok.Connect(port, "/viewer/ws?token=s3cret"), 101);
   ASSERT_TRUE(WaitFor([&] { return !ok.messages().empty(); }));
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret"), 503);  // viewer.max_clients = 1
+  // A listed origin (say a proxy's public name) passes the origin check and meets the next
+  // one (the single viewer slot is taken), where an unlisted one stops at the origin.
+  EXPECT_EQ(
+      UpgradeStatus(port, "/viewer/ws?token=s3cret", "Origin: https://viewer.example.org\r\n"),
+      503);
+  EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret", "Origin: https://other.example.org\r\n"),
+            403);
   std::filesystem::remove_all(dir);
 }
 
