@@ -3,6 +3,8 @@
 #include <chrono>
 #include <vector>
 
+#include "server/session/clock.h"
+
 namespace fisherposer::adapters {
 
 HidTrackerSource::HidTrackerSource(std::unique_ptr<HidBackend> backend, ReportLayout layout,
@@ -56,10 +58,7 @@ void HidTrackerSource::Run() {
         continue;
       }
       sample->sequence = ++sequence;
-      sample->sample_time_ns =
-          static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                    std::chrono::steady_clock::now().time_since_epoch())
-                                    .count());
+      sample->sample_time_ns = server::SteadyClock().NowNs();
       ++decoded_;
       on_sample_(*sample);
     }

@@ -3,7 +3,7 @@
 // orientation quaternion (x, y, z, w); each component is a field: byte offset in the report
 // (the report id, when the device uses one, is byte 0), type (i8 u8 i16 u16 i32 u32 f32,
 // little endian unless `big_endian: true`) and scale (value = raw * scale; positions in
-// metres, quaternions normalised after scaling). Axes are OpenXR's unless `axes` remaps them.
+// metres, quaternions normalised after scaling). Axes are OpenXR's.
 //
 //   device: { vendor_id: 0x1209, product_id: 0x7f00 }
 //   report: { id: 1, length: 64 }

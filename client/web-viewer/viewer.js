@@ -25,9 +25,10 @@ const BANDS = {
 };
 // Colour of a joint from its expected error: green band up to tracked_deg, yellow-orange up to
 // valid_deg, red beyond. Returns an sRGB hex.
+const bandColor = new THREE.Color();  // scratch: called 22 times per pose
 function confidenceHex(errorDeg) {
   if (errorDeg === null || errorDeg === undefined || !Number.isFinite(errorDeg)) return UNKNOWN_COLOR;
-  const c = new THREE.Color();
+  const c = bandColor;
   if (errorDeg <= trackedDeg) {
     c.lerpColors(BANDS.trackedFrom, BANDS.trackedTo, errorDeg / trackedDeg);
   } else if (errorDeg <= validDeg) {
@@ -82,6 +83,10 @@ const jointGeometry = new THREE.SphereGeometry(JOINT_RADIUS_M, 16, 12);
 const boneGeometry = new THREE.CylinderGeometry(BONE_RADIUS_M, BONE_RADIUS_M, 1, 10);
 boneGeometry.translate(0, 0.5, 0);  // spans y = 0..1, scaled to the bone's length
 const Y_AXIS = new THREE.Vector3(0, 1, 0);
+const LABEL_LIFT = new THREE.Vector3(0, 0.22, 0);
+// Scratch objects for the per-pose and per-frame updates (no allocation on those paths).
+const scratch = { m: new THREE.Matrix4(), q: new THREE.Quaternion(), s: new THREE.Vector3(),
+                  color: new THREE.Color(), dir: new THREE.Vector3(), v: new THREE.Vector3() };
 function median(values) {
   if (!values.length) return NaN;
   const sorted = [...values].sort((a, b) => a - b);
@@ -140,8 +145,7 @@ class Skeleton {
   }
 
   draw() {
-    const m = new THREE.Matrix4(), q = new THREE.Quaternion(), s = new THREE.Vector3();
-    const color = new THREE.Color(), dir = new THREE.Vector3();
+    const { m, q, s, color, dir } = scratch;
     for (let j = 0; j < this.positions.length; ++j) {
       m.makeTranslation(this.positions[j].x, this.positions[j].y, this.positions[j].z);
       this.joints.setMatrixAt(j, m);
@@ -152,7 +156,7 @@ class Skeleton {
       } else {
         dir.subVectors(this.positions[j], this.positions[parent]);
         const length = dir.length();
-        q.setFromUnitVectors(Y_AXIS, length > 1e-6 ? dir.clone().divideScalar(length) : Y_AXIS);
+        q.setFromUnitVectors(Y_AXIS, length > 1e-6 ? dir.divideScalar(length) : Y_AXIS);
         m.compose(this.positions[parent], q, s.set(1, length, 1));
       }
       this.bones.setMatrixAt(j, m);
@@ -192,7 +196,7 @@ function reslot() {
 }
 
 // --- the feed ----------------------------------------------------------------------------
-const stats = { connected: false, hello: false, messages: 0, poses: 0, poseBytes: 0, drawnFrames: 0,
+const stats = { connected: false, hello: false, messages: 0, poses: 0, poseBytes: 0,
                 badMessages: 0, reconnects: 0, lastError: '' };
 let frozen = false;  // tests freeze the scene to compare a screenshot with known positions
 let retryMs = 500;
@@ -290,9 +294,9 @@ function updateHud(now) {
 
 function placeLabels() {
   const rect = renderer.domElement.getBoundingClientRect();
-  const v = new THREE.Vector3();
+  const v = scratch.v;
   for (const s of sessions.values()) {
-    v.copy(s.positions[15] ?? s.positions[0]).add(new THREE.Vector3(0, 0.22, 0)).project(camera);
+    v.copy(s.positions[15] ?? s.positions[0]).add(LABEL_LIFT).project(camera);
     s.label.style.left = `${rect.left + (v.x + 1) / 2 * rect.width}px`;
     s.label.style.top = `${rect.top + (1 - v.y) / 2 * rect.height}px`;
   }
@@ -303,7 +307,6 @@ function animate(now) {
   requestAnimationFrame(animate);
   controls.update();
   renderer.render(scene, camera);
-  stats.drawnFrames += 1;
   renderTimes.push(now);
   while (renderTimes.length && renderTimes[0] < now - 1000) renderTimes.shift();
   placeLabels();

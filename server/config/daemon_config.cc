@@ -8,6 +8,16 @@
 namespace fisherposer::server {
 namespace {
 
+// "a,b,,c" -> {a, b, c}: the command-line form of a list option.
+std::vector<std::string> SplitCommaList(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream s(text);
+  std::string item;
+  while (std::getline(s, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
 struct Option {
   const char* key;
   const char* doc;
@@ -99,11 +109,7 @@ const std::vector<Option>& Options() {
              "web origins besides the daemon's own whose pages may open the feed, e.g. "
              "https://viewer.example.org behind a proxy (comma-separated)",
              [](DaemonConfig& c, const std::string& v) {
-               c.viewer_allowed_origins.clear();
-               std::stringstream s(v);
-               std::string o;
-               while (std::getline(s, o, ','))
-                 if (!o.empty()) c.viewer_allowed_origins.push_back(o);
+               c.viewer_allowed_origins = SplitCommaList(v);
              },
              [](const DaemonConfig& c) {
                std::string out;
@@ -113,13 +119,7 @@ const std::vector<Option>& Options() {
       Option{"auth.tokens",
              "bearer tokens accepted for opening, streaming, closing and subscribing "
              "(comma-separated on the command line; empty: no auth)",
-             [](DaemonConfig& c, const std::string& v) {
-               c.auth_tokens.clear();
-               std::stringstream s(v);
-               std::string t;
-               while (std::getline(s, t, ','))
-                 if (!t.empty()) c.auth_tokens.push_back(t);
-             },
+             [](DaemonConfig& c, const std::string& v) { c.auth_tokens = SplitCommaList(v); },
              [](const DaemonConfig& c) {
                return c.auth_tokens.empty()
                           ? std::string()

@@ -21,6 +21,19 @@ namespace websocket = beast::websocket;
 using Request = http::request<http::string_body>;
 using Response = http::response<http::string_body>;
 
+namespace {
+
+// A short text answer (errors, health, refusals).
+Response PlainText(const Request& req, http::status status, std::string body) {
+  Response r{status, req.version()};
+  r.set(http::field::server, "fisherposer");
+  r.set(http::field::content_type, "text/plain");
+  r.body() = std::move(body);
+  return r;
+}
+
+}  // namespace
+
 struct HttpEndpoint::Router {
   explicit Router(HttpEndpointOptions o) : options(std::move(o)), auth(options.viewer_tokens) {
     if (!options.viewer_root.empty()) files.emplace(options.viewer_root);
@@ -34,9 +47,8 @@ struct HttpEndpoint::Router {
   // A refusal for a viewer WebSocket request, or nothing when it may upgrade.
   std::optional<Response> RefuseViewer(const RequestTarget& target, const Request& req) const {
     const auto refuse = [&](http::status status, const std::string& why) {
-      Response r{status, req.version()};
-      r.set(http::field::content_type, "text/plain");
-      r.body() = why + "\n";
+      Response r = PlainText(req, status, why + "\n");
+      r.keep_alive(false);
       return r;
     };
     // A browser names the page that opens a WebSocket; only the daemon's own page may read
@@ -61,54 +73,40 @@ struct HttpEndpoint::Router {
     return std::nullopt;
   }
 
-  Response Respond(const Request& req) const {
-    Response r{http::status::ok, req.version()};
-    r.set(http::field::server, "fisherposer");
-    const auto text = [&](http::status status, std::string body) {
-      r.result(status);
-      r.set(http::field::content_type, "text/plain");
-      r.body() = std::move(body);
-    };
-    const auto redirect = [&](http::status status, const char* location) {
-      r.result(status);
-      r.set(http::field::location, location);
-    };
-    const RequestTarget target =
-        ParseRequestTarget(std::string_view(req.target().data(), req.target().size()));
+  Response Respond(const RequestTarget& target, const Request& req) const {
     const std::string& path = target.path;
     const std::string viewer_prefix = "/viewer/";
+    Response r{http::status::ok, req.version()};
     if (req.method() != http::verb::get) {
-      text(http::status::method_not_allowed, "GET only\n");
+      r = PlainText(req, http::status::method_not_allowed, "GET only\n");
     } else if (path == "/metrics") {
+      r = PlainText(req, http::status::ok, options.metrics_text());
       r.set(http::field::content_type, "text/plain; version=0.0.4");
-      r.body() = options.metrics_text();
     } else if (path == "/healthz") {
       const bool ok = options.ready();
-      text(ok ? http::status::ok : http::status::service_unavailable,
-           ok ? "serving\n" : "not serving\n");
-    } else if (path == "/") {
-      redirect(http::status::found, "/viewer/");
-    } else if (path == "/viewer") {
-      redirect(http::status::moved_permanently, "/viewer/");
+      r = PlainText(req, ok ? http::status::ok : http::status::service_unavailable,
+                    ok ? "serving\n" : "not serving\n");
+    } else if (path == "/" || path == "/viewer") {
+      r = PlainText(req, path == "/" ? http::status::found : http::status::moved_permanently, "");
+      r.set(http::field::location, "/viewer/");
     } else if (path == "/viewer/ws") {
-      text(http::status::upgrade_required, "the live feed is a WebSocket\n");
+      r = PlainText(req, http::status::upgrade_required, "the live feed is a WebSocket\n");
     } else if (path.compare(0, viewer_prefix.size(), viewer_prefix) == 0) {
       auto file =
           files ? files->Lookup(std::string_view(path).substr(viewer_prefix.size())) : std::nullopt;
       if (file) {
+        r = PlainText(req, http::status::ok, std::move(file->body));
         r.set(http::field::content_type, file->content_type);
         r.set(http::field::cache_control, "no-cache");
-        r.body() = std::move(file->body);
       } else {
-        text(http::status::not_found, files
-                                          ? "no such viewer file\n"
-                                          : "the viewer's files are not installed (viewer.root)\n");
+        r = PlainText(req, http::status::not_found,
+                      files ? "no such viewer file\n"
+                            : "the viewer's files are not installed (viewer.root)\n");
       }
     } else {
-      text(http::status::not_found, "endpoints: /metrics /healthz /viewer/\n");
+      r = PlainText(req, http::status::not_found, "endpoints: /metrics /healthz /viewer/\n");
     }
     r.keep_alive(req.keep_alive());
-    r.prepare_payload();
     return r;
   }
 
@@ -153,13 +151,11 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
         router_->Feed()->Accept(stream_.release_socket(), std::move(req), target.Param("room"));
         return;
       }
-      refusal->set(http::field::server, "fisherposer");
-      refusal->keep_alive(false);
-      refusal->prepare_payload();
       response_ = std::move(*refusal);
     } else {
-      response_ = router_->Respond(req);
+      response_ = router_->Respond(target, req);
     }
+    response_.prepare_payload();
     http::async_write(stream_, response_, [self = shared_from_this()](beast::error_code e, size_t) {
       if (e || !self->response_.keep_alive()) {
         self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);

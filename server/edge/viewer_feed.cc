@@ -55,17 +55,21 @@ class ViewerConnection : public PoseSink, public std::enable_shared_from_this<Vi
   // Shutdown: a close frame, then the read loop ends when the page answers (or the socket
   // times out).
   void GoAway() {
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (closed_) return;
-      closed_ = true;
-      queue_.clear();
-    }
+    if (!MarkClosed()) return;
     auto self = shared_from_this();
     ws_.async_close(websocket::close_code::going_away, [self](beast::error_code) {});
   }
 
  private:
+  // No more poses for this page (what it had queued is dropped); false when it already was.
+  bool MarkClosed() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (closed_) return false;
+    closed_ = true;
+    queue_.clear();
+    return true;
+  }
+
   void OnAccept(beast::error_code ec) {
     if (ec) {
       feed_.Closed(this);
@@ -76,7 +80,7 @@ class ViewerConnection : public PoseSink, public std::enable_shared_from_this<Vi
       out_ = ViewerHelloJson(room_, feed_.options_.thresholds);
       writing_ = true;  // before the hub can call Deliver
     }
-    feed_.Subscribed(shared_from_this(), room_);
+    feed_.Subscribed(shared_from_this());
     ws_.text(true);
     ws_.async_write(asio::buffer(out_),
                     [self = shared_from_this()](beast::error_code e, size_t) { self->OnWrite(e); });
@@ -107,10 +111,8 @@ class ViewerConnection : public PoseSink, public std::enable_shared_from_this<Vi
     {
       std::lock_guard<std::mutex> lock(mu_);
       writing_ = false;
-      if (closed_) return;
-      closed_ = true;
-      queue_.clear();
     }
+    if (!MarkClosed()) return;
     beast::error_code ignored;
     beast::get_lowest_layer(ws_).socket().close(ignored);  // ends the read loop
   }
@@ -118,11 +120,7 @@ class ViewerConnection : public PoseSink, public std::enable_shared_from_this<Vi
   void ReadNext() {
     ws_.async_read(read_buffer_, [self = shared_from_this()](beast::error_code ec, size_t n) {
       if (ec) {
-        {
-          std::lock_guard<std::mutex> lock(self->mu_);
-          self->closed_ = true;
-          self->queue_.clear();
-        }
+        self->MarkClosed();
         beast::error_code ignored;
         beast::get_lowest_layer(self->ws_).socket().close(ignored);
         self->feed_.Closed(self.get());
@@ -180,10 +178,10 @@ void ViewerFeed::Accept(asio::ip::tcp::socket socket, http::request<http::string
   c->Start();
 }
 
-void ViewerFeed::Subscribed(const std::shared_ptr<ViewerConnection>& c, const std::string& room) {
+void ViewerFeed::Subscribed(const std::shared_ptr<ViewerConnection>& c) {
   SubscriptionFilter filter;
-  filter.room = room;
-  filter.everyone = room.empty();
+  filter.room = c->room();
+  filter.everyone = filter.room.empty();
   std::lock_guard<std::mutex> lock(mu_);
   --pending_;
   if (stopped_) {

@@ -46,7 +46,7 @@ class ViewerFeed {
 
  private:
   friend class ViewerConnection;
-  void Subscribed(const std::shared_ptr<ViewerConnection>& c, const std::string& room);
+  void Subscribed(const std::shared_ptr<ViewerConnection>& c);
   void Closed(ViewerConnection* c);
 
   PoseHub& hub_;

@@ -2,10 +2,9 @@
 
 namespace fisherposer::server {
 namespace {
-const Eigen::Matrix3d kYawPi = (Eigen::Matrix3d() << -1, 0, 0, 0, 1, 0, 0, 0, -1).finished();
 // The canonical skeleton's head joint height (model/skeleton.cc RestHeadHeight) and an
-// assumed ratio of standing head-joint height to stature (not measured here; estimating the
-// height from the standing head, planned for the daemon, avoids relying on it).
+// assumed ratio of standing head-joint height to stature (not measured here; a session opened
+// without a height has it estimated from the standing head instead, see LiveSession).
 constexpr double kCanonicalHeadHeight = 1.535;
 constexpr double kHeadJointPerStature = 0.90;
 }  // namespace
@@ -16,14 +15,14 @@ const Eigen::Matrix3d& XrModelWorldTurn() {
   return turn;
 }
 
-Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p) { return kYawPi * p; }
-Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p) { return kYawPi * p; }
+Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p) { return XrModelWorldTurn() * p; }
+Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p) { return XrModelWorldTurn() * p; }
 
 Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device) {
   Eigen::Matrix3d M;
   switch (device) {
     case kHeadDevice:  // HMD X = -X_head, Y = Y_head, Z = -Z_head
-      M = kYawPi;
+      M = XrModelWorldTurn();
       break;
     case kLeftHandDevice:  // grip X = -Y_wrist, Y = Z_wrist, Z = -X_wrist (columns)
       M << 0, 0, -1, -1, 0, 0, 0, 1, 0;
@@ -41,7 +40,7 @@ static const Eigen::Vector3d kOffsets[3] = {{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0},
 void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
   for (int d = 0; d < kNumDevices; ++d) {
     auto& dev = s.devices[d];
-    const Eigen::Matrix3d R = kYawPi * dev.orientation.toRotationMatrix() *
+    const Eigen::Matrix3d R = XrModelWorldTurn() * dev.orientation.toRotationMatrix() *
                               DeviceToJointAxes(static_cast<TrackerDevice>(d)).transpose();
     const Eigen::Vector3d device_pos = XrToModelPosition(dev.position);
     dev.position = cal.scale * (device_pos - R * kOffsets[d]);
@@ -55,7 +54,7 @@ void ConvertModelSampleToXr(TrackerSample& s, const XrCalibration& cal) {
     const Eigen::Matrix3d R = dev.orientation.toRotationMatrix();
     const Eigen::Vector3d device_pos = dev.position / cal.scale + R * kOffsets[d];
     dev.position = ModelToXrPosition(device_pos);
-    dev.orientation = Eigen::Quaterniond(kYawPi.transpose() * R *
+    dev.orientation = Eigen::Quaterniond(XrModelWorldTurn().transpose() * R *
                                          DeviceToJointAxes(static_cast<TrackerDevice>(d)))
                           .normalized();
   }
