@@ -50,6 +50,9 @@ int RunReplay(int argc, char** argv) {
       "realism: rotation noise (deg)")(
       "dropouts-per-minute", po::value(&source.realism.dropouts_per_minute)->default_value(0.0),
       "realism: tracking losses per device and minute")(
+      "recording", po::value(&recording)->default_value(""),
+      "instead of motion files, replay this session recording (.fprec from the daemon's "
+      "recording.dir) frame for frame into a new session")(
       "height-scale", po::value(&source.realism.height_scale)->default_value(1.0),
       "realism: body height factor")("wait-s", po::value(&wait_s)->default_value(10),
                                      "wait this long for the daemon to come up");

@@ -7,7 +7,7 @@ bin="$1"
 model="$2"
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+trap '[ -z "${serve:-}" ] || kill "$serve" 2>/dev/null; rm -rf "$work"' EXIT
 for transport in grpc udp; do
   BUILD_DIR="$(dirname "$(dirname "$bin")")" MODEL="$model" TRANSPORT=$transport KEEP_POSES="$work/poses-$transport.jsonl" \
     BVH_PREFIX="$work/bvh-$transport" \
@@ -33,3 +33,19 @@ grep -q "sessions.idle_timeout_s" "$work/ref.md"
 # docs/configuration.md ends with that same table: it cannot drift from the option table.
 diff <(sed -n '/^| key | default | meaning |$/,$p' "$root/docs/configuration.md") "$work/ref.md" \
   || { echo "docs/configuration.md is stale: regenerate its table with serve --print-reference"; exit 1; }
+# A session recorded by the daemon (recording.dir) replays with `replay --recording`.
+"$bin" serve --listen 127.0.0.1:0 --udp-port 0 --metrics-port 0 --ready-file "$work/rec-ready.json" \
+  --model "$model" --set recording.dir="$work/rec" --log-level warn > "$work/rec-serve.log" 2>&1 &
+serve=$!
+for _ in $(seq 300); do [ -f "$work/rec-ready.json" ] && break; sleep 0.1; done
+port=$(sed -E 's/.*"grpc_port": ([0-9]+).*/\1/' "$work/rec-ready.json")
+"$bin" replay --target "127.0.0.1:$port" --sessions 1 --height 1.7 > "$work/rec-1.log" 2>&1
+recording=$(ls "$work"/rec/*.fprec | head -1)
+"$bin" replay --target "127.0.0.1:$port" --recording "$recording" --fast --height 1.7 > "$work/rec-2.log" 2>&1 \
+  || { cat "$work/rec-2.log"; exit 1; }
+grep -qE "replay done: [1-9][0-9]* frames sent, [1-9][0-9]* poses received" "$work/rec-2.log" \
+  || { cat "$work/rec-2.log"; exit 1; }
+kill -TERM "$serve"
+wait "$serve"
+serve=
+echo "recording: $(grep 'replay done' "$work/rec-2.log")"
