@@ -153,6 +153,8 @@ void Daemon::Start() {
   }
   if (!config_.recording_dir.empty()) {
     recorder_ = std::make_unique<IngressRecorder>(config_.recording_dir);
+    // A session's file closes when the session ends, by close or by the reaper.
+    core_->OnRelease([r = recorder_.get()](const std::string& id) { r->Close(id); });
     log->info("recording every session's ingress to {}", config_.recording_dir);
   }
   if (config_.udp_enabled) {

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -45,6 +46,10 @@ class TrackingCore {
   bool Close(const std::string& id);
   // Closes every session idle past the timeout; returns how many.
   size_t ReapIdle();
+  // Called with the id of every session released, closed or reaped (set before serving).
+  void OnRelease(std::function<void(const std::string& id)> listener) {
+    on_release_ = std::move(listener);
+  }
   LiveSessionHandle Touch(const std::string& id) { return sessions_.Touch(id); }
   LiveSessionHandle Find(const std::string& id) const { return sessions_.Find(id); }
 
@@ -74,6 +79,7 @@ class TrackingCore {
   PoseHub hub_;
   WorkerPool workers_;
   std::atomic<bool> stopped_{false};
+  std::function<void(const std::string&)> on_release_;
   Counter &opened_, &released_, &samples_in_, &samples_accepted_, &poses_out_, &deliveries_,
       &skipped_;
   Histogram& latency_;

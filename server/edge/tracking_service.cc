@@ -168,7 +168,6 @@ grpc::ServerUnaryReactor* TrackingService::CloseSession(grpc::CallbackServerCont
   if (auto s = auth_.Check(*ctx); !s.ok()) return Done(ctx, s);
   if (!core_.load()->Close(req->session_id()))
     return Done(ctx, {grpc::StatusCode::NOT_FOUND, "no open session '" + req->session_id() + "'"});
-  if (recorder_) recorder_->Close(req->session_id());
   return Done(ctx, grpc::Status::OK);
 }
 

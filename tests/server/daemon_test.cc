@@ -417,6 +417,30 @@ int CountOsc(const char* path, const char*, lo_arg**, int, lo_message, void* cou
   return 0;
 }
 
+TEST(Daemon, AReapedSessionsRecordingIsComplete) {
+  // The recording closes (and so flushes) when the session ends, whether it is closed or
+  // reaped: here the reaper ends it, and the file is read while the daemon keeps running.
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fisherposer-reap-rec-" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  auto cfg = TestDaemonConfig();
+  cfg.recording_dir = dir.string();
+  cfg.sessions_idle_timeout_s = 0.2;
+  auto d = StartTestDaemon(cfg);
+  TrackingClient c(Local(*d));
+  SessionTicket t;
+  ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
+  Collector got;
+  auto stream = c.Stream(got.callback());
+  const auto clip = WalkClip(20);
+  for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
+  ASSERT_TRUE(WaitFor([&] { return got.count >= 20; }));
+  ASSERT_TRUE(WaitFor([&] { return d->core().released() == 1; }, 5000));  // the daemon's reaper
+  EXPECT_EQ(server::ReadIngressRecording((dir / (t.id + ".fprec")).string()).size(), 20u);
+  stream->Cancel();
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Daemon, DrivesAVmcAvatarFromARoom) {
   std::atomic<int> bundles{0};
   lo_server_thread st = lo_server_thread_new(nullptr, nullptr);
