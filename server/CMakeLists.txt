@@ -14,8 +14,12 @@ add_library(fisherposer_server_core
   session/live_session.cc
   net/anti_replay_window.cc
   net/udp_datagram.cc
+  net/secure_random.cc
+  auth/token_policy.cc
+  health/stall_monitor.cc
   publish/pose_hub.cc
   metrics/metrics_registry.cc
+  metrics/drop_reason.cc
   config/daemon_config.cc
 )
 target_include_directories(fisherposer_server_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -34,7 +38,7 @@ fisherposer_target_defaults(fisherposer_server_inference)
 
 # The wire conversions (protobuf <-> core), shared by the server edge and the client tools.
 add_library(fisherposer_wire edge/proto_conversion.cc edge/ingress_recording.cc)
-target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherposer_proto)
+target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherposer_proto PRIVATE spdlog::spdlog)
 fisherposer_target_defaults(fisherposer_wire)
 
 # server/edge + the daemon: gRPC, UDP (Asio), HTTP (Beast), wiring.

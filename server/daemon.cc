@@ -61,13 +61,34 @@ void Daemon::Start() {
   SetUpLogging(config_.log_level);
   auto log = spdlog::get("daemon");
 
+  WarnAboutExposure();
+
   // 1. The network edge first, answering UNAVAILABLE / NOT_SERVING while the model loads.
+  ServiceLimits limits;
+  limits.max_streams = static_cast<size_t>(config_.subscribers_max);
+  limits.max_streams_per_connection = static_cast<size_t>(config_.subscribers_max_per_connection);
+  limits.max_filter_ids = static_cast<size_t>(config_.subscribers_max_filter_ids);
   service_ = std::make_unique<TrackingService>(BearerAuth(config_.auth_tokens),
-                                               static_cast<size_t>(config_.subscribers_queue));
+                                               static_cast<size_t>(config_.subscribers_queue),
+                                               limits, &metrics_);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::ServerBuilder builder;
   builder.AddListeningPort(config_.grpc_listen, Credentials(config_), &grpc_port_);
   builder.SetMaxReceiveMessageSize(static_cast<int>(config_.grpc_max_message_bytes));
+  // Bounded resources: buffer memory, streams per connection, and keepalive so that a peer
+  // that vanished without a FIN (a headset that lost Wi-Fi) frees its streams.
+  grpc::ResourceQuota quota("fisherposer");
+  quota.Resize(static_cast<size_t>(config_.grpc_memory_quota_mb) << 20);
+  builder.SetResourceQuota(quota);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS,
+                             static_cast<int>(config_.grpc_max_concurrent_streams));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS,
+                             static_cast<int>(config_.grpc_keepalive_time_s * 1000));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
+                             static_cast<int>(config_.grpc_keepalive_timeout_s * 1000));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  // Clients may ping idle connections every 10 s (the client library's keepalive).
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || grpc_port_ == 0)
@@ -78,7 +99,10 @@ void Daemon::Start() {
     h.address = config_.metrics_listen;
     h.port = static_cast<uint16_t>(config_.metrics_port);
     h.metrics_text = [this] { return metrics_.RenderText(); };
-    h.ready = [this] { return serving_.load(); };
+    h.ready = [this] { return healthy(); };
+    h.max_connections = static_cast<size_t>(config_.http_max_connections);
+    h.max_header_bytes = static_cast<size_t>(config_.http_max_header_bytes);
+    h.metrics = &metrics_;
     if (config_.viewer_enabled) h.viewer_root = config_.viewer_root;
     h.viewer_tokens = config_.auth_tokens;
     h.viewer_origins = config_.viewer_allowed_origins;
@@ -127,7 +151,8 @@ void Daemon::Start() {
     }
     return LoadCheckpoint(path).network;
   };
-  core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_);
+  o.max_sessions_per_owner = static_cast<size_t>(config_.sessions_max_per_client);
+  core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_, &monitor_);
   core_->Start();  // warm-up
 
   // 3. Outputs beside the gRPC subscribers, UDP, then serving.
@@ -152,14 +177,16 @@ void Daemon::Start() {
               config_.viewer_root.empty() ? " (no page files: viewer.root unset)" : "");
   }
   if (!config_.recording_dir.empty()) {
-    recorder_ = std::make_unique<IngressRecorder>(config_.recording_dir);
+    recorder_ = std::make_unique<IngressRecorder>(
+        config_.recording_dir, static_cast<uint64_t>(config_.recording_max_bytes), &metrics_);
     // A session's file closes when the session ends, by close or by the reaper.
     core_->OnRelease([r = recorder_.get()](const std::string& id) { r->Close(id); });
     log->info("recording every session's ingress to {}", config_.recording_dir);
   }
   if (config_.udp_enabled) {
     udp_ = std::make_unique<UdpListener>(*core_, config_.udp_listen,
-                                         static_cast<uint16_t>(config_.udp_port), recorder_.get());
+                                         static_cast<uint16_t>(config_.udp_port), recorder_.get(),
+                                         &monitor_);
     udp_port_ = udp_->port();
   }
   ServiceInfo info;
@@ -180,12 +207,57 @@ void Daemon::Start() {
 void Daemon::ReaperLoop() {
   std::unique_lock<std::mutex> lock(mu_);
   while (!stop_reaper_) {
-    cv_.wait_for(lock, std::chrono::milliseconds(500));
+    cv_.wait_for(lock, std::chrono::milliseconds(250));
     if (stop_reaper_) break;
     lock.unlock();
-    core_->ReapIdle();
+    {
+      StallMonitor::Busy busy(&monitor_, "reaper");
+      core_->ReapIdle();
+    }
+    Watchdog();
     lock.lock();
   }
+}
+
+void Daemon::Watchdog() {
+  const auto stuck =
+      monitor_.Stuck(static_cast<uint64_t>(config_.health_stall_timeout_s * 1e9));
+  const bool now_stalled = !stuck.empty();
+  if (now_stalled == stalled_.exchange(now_stalled)) return;
+  auto log = spdlog::get("daemon");
+  if (now_stalled) {
+    std::string which;
+    for (const auto& s : stuck)
+      which += (which.empty() ? "" : ", ") + s.name + " (" + std::to_string(s.busy_s) + " s)";
+    log->error("watchdog: stuck on one unit of work past {} s: {}; health is NOT_SERVING",
+               config_.health_stall_timeout_s, which);
+  } else {
+    log->warn("watchdog: no thread stuck any more; health is SERVING again");
+  }
+  if (server_ && serving_) server_->GetHealthCheckService()->SetServingStatus(!now_stalled);
+}
+
+void Daemon::WarnAboutExposure() const {
+  auto log = spdlog::get("daemon");
+  const auto loopback = [](std::string host) {
+    const auto colon = host.rfind(':');
+    if (host.find(':') == colon && colon != std::string::npos) host = host.substr(0, colon);
+    if (host.size() > 2 && host.front() == '[') host = host.substr(1, host.find(']') - 1);
+    return host == "localhost" || host.rfind("127.", 0) == 0 || host == "::1" ||
+           host.rfind("[::1]", 0) == 0;
+  };
+  const bool grpc_public = !loopback(config_.grpc_listen);
+  const bool udp_public = config_.udp_enabled && !loopback(config_.udp_listen);
+  const bool http_public = config_.metrics_enabled && !loopback(config_.metrics_listen);
+  if (!config_.auth_tokens.empty() && config_.tls_cert.empty())
+    log->warn("SECURITY: auth.tokens are set but TLS is off: bearer and session tokens cross "
+              "the network in plaintext (set tls.cert and tls.key)");
+  if ((grpc_public || udp_public || http_public) && config_.auth_tokens.empty())
+    log->warn("SECURITY: listening on a non-loopback address ({}{}{}) without auth.tokens: "
+              "anyone who can reach it may open sessions and watch every room",
+              grpc_public ? "gRPC " + config_.grpc_listen + " " : "",
+              udp_public ? "UDP " + config_.udp_listen + " " : "",
+              http_public ? "HTTP " + config_.metrics_listen : "");
 }
 
 void Daemon::Shutdown() {

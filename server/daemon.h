@@ -1,6 +1,7 @@
 // The one place the daemon is wired together: config -> loggers, metrics, the gRPC server
 // (tracking + health services, TLS, auth), the model replicas and the tracking core, the UDP
-// listener, the HTTP metrics/health endpoint and the idle reaper. Start() returns once the
+// listener, the HTTP metrics/health endpoint, the idle reaper and the watchdog (health that
+// can fail: a thread stuck on one unit of work turns /healthz and gRPC health NOT_SERVING). Start() returns once the
 // daemon serves; Shutdown() is graceful (refuse new work, flush queued frames, end streams
 // with UNAVAILABLE, stop the listeners) and safe to call from any thread, once or more.
 #pragma once
@@ -15,6 +16,7 @@
 #include <thread>
 
 #include "server/config/daemon_config.h"
+#include "server/health/stall_monitor.h"
 #include "server/metrics/metrics_registry.h"
 #include "server/session/clock.h"
 
@@ -43,18 +45,25 @@ class Daemon {
   int udp_port() const { return udp_port_; }
   int metrics_port() const { return metrics_port_; }
   bool serving() const { return serving_; }
+  // Serving and no thread stuck past health.stall_timeout_s.
+  bool healthy() const { return serving_ && !stalled_; }
+  StallMonitor& stall_monitor() { return monitor_; }
   MetricsRegistry& metrics() { return metrics_; }
   TrackingCore& core() { return *core_; }
   const std::string& model_description() const { return model_description_; }
 
  private:
   void ReaperLoop();
+  void Watchdog();  // one check of the stall monitor; updates health and logs transitions
+  void WarnAboutExposure() const;
 
   DaemonConfig config_;
   std::string default_model_path_;
   std::string model_description_;
   SteadyClock clock_;
   MetricsRegistry metrics_;
+  StallMonitor monitor_{clock_};
+  std::atomic<bool> stalled_{false};
   std::unique_ptr<TrackingService> service_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<TrackingCore> core_;

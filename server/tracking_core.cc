@@ -6,13 +6,16 @@ namespace fisherposer::server {
 
 TrackingCore::TrackingCore(const TrackingCoreOptions& options,
                            const std::function<FisherPoserNetwork()>& make_replica,
-                           const Clock& clock, MetricsRegistry& metrics)
+                           const Clock& clock, MetricsRegistry& metrics, StallMonitor* monitor)
     : options_(options),
       clock_(clock),
       metrics_(metrics),
-      sessions_(clock, static_cast<uint64_t>(options.idle_timeout_s * 1e9), options.max_sessions),
+      sessions_(clock, static_cast<uint64_t>(options.idle_timeout_s * 1e9), options.max_sessions,
+                options.max_sessions_per_owner),
       workers_(options.workers, make_replica, clock, metrics,
-               [this](SharedPoseResult p) { Publish(p); }),
+               [this](SharedPoseResult p) { Publish(p); }, monitor),
+      monitor_(monitor),
+      drops_(metrics),
       opened_(metrics.GetCounter("fisherposer_sessions_opened_total", "Sessions opened")),
       released_(
           metrics.GetCounter("fisherposer_sessions_released_total", "Sessions closed or reaped")),
@@ -24,8 +27,9 @@ TrackingCore::TrackingCore(const TrackingCoreOptions& options,
                                     "Pose frames solved and published")),
       deliveries_(metrics.GetCounter("fisherposer_pose_deliveries_total",
                                      "Pose frames handed to subscribers")),
-      skipped_(metrics.GetCounter("fisherposer_frames_dropped_total",
-                                  "Frames or samples dropped, by reason", "reason=\"overload\"")),
+      new_timelines_(metrics.GetCounter(
+          "fisherposer_session_new_timelines_total",
+          "Sessions whose client clock restarted (30 samples in a row off the timeline)")),
       latency_(metrics.GetHistogram("fisherposer_pipeline_latency_seconds",
                                     "Sample received to pose published",
                                     MetricsRegistry::LatencyBuckets())) {
@@ -47,13 +51,13 @@ void TrackingCore::Stop() {
   workers_.Stop();
 }
 
-LiveSessionHandle TrackingCore::Open(const std::string& room, float user_height_m) {
-  auto h = sessions_.Open(room, user_height_m);
+LiveSessionHandle TrackingCore::Open(const std::string& room, float user_height_m,
+                                     const std::string& owner, OpenRefusal* refusal) {
+  auto h = sessions_.Open(room, user_height_m, owner, refusal);
   if (!h) return nullptr;
-  {
-    std::lock_guard<std::mutex> lock(h->mu);
-    h->state = std::make_unique<LiveSession>(options_.session, user_height_m);
-  }
+  h->WithState([&](std::unique_ptr<LiveSession>& state) {
+    state = std::make_unique<LiveSession>(options_.session, user_height_m);
+  });
   opened_.Inc();
   spdlog::get("session")->info(
       "opened {} (room '{}', height {})", h->info.id, room,
@@ -86,42 +90,48 @@ void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
   spdlog::get("session")->info("{} {}", why, h->info.id);
 }
 
-std::string_view TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample sample,
-                                      uint64_t received_ns) {
+std::optional<DropReason> TrackingCore::CheckReplay(const LiveSessionHandle& h,
+                                                   uint64_t sequence) {
+  const auto verdict = h->WithState([&](std::unique_ptr<LiveSession>& state) {
+    return state->CheckReplay(sequence);
+  });
+  if (verdict == AntiReplayWindow::Verdict::kAccept) return std::nullopt;
+  const DropReason r = verdict == AntiReplayWindow::Verdict::kReplay ? DropReason::kUdpReplay
+                                                                      : DropReason::kUdpTooOld;
+  drops_.Count(r);
+  return r;
+}
+
+IngestVerdict TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample sample,
+                                   uint64_t received_ns) {
+  StallMonitor::Busy busy(monitor_, "ingest");
   samples_in_.Inc();
+  IngestVerdict v;
   if (stopped_) {
-    CountDrop("shutting_down");
-    return "shutting_down";
+    drops_.Count(DropReason::kShuttingDown);
+    v.dropped = DropReason::kShuttingDown;
+    return v;
   }
   LiveSession::IngestResult r;
-  uint64_t skipped;
-  {
-    std::lock_guard<std::mutex> lock(h->mu);
-    r = h->state->Ingest(std::move(sample), received_ns);
-    skipped = h->state->TakeSkipped();
-  }
-  CountSkipped(skipped);
-  if (r.frames_lost > 0)
-    metrics_.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"stalled\"")
-        .Inc(r.frames_lost);
-  if (!r.drop_reason.empty()) {
-    CountDrop(r.drop_reason);
-    return r.drop_reason;
+  uint64_t skipped = 0, timelines_before = 0, timelines_after = 0;
+  h->WithState([&](std::unique_ptr<LiveSession>& state) {
+    timelines_before = state->new_timelines();
+    r = state->Ingest(std::move(sample), received_ns);
+    skipped = state->TakeSkipped();
+    timelines_after = state->new_timelines();
+  });
+  drops_.Count(DropReason::kOverload, skipped);
+  drops_.Count(DropReason::kStalled, r.frames_lost);
+  new_timelines_.Inc(timelines_after - timelines_before);
+  v.accepted = r.accepted;
+  if (r.drop_reason) {
+    drops_.Count(*r.drop_reason);
+    v.dropped = r.drop_reason;
+    return v;
   }
   samples_accepted_.Inc();
   if (r.submit) workers_.Submit(h);
-  return {};
-}
-
-void TrackingCore::CountDrop(std::string_view reason) {
-  metrics_
-      .GetCounter("fisherposer_frames_dropped_total", "Frames or samples dropped, by reason",
-                  "reason=\"" + std::string(reason) + "\"")
-      .Inc();
-}
-
-void TrackingCore::CountSkipped(uint64_t n) {
-  if (n > 0) skipped_.Inc(n);
+  return v;
 }
 
 void TrackingCore::Publish(const SharedPoseResult& pose) {

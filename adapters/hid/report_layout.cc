@@ -40,6 +40,8 @@ VectorField ParseVector(const YAML::Node& n, const std::string& where) {
   VectorField f;
   if (!n["offset"]) throw LayoutError(where + ".offset: missing");
   f.offset = n["offset"].as<size_t>();
+  // HID reports are at most 64 KiB; a larger offset would overflow the bound computed from it.
+  if (f.offset > 65535) throw LayoutError(where + ".offset: beyond a HID report (65535)");
   f.type = ParseType(n["type"] ? n["type"].as<std::string>() : "f32", where + ".type");
   f.scale = n["scale"] ? n["scale"].as<double>() : 1.0;
   return f;
@@ -98,6 +100,8 @@ ReportLayout Parse(const YAML::Node& root, const std::string& origin) {
                        d.orientation.offset + 4 * FieldBytes(d.orientation.type)});
     if (const auto t = n["tracked"]) {
       d.tracked_bit = std::make_pair(t["offset"].as<size_t>(), t["bit"] ? t["bit"].as<int>() : 0);
+      if (d.tracked_bit->first > 65535 || d.tracked_bit->second < 0 || d.tracked_bit->second > 7)
+        throw LayoutError(where + ".tracked: offset beyond 65535 or bit outside 0..7");
       needed = std::max(needed, d.tracked_bit->first + 1);
     }
   }

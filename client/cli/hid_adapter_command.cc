@@ -16,6 +16,7 @@
 #include "client/cli/command.h"
 #include "client/cli/connection_options.h"
 #include "client/cli/options.h"
+#include "client/lib/resilient_session.h"
 #include "client/lib/tracking_client.h"
 #include "server/edge/proto_conversion.h"
 
@@ -42,26 +43,18 @@ int RunHidAdapter(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   client::TrackingClient client(conn);
-  client::SessionTicket ticket;
-  if (auto s = client.Open(room, height, &ticket); !s.ok())
-    throw std::runtime_error("open: " + s.error_message());
   std::atomic<uint64_t> poses{0};
-  std::mutex mu;
-  auto stream = client.Stream([&](const v1::PoseFrame&) { ++poses; });
+  // Survives daemon restarts: resumes or reopens the session with backoff (on the next report).
+  client::ResilientSession session(client, room, height, [&](const v1::PoseFrame&) { ++poses; });
+  if (auto s = session.Open(); !s.ok()) throw std::runtime_error("open: " + s.error_message());
   adapters::HidTrackerSource source(
       adapters::MakeHidapiBackend(), layout, [&](const server::TrackerSample& s) {
         v1::TrackerFrame f;
-        server::ToProto(s, ticket.id, &f);
-        std::lock_guard<std::mutex> lock(mu);
-        if (!stream->Send(f)) {  // the connection dropped: resume the session on a new stream
-          stream->Finish();
-          client::SessionTicket resumed;
-          if (client.Resume(ticket, &resumed).ok())
-            stream = client.Stream([&](const v1::PoseFrame&) { ++poses; });
-        }
+        server::ToProto(s, session.session_id(), &f);
+        session.Send(f);
       });
   source.Start();
-  std::printf("hid-adapter: session %s, waiting for %04x:%04x\n", ticket.id.c_str(),
+  std::printf("hid-adapter: session %s, waiting for %04x:%04x\n", session.session_id().c_str(),
               layout.vendor_id, layout.product_id);
   std::atomic<bool> done{false};
   std::thread status([&] {
@@ -70,9 +63,10 @@ int RunHidAdapter(int argc, char** argv) {
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
       const auto st = source.stats();
       std::printf(
-          "hid-adapter: %s, %lu reports (%lu undecodable), %lu poses\n",
+          "hid-adapter: %s, %lu reports (%lu undecodable), %lu poses, %lu reconnects\n",
           source.connected() ? "connected" : "no device", static_cast<unsigned long>(st.reports),
-          static_cast<unsigned long>(st.undecodable), static_cast<unsigned long>(poses.load()));
+          static_cast<unsigned long>(st.undecodable), static_cast<unsigned long>(poses.load()),
+          static_cast<unsigned long>(session.reconnects()));
       std::fflush(stdout);
     }
   });
@@ -81,12 +75,12 @@ int RunHidAdapter(int argc, char** argv) {
   done = true;
   status.join();
   source.Stop();
-  {
-    std::lock_guard<std::mutex> lock(mu);
-    stream->CloseSending();
-    stream->Finish();
+  session.Close();
+  if (!session.fatal().ok()) {
+    std::fprintf(stderr, "hid-adapter: the daemon refused the session: %s\n",
+                 session.fatal().error_message().c_str());
+    return 1;
   }
-  client.Close(ticket.id);
   return 0;
 }
 

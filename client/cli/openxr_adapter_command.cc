@@ -12,6 +12,7 @@
 #include "client/cli/command.h"
 #include "client/cli/connection_options.h"
 #include "client/cli/options.h"
+#include "client/lib/resilient_session.h"
 #include "client/lib/tracking_client.h"
 #include "server/edge/proto_conversion.h"
 
@@ -41,30 +42,33 @@ int RunOpenXrAdapter(int argc, char** argv) {
 
   adapters::OpenXrTrackerSource source;
   client::TrackingClient client(conn);
-  client::SessionTicket ticket;
-  if (auto s = client.Open(room, height, &ticket); !s.ok())
-    throw std::runtime_error("open: " + s.error_message());
   std::atomic<uint64_t> poses{0};
-  auto stream = client.Stream([&](const v1::PoseFrame&) { ++poses; });
+  // Survives daemon restarts: resumes or reopens the session with backoff.
+  client::ResilientSession session(client, room, height, [&](const v1::PoseFrame&) { ++poses; });
+  if (auto s = session.Open(); !s.ok()) throw std::runtime_error("open: " + s.error_message());
   std::printf("openxr-adapter: runtime '%s', session %s\n", source.runtime_name().c_str(),
-              ticket.id.c_str());
+              session.session_id().c_str());
   int64_t sent = 0;
   while (!g_stop && (frames == 0 || sent < frames)) {
     const auto sample = source.Next();
     if (!sample) continue;
     v1::TrackerFrame f;
-    server::ToProto(*sample, ticket.id, &f);
-    if (!stream->Send(f)) break;
-    if (++sent % 300 == 0) {
-      std::printf("openxr-adapter: %ld samples sent, %lu poses back\n", static_cast<long>(sent),
-                  static_cast<unsigned long>(poses.load()));
+    server::ToProto(*sample, session.session_id(), &f);
+    if (session.Send(f)) ++sent;
+    if (!session.fatal().ok()) break;
+    if (sent > 0 && sent % 300 == 0) {
+      std::printf("openxr-adapter: %ld samples sent, %lu poses back, %lu reconnects\n",
+                  static_cast<long>(sent), static_cast<unsigned long>(poses.load()),
+                  static_cast<unsigned long>(session.reconnects()));
       std::fflush(stdout);
     }
   }
-  stream->CloseSending();
-  const auto status = stream->Finish();
-  client.Close(ticket.id);
-  if (!status.ok()) std::cerr << "openxr-adapter: stream ended: " << status.error_message() << "\n";
+  session.Close();
+  if (!session.fatal().ok()) {  // refused for good: a failure, not a clean stop
+    std::cerr << "openxr-adapter: the daemon refused the session: "
+              << session.fatal().error_message() << "\n";
+    return 1;
+  }
   return 0;
 }
 

@@ -19,6 +19,7 @@
 #include "client/cli/connection_options.h"
 #include "client/cli/options.h"
 #include "client/lib/tracking_client.h"
+#include "server/net/secure_random.h"
 #include "model/bvh_writer.h"
 #include "model/smpl_motion.h"
 #include "server/session/openxr_conversion.h"
@@ -85,7 +86,7 @@ struct BvhTrack {
 
 int RunSubscribe(int argc, char** argv) {
   client::ClientOptions conn;
-  std::vector<std::string> sessions;
+  std::vector<std::string> sessions, session_tokens;
   std::string room, out_path, bvh_prefix;
   int64_t min_poses = 0;
   bool json = false;
@@ -95,6 +96,9 @@ int RunSubscribe(int argc, char** argv) {
   opts.add_options()("help,h", "show this help")("room", po::value(&room)->default_value(""),
                                                  "watch everyone in a room")(
       "session", po::value(&sessions)->composing(), "watch this session (repeatable)")(
+      "session-token", po::value(&session_tokens)->composing(),
+      "hex session_token of a --session (repeatable; not needed with a bearer token allowed "
+      "for the session's room)")(
       "json", po::bool_switch(&json), "JSON lines on stdout instead of one summary line per pose")(
       "out", po::value(&out_path)->default_value(""), "also record JSON lines to this file")(
       "bvh", po::value(&bvh_prefix)->default_value(""),
@@ -112,12 +116,21 @@ int RunSubscribe(int argc, char** argv) {
     out.open(out_path);
     if (!out) throw std::runtime_error("cannot write " + out_path);
   }
+  std::vector<client::SessionTicket> owned;
+  for (const auto& hex : session_tokens) {
+    client::SessionTicket t;
+    if (!server::FromHex(hex, t.token.data(), t.token.size()))
+      throw std::invalid_argument("--session-token: expected 64 hex digits");
+    owned.push_back(t);
+  }
   client::TrackingClient client(conn);
   std::mutex mu;
   std::condition_variable cv;
   std::atomic<int64_t> received{0};
   std::map<std::string, BvhTrack> tracks;
-  auto sub = client.Subscribe(sessions, room, [&](const v1::PoseFrame& f) {
+  auto sub = client.Subscribe(
+      sessions, room,
+      [&](const v1::PoseFrame& f) {
     std::lock_guard<std::mutex> lock(mu);
     const std::string line = json || out.is_open() ? ToJson(f) : "";
     if (out.is_open()) out << line << '\n';
@@ -137,7 +150,8 @@ int RunSubscribe(int argc, char** argv) {
           (f.times().published_ns() - f.times().received_ns()) * 1e-6);
     }
     if (++received >= count && count > 0) cv.notify_all();
-  });
+      },
+      owned);
   {
     std::unique_lock<std::mutex> lock(mu);
     auto limit = [&] { return count > 0 && received >= count; };

@@ -4,6 +4,7 @@ add_library(fisherposer_client
   udp_tracker_sender.cc
   replay_source.cc
   replay_runner.cc
+  resilient_session.cc
 )
 target_include_directories(fisherposer_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fisherposer_client PUBLIC fisherposer_wire fisherposer_model Boost::boost)

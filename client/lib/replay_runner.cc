@@ -80,12 +80,12 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
     std::unique_ptr<Subscription> subscription;
     std::unique_ptr<UdpTrackerSender> udp;
     if (o.transport == "udp") {
-      subscription = client.Subscribe({ticket.id}, "", on_pose);
+      subscription = client.Subscribe({ticket.id}, "", on_pose, {ticket});
       udp = std::make_unique<UdpTrackerSender>(o.udp_host, static_cast<uint16_t>(ticket.udp_port),
                                                ticket);
       std::this_thread::sleep_for(std::chrono::milliseconds(100));  // let the subscription attach
     } else {
-      stream = client.Stream(on_pose);
+      stream = client.Stream(ticket, on_pose);
     }
     const double duration = clip.samples.back().sample_time_ns * 1e-9 + 1.0 / clip.rate_hz;
     const uint64_t t0 = NowNs();
@@ -127,7 +127,7 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
       stream->CloseSending();
       status = stream->Finish();
     }
-    client.Close(ticket.id);
+    client.Close(ticket);
     if (subscription) {
       subscription->Cancel();
       subscription->Wait();
@@ -158,7 +158,7 @@ ReplayStats ReplayRecording(TrackingClient& client,
     return stats;
   }
   std::mutex mu;
-  auto stream = client.Stream([&](const v1::PoseFrame& f) {
+  auto stream = client.Stream(ticket, [&](const v1::PoseFrame& f) {
     std::lock_guard<std::mutex> lock(mu);
     ++stats.poses;
     const auto& t = f.times();
@@ -188,7 +188,7 @@ ReplayStats ReplayRecording(TrackingClient& client,
   stream->CloseSending();
   const auto status = stream->Finish();
   if (!status.ok()) stats.errors.push_back("stream: " + status.error_message());
-  client.Close(ticket.id);
+  client.Close(ticket);
   stats.wall_s = std::chrono::duration<double>(SteadyTime::now() - start).count();
   return stats;
 }

@@ -1,5 +1,7 @@
 #include "client/lib/tracking_client.h"
 
+#include "server/net/secure_random.h"
+
 #include <grpcpp/generic/generic_stub.h>
 
 #include <chrono>
@@ -20,8 +22,20 @@ std::string ReadFile(const std::string& path) {
   return s.str();
 }
 
+void AddSessionToken(grpc::ClientContext* ctx, const SessionTicket& t) {
+  ctx->AddMetadata("fp-session-token", server::ToHex(t.token.data(), t.token.size()));
+}
+
+void CopyBytes(const std::string& from, std::array<uint8_t, 32>* to) {
+  if (from.size() == to->size()) std::memcpy(to->data(), from.data(), to->size());
+}
+
 std::shared_ptr<grpc::Channel> MakeChannel(const ClientOptions& o) {
   grpc::ChannelArguments args;
+  // Reconnect quickly after a daemon restart (gRPC's default backoff grows to 2 minutes).
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
   if (!o.tls_server_name.empty()) args.SetSslTargetNameOverride(o.tls_server_name);
   for (const auto& [name, value] : o.channel_args) args.SetInt(name, value);
   if (o.ca_file.empty())
@@ -97,8 +111,11 @@ grpc::Status Subscription::Wait() {
 TrackingClient::TrackingClient(const ClientOptions& options)
     : options_(options), channel_(MakeChannel(options)), stub_(v1::Tracking::NewStub(channel_)) {}
 
-void TrackingClient::Prepare(grpc::ClientContext* ctx) const {
+void TrackingClient::Prepare(grpc::ClientContext* ctx, bool unary) const {
   if (!options_.token.empty()) ctx->AddMetadata("authorization", "Bearer " + options_.token);
+  if (unary && options_.call_timeout_ms > 0)
+    ctx->set_deadline(std::chrono::system_clock::now() +
+                      std::chrono::milliseconds(options_.call_timeout_ms));
 }
 
 bool TrackingClient::WaitForConnected(int timeout_ms) {
@@ -109,7 +126,7 @@ bool TrackingClient::WaitForConnected(int timeout_ms) {
 grpc::Status TrackingClient::Open(const std::string& room, float user_height_m,
                                   SessionTicket* out) {
   grpc::ClientContext ctx;
-  Prepare(&ctx);
+  Prepare(&ctx, true);
   v1::OpenSessionRequest req;
   req.set_room(room);
   req.set_user_height_m(user_height_m);
@@ -117,8 +134,8 @@ grpc::Status TrackingClient::Open(const std::string& room, float user_height_m,
   const auto s = stub_->OpenSession(&ctx, req, &resp);
   if (!s.ok()) return s;
   out->id = resp.session_id();
-  if (resp.udp_secret().size() == out->secret.size())
-    std::memcpy(out->secret.data(), resp.udp_secret().data(), out->secret.size());
+  CopyBytes(resp.udp_secret(), &out->secret);
+  CopyBytes(resp.session_token(), &out->token);
   out->udp_port = resp.udp_port();
   out->model_fps = resp.model_fps();
   return s;
@@ -126,7 +143,7 @@ grpc::Status TrackingClient::Open(const std::string& room, float user_height_m,
 
 grpc::Status TrackingClient::Resume(const SessionTicket& ticket, SessionTicket* out) {
   grpc::ClientContext ctx;
-  Prepare(&ctx);
+  Prepare(&ctx, true);
   v1::OpenSessionRequest req;
   req.set_resume_session_id(ticket.id);
   req.set_resume_secret(
@@ -135,28 +152,32 @@ grpc::Status TrackingClient::Resume(const SessionTicket& ticket, SessionTicket* 
   const auto s = stub_->OpenSession(&ctx, req, &resp);
   if (!s.ok()) return s;
   *out = ticket;
+  CopyBytes(resp.session_token(), &out->token);
   out->udp_port = resp.udp_port();
   return s;
 }
 
-grpc::Status TrackingClient::Close(const std::string& session_id) {
+grpc::Status TrackingClient::Close(const SessionTicket& session) {
   grpc::ClientContext ctx;
-  Prepare(&ctx);
+  Prepare(&ctx, true);
+  AddSessionToken(&ctx, session);
   v1::CloseSessionRequest req;
-  req.set_session_id(session_id);
+  req.set_session_id(session.id);
   v1::CloseSessionResponse resp;
   return stub_->CloseSession(&ctx, req, &resp);
 }
 
 grpc::Status TrackingClient::Info(v1::ServerInfo* out) {
   grpc::ClientContext ctx;
-  Prepare(&ctx);
+  Prepare(&ctx, true);
   return stub_->GetServerInfo(&ctx, v1::ServerInfoRequest(), out);
 }
 
-std::unique_ptr<TrackerStream> TrackingClient::Stream(PoseCallback on_pose) {
+std::unique_ptr<TrackerStream> TrackingClient::Stream(const SessionTicket& session,
+                                                     PoseCallback on_pose) {
   std::unique_ptr<TrackerStream> s(new TrackerStream());
-  Prepare(&s->context_);
+  Prepare(&s->context_, false);
+  AddSessionToken(&s->context_, session);
   s->stream_ = stub_->Stream(&s->context_);
   s->reader_ = ReadPoses(s->stream_.get(), std::move(on_pose));
   return s;
@@ -164,9 +185,11 @@ std::unique_ptr<TrackerStream> TrackingClient::Stream(PoseCallback on_pose) {
 
 std::unique_ptr<Subscription> TrackingClient::Subscribe(const std::vector<std::string>& session_ids,
                                                         const std::string& room,
-                                                        PoseCallback on_pose) {
+                                                        PoseCallback on_pose,
+                                                        const std::vector<SessionTicket>& owned) {
   std::unique_ptr<Subscription> s(new Subscription());
-  Prepare(&s->context_);
+  Prepare(&s->context_, false);
+  for (const auto& t : owned) AddSessionToken(&s->context_, t);
   v1::SubscribeRequest req;
   for (const auto& id : session_ids) req.add_session_ids(id);
   req.set_room(room);

@@ -1,7 +1,9 @@
 // C++ client of the FisherPoser Live daemon (gRPC, sync API with a reader thread per stream):
 // open/resume/close sessions, stream tracker frames and receive the session's poses,
 // subscribe to sessions or rooms, server info. TLS and mutual TLS by file paths; a bearer
-// token is attached to every call when given. Used by the CLI tools and the tests.
+// token is attached to every call when given, and a session's own token (fp-session-token)
+// to the calls on that session. Unary calls have a deadline. Used by the CLI tools and the
+// tests.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -27,11 +29,13 @@ struct ClientOptions {
   std::string tls_server_name;  // override the name checked in the server certificate
   // Extra integer channel arguments (e.g. GRPC_ARG_HTTP2_BDP_PROBE), for tuning and tests.
   std::vector<std::pair<std::string, int>> channel_args;
+  int call_timeout_ms = 5000;  // deadline of each unary call
 };
 
 struct SessionTicket {
   std::string id;
-  std::array<uint8_t, 32> secret{};
+  std::array<uint8_t, 32> secret{};  // UDP key and resume credential
+  std::array<uint8_t, 32> token{};   // owns the session (fp-session-token)
   uint32_t udp_port = 0;
   float model_fps = 60;
 };
@@ -83,16 +87,20 @@ class TrackingClient {
   bool WaitForConnected(int timeout_ms);
   grpc::Status Open(const std::string& room, float user_height_m, SessionTicket* out);
   grpc::Status Resume(const SessionTicket& ticket, SessionTicket* out);
-  grpc::Status Close(const std::string& session_id);
+  grpc::Status Close(const SessionTicket& session);
   grpc::Status Info(v1::ServerInfo* out);
-  std::unique_ptr<TrackerStream> Stream(PoseCallback on_pose);
+  // The tracker stream of `session` (its frames must carry its id).
+  std::unique_ptr<TrackerStream> Stream(const SessionTicket& session, PoseCallback on_pose);
+  // By session id (each needs its token among `owned`, or a bearer token allowed for its
+  // room) or by room.
   std::unique_ptr<Subscription> Subscribe(const std::vector<std::string>& session_ids,
-                                          const std::string& room, PoseCallback on_pose);
+                                          const std::string& room, PoseCallback on_pose,
+                                          const std::vector<SessionTicket>& owned = {});
   // Health (grpc.health.v1) of the tracking service: "SERVING", "NOT_SERVING", or the error.
   std::string Health();
 
  private:
-  void Prepare(grpc::ClientContext* ctx) const;
+  void Prepare(grpc::ClientContext* ctx, bool unary) const;
   ClientOptions options_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Tracking::Stub> stub_;

@@ -5,7 +5,8 @@
 services:
   daemon:
     build: { context: ../.., dockerfile: deploy/docker/Dockerfile }
-    command: ["serve", "--listen", "0.0.0.0:50051", "--udp-port", "50052", "--metrics-port", "9464"]
+    command: ["serve", "--listen", "0.0.0.0:50051", "--udp-port", "50052", "--metrics-port", "9464",
+              "--set", "udp.listen=0.0.0.0", "--set", "metrics.listen=0.0.0.0"]
     ports: ["50051:50051", "50052:50052/udp", "9464:9464"]
     healthcheck:
       test: ["CMD", "curl", "-fs", "http://127.0.0.1:9464/healthz"]

@@ -11,8 +11,10 @@ data:
     grpc:
       listen: 0.0.0.0:50051
     udp:
+      listen: 0.0.0.0     # the defaults are loopback only
       port: 50052
     metrics:
+      listen: 0.0.0.0
       port: 9464
     model:
       workers: 1

@@ -2,7 +2,11 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
 #include <functional>
+#include <limits>
+
+#include "server/auth/token_policy.h"
 #include <sstream>
 
 namespace fisherposer::server {
@@ -83,6 +87,14 @@ const std::vector<Option>& Options() {
       FP_STR("grpc.listen", grpc_listen, "gRPC address (host:port; port 0 picks a free one)"),
       FP_INT("grpc.max_message_bytes", grpc_max_message_bytes,
              "largest accepted gRPC message; bigger ones get RESOURCE_EXHAUSTED"),
+      FP_INT("grpc.max_concurrent_streams", grpc_max_concurrent_streams,
+             "HTTP/2 streams (calls) open at once on one client connection"),
+      FP_INT("grpc.memory_quota_mb", grpc_memory_quota_mb,
+             "gRPC resource quota: memory for all connections' buffers (MiB)"),
+      FP_NUM("grpc.keepalive_time_s", grpc_keepalive_time_s,
+             "keepalive ping interval on idle connections (vanished peers are found)"),
+      FP_NUM("grpc.keepalive_timeout_s", grpc_keepalive_timeout_s,
+             "a connection whose peer does not answer a ping within this is closed"),
       FP_STR("tls.cert", tls_cert,
              "PEM server certificate chain; set with tls.key to serve TLS (empty: plaintext)"),
       FP_STR("tls.key", tls_key, "PEM private key of tls.cert"),
@@ -97,6 +109,11 @@ const std::vector<Option>& Options() {
               "serve HTTP: Prometheus /metrics, /healthz and the web viewer (/viewer/)"),
       FP_STR("metrics.listen", metrics_listen, "HTTP bind address"),
       FP_INT("metrics.port", metrics_port, "HTTP port (0 picks a free one)"),
+      FP_INT("http.max_connections", http_max_connections,
+             "HTTP connections open at once (viewer WebSockets included); more wait in the "
+             "kernel backlog"),
+      FP_INT("http.max_header_bytes", http_max_header_bytes,
+             "largest HTTP request header; bigger requests get 431"),
       FP_BOOL("viewer.enabled", viewer_enabled,
               "serve the live web viewer on the HTTP port (/viewer/, WebSocket /viewer/ws)"),
       FP_STR("viewer.root", viewer_root,
@@ -117,8 +134,9 @@ const std::vector<Option>& Options() {
                return out;
              }},
       Option{"auth.tokens",
-             "bearer tokens accepted for opening, streaming, closing and subscribing "
-             "(comma-separated on the command line; empty: no auth)",
+             "bearer tokens accepted for opening, streaming, closing and subscribing; "
+             "`TOKEN@room1|room2` limits one to those rooms (comma-separated on the command "
+             "line; empty: no auth)",
              [](DaemonConfig& c, const std::string& v) { c.auth_tokens = SplitCommaList(v); },
              [](const DaemonConfig& c) {
                return c.auth_tokens.empty()
@@ -137,6 +155,8 @@ const std::vector<Option>& Options() {
       FP_INT("batch.max_queue", batch_max_queue,
              "sessions waiting for a worker before new frames are refused (backpressure)"),
       FP_INT("sessions.max", sessions_max, "open sessions at most"),
+      FP_INT("sessions.max_per_client", sessions_max_per_client,
+             "open sessions per client address at most (0: no cap)"),
       FP_NUM("sessions.idle_timeout_s", sessions_idle_timeout_s,
              "a session with no traffic for this long is reaped"),
       FP_NUM("sessions.rate_limit_hz", sessions_rate_limit_hz,
@@ -155,6 +175,15 @@ const std::vector<Option>& Options() {
           "a sample this much newer than the last is rejected (30 in a row start a new timeline)"),
       FP_INT("subscribers.queue", subscribers_queue,
              "pose frames buffered per stream or subscriber; a slow reader loses the oldest"),
+      FP_INT("subscribers.max", subscribers_max,
+             "Stream and Subscribe calls open at once, in total"),
+      FP_INT("subscribers.max_per_connection", subscribers_max_per_connection,
+             "Stream and Subscribe calls open at once on one client connection"),
+      FP_INT("subscribers.max_filter_ids", subscribers_max_filter_ids,
+             "session ids in one SubscribeRequest at most"),
+      FP_NUM("health.stall_timeout_s", health_stall_timeout_s,
+             "a thread busy on one unit of work (datagram, ingest, batch) for longer makes "
+             "/healthz and gRPC health NOT_SERVING, and the watchdog logs it"),
       FP_NUM("confidence.tracked_deg", confidence_tracked_deg,
              "expected error up to which a joint is flagged VALID|TRACKED"),
       FP_NUM("confidence.valid_deg", confidence_valid_deg,
@@ -163,6 +192,8 @@ const std::vector<Option>& Options() {
       FP_STR("recording.dir", recording_dir,
              "record each session's raw ingress (frames + receive times) to DIR/<session>.fprec "
              "for QA replay (empty: off)"),
+      FP_INT("recording.max_bytes", recording_max_bytes,
+             "most bytes one daemon run records; past it recording stops, counted (0: no cap)"),
       FP_STR("vmc.target", vmc_target,
              "send one session as VMC (OSC/UDP) to host:port, e.g. 127.0.0.1:39539 (empty: off)"),
       FP_STR("vmc.room", vmc_room, "VMC: drive the avatar from the first session of this room"),
@@ -208,6 +239,16 @@ void LoadNode(DaemonConfig& c, const YAML::Node& node, const std::string& prefix
   }
 }
 
+// A value of the wrong YAML shape (a mapping inside a list, a list as a key) is a ConfigError
+// naming the file, not a yaml-cpp exception escaping to the caller (found by fuzzing).
+void LoadChecked(DaemonConfig& c, const YAML::Node& root, const std::string& origin) {
+  try {
+    LoadNode(c, root, "", origin);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(origin + ": " + e.what());
+  }
+}
+
 }  // namespace
 
 void DaemonConfig::Set(const std::string& key, const std::string& value) {
@@ -225,7 +266,7 @@ void DaemonConfig::LoadYamlText(const std::string& text, const std::string& orig
   }
   if (root.IsNull()) return;
   if (!root.IsMap()) throw ConfigError(origin + ": expected a mapping of sections");
-  LoadNode(*this, root, "", origin);
+  LoadChecked(*this, root, origin);
 }
 
 void DaemonConfig::LoadYamlFile(const std::string& path) {
@@ -239,10 +280,62 @@ void DaemonConfig::LoadYamlFile(const std::string& path) {
   }
   if (root.IsNull()) return;
   if (!root.IsMap()) throw ConfigError(path + ": expected a mapping of sections");
-  LoadNode(*this, root, "", path);
+  LoadChecked(*this, root, path);
 }
 
 void DaemonConfig::Validate() const {
+  // Every number: finite, in range, and (for the ones that become ints or sizes) <= INT_MAX.
+  const auto positive = [](const char* key, double v) {
+    if (!std::isfinite(v) || v <= 0) throw ConfigError(std::string(key) + " must be positive");
+  };
+  const auto non_negative = [](const char* key, double v) {
+    if (!std::isfinite(v) || v < 0) throw ConfigError(std::string(key) + " must be 0 or more");
+  };
+  const auto int_range = [](const char* key, int64_t v, int64_t lo, int64_t hi) {
+    if (v < lo || v > hi)
+      throw ConfigError(std::string(key) + " must be " + std::to_string(lo) + ".." +
+                        std::to_string(hi));
+  };
+  constexpr int64_t kIntMax = std::numeric_limits<int>::max();
+  positive("sessions.idle_timeout_s", sessions_idle_timeout_s);
+  non_negative("sessions.rate_limit_hz", sessions_rate_limit_hz);
+  positive("sessions.rate_burst", sessions_rate_burst);
+  positive("sessions.max_position_m", sessions_max_position_m);
+  positive("sessions.max_time_leap_s", sessions_max_time_leap_s);
+  if (sessions_max_time_leap_s > 1e6) throw ConfigError("sessions.max_time_leap_s must be <= 1e6");
+  non_negative("confidence.tracked_deg", confidence_tracked_deg);
+  non_negative("confidence.valid_deg", confidence_valid_deg);
+  non_negative("vmc.max_rate_hz", vmc_max_rate_hz);
+  positive("grpc.keepalive_time_s", grpc_keepalive_time_s);
+  positive("grpc.keepalive_timeout_s", grpc_keepalive_timeout_s);
+  positive("health.stall_timeout_s", health_stall_timeout_s);
+  if (grpc_keepalive_time_s > 86400 || grpc_keepalive_timeout_s > 86400)
+    throw ConfigError("grpc.keepalive_*_s must be at most 86400");
+  int_range("grpc.max_message_bytes", grpc_max_message_bytes, 1024, 64ll << 20);
+  int_range("grpc.max_concurrent_streams", grpc_max_concurrent_streams, 1, kIntMax);
+  int_range("grpc.memory_quota_mb", grpc_memory_quota_mb, 16, 1ll << 20);
+  int_range("http.max_connections", http_max_connections, 1, 1 << 20);
+  int_range("http.max_header_bytes", http_max_header_bytes, 1024, 1 << 20);
+  int_range("model.threads", model_threads, 0, 1024);
+  int_range("batch.max", batch_max, 1, 4096);
+  int_range("batch.max_queue", batch_max_queue, 1, kIntMax);
+  int_range("batch.max_queue_delay_us", batch_max_queue_delay_us, 0, 10'000'000);
+  int_range("sessions.max", sessions_max, 1, 1 << 20);
+  int_range("sessions.max_per_client", sessions_max_per_client, 0, 1 << 20);
+  int_range("sessions.max_pending_frames", sessions_max_pending_frames, 1, 600);
+  int_range("sessions.calibration_samples", sessions_calibration_samples, 1, 10000);
+  int_range("subscribers.queue", subscribers_queue, 1, 1 << 20);
+  int_range("subscribers.max", subscribers_max, 1, 1 << 20);
+  int_range("subscribers.max_per_connection", subscribers_max_per_connection, 1, 1 << 20);
+  int_range("subscribers.max_filter_ids", subscribers_max_filter_ids, 1, 1 << 16);
+  int_range("viewer.max_clients", viewer_max_clients, 1, 1 << 16);
+  int_range("viewer.queue", viewer_queue, 1, 1 << 20);
+  if (recording_max_bytes < 0) throw ConfigError("recording.max_bytes must be 0 or more");
+  try {
+    TokenPolicy policy(auth_tokens);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(e.what());
+  }
   if (tls_cert.empty() != tls_key.empty())
     throw ConfigError("tls.cert and tls.key must be set together");
   if (!tls_client_ca.empty() && tls_cert.empty())
@@ -251,19 +344,8 @@ void DaemonConfig::Validate() const {
        {std::pair<const char*, int64_t>{"udp.port", udp_port}, {"metrics.port", metrics_port}})
     if (port < 0 || port > 65535) throw ConfigError(std::string(name) + " must be 0..65535");
   if (model_workers < 1 || model_workers > 64) throw ConfigError("model.workers must be 1..64");
-  if (batch_max < 1) throw ConfigError("batch.max must be at least 1");
-  if (batch_max_queue < 1) throw ConfigError("batch.max_queue must be at least 1");
-  if (sessions_max < 1) throw ConfigError("sessions.max must be at least 1");
-  if (sessions_idle_timeout_s <= 0) throw ConfigError("sessions.idle_timeout_s must be positive");
-  if (sessions_calibration_samples < 1)
-    throw ConfigError("sessions.calibration_samples must be at least 1");
-  if (subscribers_queue < 1) throw ConfigError("subscribers.queue must be at least 1");
-  if (viewer_max_clients < 1) throw ConfigError("viewer.max_clients must be at least 1");
-  if (viewer_queue < 1) throw ConfigError("viewer.queue must be at least 1");
   if (!vmc_target.empty() && vmc_room.empty() && vmc_session.empty())
     throw ConfigError("vmc.target needs vmc.room or vmc.session (which avatar to drive)");
-  if (grpc_max_message_bytes < 1024)
-    throw ConfigError("grpc.max_message_bytes must be at least 1024");
   static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
   bool level_ok = false;
   for (const char* l : levels) level_ok |= log_level == l;

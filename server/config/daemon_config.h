@@ -21,15 +21,22 @@ class ConfigError : public std::runtime_error {
 };
 
 struct DaemonConfig {
-  std::string grpc_listen = "0.0.0.0:50051";
+  // Loopback unless configured: a daemon is reachable from other machines only on purpose.
+  std::string grpc_listen = "127.0.0.1:50051";
   int64_t grpc_max_message_bytes = 64 * 1024;
+  int64_t grpc_max_concurrent_streams = 256;  // per HTTP/2 connection
+  int64_t grpc_memory_quota_mb = 256;         // gRPC resource quota for buffers
+  double grpc_keepalive_time_s = 20;          // ping an idle connection this often
+  double grpc_keepalive_timeout_s = 10;       // a peer that does not answer is dropped
   std::string tls_cert, tls_key, tls_client_ca;
   bool udp_enabled = true;
-  std::string udp_listen = "0.0.0.0";
+  std::string udp_listen = "127.0.0.1";
   int64_t udp_port = 50052;
   bool metrics_enabled = true;
-  std::string metrics_listen = "0.0.0.0";
+  std::string metrics_listen = "127.0.0.1";
   int64_t metrics_port = 9464;
+  int64_t http_max_connections = 64;
+  int64_t http_max_header_bytes = 8192;
   bool viewer_enabled = true;
   std::string viewer_root;  // empty: the build's share/viewer (set by `serve`)
   int64_t viewer_max_clients = 16;
@@ -44,6 +51,7 @@ struct DaemonConfig {
   int64_t batch_max_queue_delay_us = 1000;
   int64_t batch_max_queue = 1024;
   int64_t sessions_max = 256;
+  int64_t sessions_max_per_client = 32;  // per client address
   double sessions_idle_timeout_s = 30;
   double sessions_rate_limit_hz = 300;
   double sessions_rate_burst = 60;
@@ -52,10 +60,15 @@ struct DaemonConfig {
   double sessions_max_position_m = 100;
   double sessions_max_time_leap_s = 10;
   int64_t subscribers_queue = 120;
+  int64_t subscribers_max = 1024;
+  int64_t subscribers_max_per_connection = 64;
+  int64_t subscribers_max_filter_ids = 64;
+  double health_stall_timeout_s = 5;
   double confidence_tracked_deg = 15;
   double confidence_valid_deg = 45;
   std::string log_level = "info";
   std::string recording_dir;  // non-empty: record every session's raw ingress there
+  int64_t recording_max_bytes = 1ll << 30;
   std::string vmc_target;     // host:port; empty: no VMC output
   std::string vmc_room, vmc_session;
   double vmc_max_rate_hz = 60;

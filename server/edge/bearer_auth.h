@@ -1,24 +1,29 @@
 // Bearer-token check on gRPC calls: `authorization: Bearer <token>` metadata against the
-// tokens of the config (compared in constant time). No tokens configured = auth off. The
-// HTTP side uses Accepts for the web viewer's ?token=.
+// TokenPolicy of the config (room scopes, constant-time compare). No tokens configured = auth
+// off (every room granted). The HTTP side uses the policy for the web viewer's ?token=.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
-#include <openssl/crypto.h>
 
 #include <string>
-#include <string_view>
 #include <vector>
+
+#include "server/auth/token_policy.h"
 
 namespace fisherposer::server {
 
 class BearerAuth {
  public:
-  explicit BearerAuth(std::vector<std::string> tokens) : tokens_(std::move(tokens)) {}
-  bool enabled() const { return !tokens_.empty(); }
+  explicit BearerAuth(const std::vector<std::string>& entries) : policy_(entries) {}
+  bool enabled() const { return policy_.enabled(); }
+  const TokenPolicy& policy() const { return policy_; }
 
-  grpc::Status Check(const grpc::CallbackServerContext& ctx) const {
-    if (tokens_.empty()) return grpc::Status::OK;
+  // OK and the caller's grant, or UNAUTHENTICATED / PERMISSION_DENIED.
+  grpc::Status Check(const grpc::CallbackServerContext& ctx, RoomGrant* grant = nullptr) const {
+    if (!policy_.enabled()) {
+      if (grant) *grant = RoomGrant{};
+      return grpc::Status::OK;
+    }
     const auto& md = ctx.client_metadata();
     const auto it = md.find("authorization");
     if (it == md.end())
@@ -28,21 +33,14 @@ class BearerAuth {
     const std::string prefix = "Bearer ";
     if (value.compare(0, prefix.size(), prefix) != 0)
       return {grpc::StatusCode::UNAUTHENTICATED, "authorization metadata is not a bearer token"};
-    if (!Accepts(value.substr(prefix.size())))
-      return {grpc::StatusCode::PERMISSION_DENIED, "unknown bearer token"};
+    const auto g = policy_.Lookup(std::string_view(value).substr(prefix.size()));
+    if (!g) return {grpc::StatusCode::PERMISSION_DENIED, "unknown bearer token"};
+    if (grant) *grant = *g;
     return grpc::Status::OK;
   }
 
-  // Whether `token` is one of the configured tokens (constant time per token).
-  bool Accepts(std::string_view token) const {
-    bool ok = false;
-    for (const auto& t : tokens_)
-      ok |= t.size() == token.size() && CRYPTO_memcmp(t.data(), token.data(), t.size()) == 0;
-    return ok;
-  }
-
  private:
-  std::vector<std::string> tokens_;
+  TokenPolicy policy_;
 };
 
 }  // namespace fisherposer::server

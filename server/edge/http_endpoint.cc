@@ -9,7 +9,7 @@
 #include <memory>
 #include <mutex>
 
-#include "server/edge/bearer_auth.h"
+#include "server/auth/token_policy.h"
 #include "server/edge/url_query.h"
 
 namespace fisherposer::server {
@@ -34,6 +34,21 @@ Response PlainText(const Request& req, http::status status, std::string body) {
 
 }  // namespace
 
+bool HostIsAddress(std::string_view host_header) {
+  std::string host(host_header);
+  if (!host.empty() && host.front() == '[') {  // [v6]:port
+    const auto end = host.find(']');
+    if (end == std::string::npos) return false;
+    host = host.substr(1, end - 1);
+  } else if (const auto colon = host.rfind(':'); colon != std::string::npos) {
+    host = host.substr(0, colon);
+  }
+  if (host == "localhost") return true;
+  boost::system::error_code ec;
+  asio::ip::make_address(host, ec);
+  return !ec;
+}
+
 struct HttpEndpoint::Router {
   explicit Router(HttpEndpointOptions o) : options(std::move(o)), auth(options.viewer_tokens) {
     if (!options.viewer_root.empty()) files.emplace(options.viewer_root);
@@ -54,18 +69,31 @@ struct HttpEndpoint::Router {
     // A browser names the page that opens a WebSocket; only the daemon's own page may read
     // the feed, so another site open in the operator's browser cannot (programs that send no
     // Origin are not browsers and are let through, to the token check).
+    // The daemon's own origin is the Host header only when that host is an address (or
+    // localhost): a name could be an attacker's domain rebound to this address (DNS
+    // rebinding), whose pages would send a matching Host and Origin. Named hosts go in
+    // viewer.allowed_origins.
     const auto origin = req[http::field::origin];
     if (!origin.empty()) {
       const std::string host(req[http::field::host]);
       const auto& allowed = options.viewer_origins;
-      if (origin != "http://" + host && origin != "https://" + host &&
-          std::find(allowed.begin(), allowed.end(), std::string(origin)) == allowed.end())
+      const bool own = HostIsAddress(host) &&
+                       (origin == "http://" + host || origin == "https://" + host);
+      if (!own && std::find(allowed.begin(), allowed.end(), std::string(origin)) == allowed.end())
         return refuse(http::status::forbidden, "cross-origin viewer connections are refused");
     }
     if (target.Param("room").size() > 128)
       return refuse(http::status::bad_request, "room over 128 bytes");
-    if (auth.enabled() && !auth.Accepts(target.Param("token")))
-      return refuse(http::status::unauthorized, "the viewer needs ?token=<one of auth.tokens>");
+    if (auth.enabled()) {
+      const auto grant = auth.Lookup(target.Param("token"));
+      if (!grant)
+        return refuse(http::status::unauthorized, "the viewer needs ?token=<one of auth.tokens>");
+      const std::string room = target.Param("room");
+      if (room.empty() ? !grant->all_rooms : !grant->Allows(room))
+        return refuse(http::status::forbidden,
+                      room.empty() ? "this token is scoped to rooms: pass ?room="
+                                   : "this token is not allowed for that room");
+    }
     const auto f = Feed();
     if (!f) return refuse(http::status::service_unavailable, "the daemon is starting");
     if (f->Full())
@@ -111,7 +139,7 @@ struct HttpEndpoint::Router {
   }
 
   const HttpEndpointOptions options;
-  const BearerAuth auth;
+  const TokenPolicy auth;
   std::optional<StaticFiles> files;
   mutable std::mutex mu;
   std::shared_ptr<ViewerFeed> feed;
@@ -123,12 +151,17 @@ namespace {
 // upgrades to the viewer's WebSocket, which then belongs to the feed.
 class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
  public:
-  HttpConnection(asio::ip::tcp::socket socket, std::shared_ptr<const HttpEndpoint::Router> router)
-      : stream_(std::move(socket)), router_(std::move(router)) {}
+  HttpConnection(asio::ip::tcp::socket socket, std::shared_ptr<const HttpEndpoint::Router> router,
+                 std::shared_ptr<std::atomic<size_t>> open)
+      : stream_(std::move(socket)), router_(std::move(router)), open_(std::move(open)) {
+    ++*open_;
+  }
+  ~HttpConnection() { --*open_; }
 
   void Read() {
     parser_.emplace();
     parser_->body_limit(16 * 1024);
+    parser_->header_limit(static_cast<uint32_t>(router_->options.max_header_bytes));
     stream_.expires_after(std::chrono::seconds(30));
     http::async_read(
         stream_, buffer_, *parser_,
@@ -137,6 +170,18 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
 
  private:
   void OnRead(beast::error_code ec) {
+    if (ec == http::error::header_limit) {
+      response_ = Response{http::status::request_header_fields_too_large, 11};
+      response_.set(http::field::content_type, "text/plain");
+      response_.body() = "request header over http.max_header_bytes\n";
+      response_.keep_alive(false);
+      response_.prepare_payload();
+      http::async_write(stream_, response_, [self = shared_from_this()](beast::error_code e,
+                                                                         size_t) {
+        self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
+      });
+      return;
+    }
     if (ec) {
       stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, ec);
       return;
@@ -167,6 +212,7 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
 
   beast::tcp_stream stream_;
   std::shared_ptr<const HttpEndpoint::Router> router_;
+  std::shared_ptr<std::atomic<size_t>> open_;
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   Response response_;
@@ -177,7 +223,19 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
 HttpEndpoint::HttpEndpoint(HttpEndpointOptions options)
     : acceptor_(io_,
                 asio::ip::tcp::endpoint(asio::ip::make_address(options.address), options.port)),
-      router_(std::make_shared<Router>(std::move(options))) {
+      backoff_timer_(io_),
+      open_connections_(std::make_shared<std::atomic<size_t>>(0)) {
+  if (options.metrics) {
+    accept_errors_ = &options.metrics->GetCounter(
+        "fisherposer_http_accept_errors_total", "HTTP accept failures (e.g. EMFILE), backed off");
+    refused_connections_ = &options.metrics->GetCounter(
+        "fisherposer_refused_total",
+        "Calls and connections refused by a limit or a credential, by limit",
+        "limit=\"http.max_connections\"");
+    options.metrics->AddGauge("fisherposer_http_connections", "HTTP connections open",
+                              [open = open_connections_] { return static_cast<double>(*open); });
+  }
+  router_ = std::make_shared<Router>(std::move(options));
   port_ = acceptor_.local_endpoint().port();
   Accept();
   thread_ = std::thread([this] { io_.run(); });
@@ -202,8 +260,27 @@ void HttpEndpoint::Stop() {
 void HttpEndpoint::Accept() {
   acceptor_.async_accept([this](beast::error_code ec, asio::ip::tcp::socket socket) {
     if (ec == asio::error::operation_aborted) return;
-    if (!ec) std::make_shared<HttpConnection>(std::move(socket), router_)->Read();
+    if (ec) {  // EMFILE, ENFILE, ENOBUFS...: the pending connection stays in the backlog
+      if (accept_errors_) accept_errors_->Inc();
+      return AcceptLater();
+    }
+    backoff_ = std::chrono::milliseconds(0);
+    if (*open_connections_ >= router_->options.max_connections) {
+      if (refused_connections_) refused_connections_->Inc();
+      socket.close(ec);
+    } else {
+      std::make_shared<HttpConnection>(std::move(socket), router_, open_connections_)->Read();
+    }
     Accept();
+  });
+}
+
+void HttpEndpoint::AcceptLater() {
+  backoff_ = std::min(std::chrono::milliseconds(1000),
+                      std::max(std::chrono::milliseconds(10), backoff_ * 2));
+  backoff_timer_.expires_after(backoff_);
+  backoff_timer_.async_wait([this](beast::error_code ec) {
+    if (!ec) Accept();
   });
 }
 

@@ -7,7 +7,10 @@
 //                      ?token=T when bearer tokens are configured; browsers only from the
 //                      daemon's own origin or viewer_origins)
 //   GET /              redirects to /viewer/
-// Connections are kept alive between requests and time out when idle.
+// Connections are kept alive between requests and time out when idle. At most
+// max_connections are open (more are closed at once, counted); a header over max_header_bytes
+// gets 431; an accept error such as EMFILE backs off (10 ms doubling to 1 s) instead of
+// spinning, so /metrics comes back once descriptors are free.
 #pragma once
 
 #include <boost/asio.hpp>
@@ -17,6 +20,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -24,6 +28,10 @@
 #include "server/edge/viewer_feed.h"
 
 namespace fisherposer::server {
+
+// Whether a Host header ("h", "h:port", "[v6]:port") names an IP address or localhost, not a
+// DNS name (which could be an attacker's, rebound to this address).
+bool HostIsAddress(std::string_view host_header);
 
 struct HttpEndpointOptions {
   std::string address = "127.0.0.1";
@@ -33,6 +41,9 @@ struct HttpEndpointOptions {
   std::string viewer_root;                 // empty: no viewer files
   std::vector<std::string> viewer_tokens;  // non-empty: /viewer/ws needs ?token= one of them
   std::vector<std::string> viewer_origins;  // browser origins allowed besides the daemon's own
+  size_t max_connections = 64;
+  size_t max_header_bytes = 8192;
+  MetricsRegistry* metrics = nullptr;  // may be null
 };
 
 class HttpEndpoint {
@@ -49,9 +60,15 @@ class HttpEndpoint {
 
  private:
   void Accept();
+  void AcceptLater();  // after an accept error, with backoff
 
   boost::asio::io_context io_;
   boost::asio::ip::tcp::acceptor acceptor_;
+  boost::asio::steady_timer backoff_timer_;
+  std::chrono::milliseconds backoff_{0};
+  std::shared_ptr<std::atomic<size_t>> open_connections_;
+  Counter* accept_errors_ = nullptr;
+  Counter* refused_connections_ = nullptr;
   std::shared_ptr<Router> router_;
   uint16_t port_ = 0;
   std::thread thread_;

@@ -1,5 +1,9 @@
 #include "server/edge/ingress_recording.h"
 
+#include <spdlog/spdlog.h>
+
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <stdexcept>
 
@@ -25,24 +29,63 @@ bool GetLe(std::istream& in, T* v) {
 }
 }  // namespace
 
-IngressRecorder::IngressRecorder(std::string dir) : dir_(std::move(dir)) {
+IngressRecorder::IngressRecorder(std::string dir, uint64_t max_bytes, MetricsRegistry* metrics)
+    : dir_(std::move(dir)), max_bytes_(max_bytes) {
   std::filesystem::create_directories(dir_);
+  if (metrics) {
+    written_ = &metrics->GetCounter("fisherposer_recording_bytes_total",
+                                    "Bytes written to session recordings");
+    const char* help = "Tracker frames not recorded, by reason";
+    over_budget_ = &metrics->GetCounter("fisherposer_recording_frames_dropped_total", help,
+                                        "reason=\"budget\"");
+    write_errors_ = &metrics->GetCounter("fisherposer_recording_frames_dropped_total", help,
+                                         "reason=\"write_error\"");
+  }
 }
 
-void IngressRecorder::Record(const std::string& session_id, const v1::TrackerFrame& frame,
+bool IngressRecorder::Record(const std::string& session_id, const v1::TrackerFrame& frame,
                              uint64_t received_ns) {
   // Session ids are 16 hex characters from the registry, so they are safe file names.
   const std::string bytes = frame.SerializeAsString();
+  const uint64_t record_bytes = 12 + bytes.size();
   std::lock_guard<std::mutex> lock(mu_);
-  auto& file = files_[session_id];
-  if (!file) {
+  const auto [it, created] = files_.try_emplace(session_id);
+  auto& file = it->second;
+  if (!created && !file) {  // this session's file failed earlier
+    if (write_errors_) write_errors_->Inc();
+    return false;
+  }
+  if (max_bytes_ > 0 && bytes_ + record_bytes + kMagicBytes > max_bytes_) {
+    if (!budget_logged_ && spdlog::get("daemon"))
+      spdlog::get("daemon")->warn("recording.max_bytes ({}) reached: recording stops", max_bytes_);
+    budget_logged_ = true;
+    if (over_budget_) over_budget_->Inc();
+    if (created) files_.erase(it);
+    return false;
+  }
+  if (created) {
     file = std::make_unique<std::ofstream>(dir_ + "/" + session_id + ".fprec",
                                            std::ios::binary | std::ios::app);
-    if (file->tellp() == 0) file->write(kMagic, kMagicBytes);
+    if (*file && file->tellp() == 0) {
+      file->write(kMagic, kMagicBytes);
+      bytes_ += kMagicBytes;
+    }
   }
   PutLe<uint64_t>(*file, received_ns);
   PutLe<uint32_t>(*file, static_cast<uint32_t>(bytes.size()));
   file->write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  file->flush();  // a full disk shows here, not at shutdown
+  if (!*file) {
+    if (spdlog::get("daemon"))
+      spdlog::get("daemon")->error("recording {}: write failed ({}); that recording stops",
+                                   session_id, std::strerror(errno));
+    if (write_errors_) write_errors_->Inc();
+    file.reset();
+    return false;
+  }
+  bytes_ += record_bytes;
+  if (written_) written_->Inc(record_bytes);
+  return true;
 }
 
 void IngressRecorder::Close(const std::string& session_id) {

@@ -1,6 +1,8 @@
 // Session recordings for QA: the raw ingress of a session (every tracker frame as it arrived,
-// after authentication and before validation, with the daemon's receive time) in one file
-// per session, and the reader that replays them through the same ingest path.
+// that passed the rate limit and validation, as it arrived, with the daemon's receive time) in
+// one file per session, and the reader that replays them through the same ingest path.
+// A disk budget caps what one daemon run writes; a failed write (ENOSPC, EIO) stops that
+// session's file and is counted, never thrown into the ingest path.
 //
 // File: "FPREC1\n", then records of [u64 received_ns LE][u32 length LE][TrackerFrame bytes].
 // A truncated last record (the daemon stopped mid-write) is ignored by the reader.
@@ -15,21 +17,31 @@
 #include <vector>
 
 #include "fisherposer/v1/tracking.pb.h"
+#include "server/metrics/metrics_registry.h"
 
 namespace fisherposer::server {
 
 class IngressRecorder {
  public:
-  // Creates `dir` when needed; files are <dir>/<session id>.fprec.
-  explicit IngressRecorder(std::string dir);
-  void Record(const std::string& session_id, const v1::TrackerFrame& frame, uint64_t received_ns);
+  // Creates `dir` when needed; files are <dir>/<session id>.fprec. max_bytes: the most this
+  // recorder writes in all (0: no budget). metrics may be null.
+  explicit IngressRecorder(std::string dir, uint64_t max_bytes = 0,
+                           MetricsRegistry* metrics = nullptr);
+  // False when the frame was not recorded (budget spent, or the file failed).
+  bool Record(const std::string& session_id, const v1::TrackerFrame& frame, uint64_t received_ns);
   void Close(const std::string& session_id);  // flushes and closes that session's file
   const std::string& dir() const { return dir_; }
 
  private:
   std::string dir_;
+  const uint64_t max_bytes_;
+  Counter* written_ = nullptr;
+  Counter* over_budget_ = nullptr;
+  Counter* write_errors_ = nullptr;
   std::mutex mu_;
-  std::map<std::string, std::unique_ptr<std::ofstream>> files_;
+  uint64_t bytes_ = 0;
+  bool budget_logged_ = false;
+  std::map<std::string, std::unique_ptr<std::ofstream>> files_;  // null: failed, stays off
 };
 
 struct RecordedFrame {

@@ -3,6 +3,10 @@
 #include <spdlog/spdlog.h>
 
 #include <cstring>
+#include <vector>
+
+#include "server/edge/status_text.h"
+#include "server/net/secure_random.h"
 
 namespace fisherposer::server {
 namespace {
@@ -13,6 +17,35 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const grpc::Sta
   return r;
 }
 
+// "ipv4:127.0.0.1:5555" -> "ipv4:127.0.0.1": the client's address without its port.
+std::string PeerAddress(const std::string& peer) {
+  const auto colon = peer.rfind(':');
+  const auto first = peer.find(':');
+  return colon == std::string::npos || colon == first ? peer : peer.substr(0, colon);
+}
+
+// Every fp-session-token value of the call, decoded (malformed ones are skipped).
+std::vector<SessionCredential> SessionTokens(const grpc::CallbackServerContext& ctx) {
+  std::vector<SessionCredential> out;
+  const auto range = ctx.client_metadata().equal_range("fp-session-token");
+  for (auto it = range.first; it != range.second && out.size() < 256; ++it) {
+    SessionCredential t{};
+    if (FromHex(std::string_view(it->second.data(), it->second.size()), t.data(), t.size()))
+      out.push_back(t);
+  }
+  return out;
+}
+
+bool Owns(const std::vector<SessionCredential>& tokens, const SessionInfo& info) {
+  bool ok = false;
+  for (const auto& t : tokens) ok |= info.TokenMatches(t.data(), t.size());
+  return ok;
+}
+
+const grpc::Status kNoSessionToken{
+    grpc::StatusCode::PERMISSION_DENIED,
+    "this session's token is required: send 'fp-session-token: <hex of session_token>'"};
+
 }  // namespace
 
 // What both stream reactors share: registration with the service (for shutdown), the
@@ -20,13 +53,14 @@ grpc::ServerUnaryReactor* Done(grpc::CallbackServerContext* ctx, const grpc::Sta
 template <typename Reactor>
 class ServiceStream : public PoseStreamWriter<Reactor> {
  public:
-  ServiceStream(TrackingService& service, TrackingCore& core, size_t capacity)
+  ServiceStream(TrackingService& service, TrackingCore& core, size_t capacity,
+                const std::string& peer)
       : PoseStreamWriter<Reactor>(
             capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
                                                 "Pose frames a slow reader lost (oldest first)")),
         service_(service),
         core_(core) {
-    service_.AddStream(this);
+    service_.AddStream(this, peer);
   }
   void OnDone() override {
     if (token_) core_.hub().Remove(token_);
@@ -52,8 +86,11 @@ class TrackingService::StreamReactor final
     : public ServiceStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>> {
  public:
   StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity,
-                IngressRecorder* recorder)
-      : ServiceStream(service, core, capacity), recorder_(recorder) {
+                IngressRecorder* recorder, const std::string& peer,
+                std::vector<SessionCredential> tokens)
+      : ServiceStream(service, core, capacity, peer),
+        recorder_(recorder),
+        tokens_(std::move(tokens)) {
     StartRead(&in_);
   }
 
@@ -65,32 +102,40 @@ class TrackingService::StreamReactor final
     if (finish_requested()) return;
     const uint64_t received = core_.clock().NowNs();
     if (!session_) {
-      session_ = core_.Touch(in_.session_id());
-      if (!session_) {
+      auto h = core_.Find(in_.session_id());
+      if (!h) {
         RequestFinish({grpc::StatusCode::NOT_FOUND,
-                       "unknown session '" + in_.session_id() + "' (open it first)"});
+                       "unknown session '" + ClientText(in_.session_id()) + "' (open it first)"});
         return;
       }
+      if (!Owns(tokens_, h->info)) {  // nothing touched: not even the session's activity
+        service_.CountTokenRefusal();
+        RequestFinish(kNoSessionToken);
+        return;
+      }
+      session_ = std::move(h);
       SubscriptionFilter filter;
       filter.session_ids.insert(session_->info.id);
       Attach(std::move(filter));
     } else if (in_.session_id() != session_->info.id) {
-      RequestFinish({grpc::StatusCode::INVALID_ARGUMENT, "a stream carries one session; got '" +
-                                                             in_.session_id() + "' after '" +
-                                                             session_->info.id + "'"});
+      RequestFinish({grpc::StatusCode::INVALID_ARGUMENT,
+                     "a stream carries one session; got '" + ClientText(in_.session_id()) +
+                         "' after '" + session_->info.id + "'"});
       return;
-    } else if (!core_.Touch(session_->info.id)) {
+    }
+    if (!core_.Touch(session_)) {
       RequestFinish(
           {grpc::StatusCode::NOT_FOUND, "session " + session_->info.id + " was closed or reaped"});
       return;
     }
-    if (recorder_) recorder_->Record(session_->info.id, in_, received);
-    core_.Ingest(session_, FromProto(in_), received);  // bad samples are counted drops
+    const auto verdict = core_.Ingest(session_, FromProto(in_), received);  // drops counted
+    if (recorder_ && verdict.accepted) recorder_->Record(session_->info.id, in_, received);
     StartRead(&in_);
   }
 
  private:
   IngressRecorder* recorder_;
+  const std::vector<SessionCredential> tokens_;
   v1::TrackerFrame in_;
   LiveSessionHandle session_;
 };
@@ -99,15 +144,28 @@ class TrackingService::SubscribeReactor final
     : public ServiceStream<grpc::ServerWriteReactor<v1::PoseFrame>> {
  public:
   SubscribeReactor(TrackingService& service, TrackingCore& core, size_t capacity,
-                   SubscriptionFilter filter)
-      : ServiceStream(service, core, capacity) {
+                   SubscriptionFilter filter, const std::string& peer)
+      : ServiceStream(service, core, capacity, peer) {
     Attach(std::move(filter));
   }
   void OnCancel() override { RequestFinish({grpc::StatusCode::CANCELLED, "subscriber cancelled"}); }
 };
 
-TrackingService::TrackingService(BearerAuth auth, size_t subscriber_queue)
-    : auth_(std::move(auth)), subscriber_queue_(subscriber_queue) {}
+TrackingService::TrackingService(BearerAuth auth, size_t subscriber_queue, ServiceLimits limits,
+                                 MetricsRegistry* metrics)
+    : auth_(std::move(auth)), subscriber_queue_(subscriber_queue), limits_(limits) {
+  if (metrics) {
+    const char* name = "fisherposer_refused_total";
+    const char* help = "Calls and connections refused by a limit or a credential, by limit";
+    refused_streams_ = &metrics->GetCounter(name, help, "limit=\"subscribers.max\"");
+    refused_per_connection_ =
+        &metrics->GetCounter(name, help, "limit=\"subscribers.max_per_connection\"");
+    refused_filter_ = &metrics->GetCounter(name, help, "limit=\"subscribers.max_filter_ids\"");
+    refused_token_ = &metrics->GetCounter(name, help, "limit=\"session_token\"");
+    metrics->AddGauge("fisherposer_grpc_streams", "Stream and Subscribe calls open",
+                      [this] { return static_cast<double>(stream_count()); });
+  }
+}
 
 void TrackingService::Attach(TrackingCore* core, const ServiceInfo& info,
                              IngressRecorder* recorder) {
@@ -119,16 +177,35 @@ void TrackingService::Attach(TrackingCore* core, const ServiceInfo& info,
   core_ = core;
 }
 
-grpc::Status TrackingService::Admit(const grpc::CallbackServerContext& ctx) const {
+grpc::Status TrackingService::Admit(const grpc::CallbackServerContext& ctx,
+                                    RoomGrant* grant) const {
   if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
   if (!core_) return {grpc::StatusCode::UNAVAILABLE, "model loading; retry shortly"};
-  return auth_.Check(ctx);
+  return auth_.Check(ctx, grant);
+}
+
+grpc::Status TrackingService::AdmitStream(const std::string& peer) {
+  std::lock_guard<std::mutex> lock(mu_);
+  size_t total = 0;
+  for (const auto& [p, n] : per_peer_) total += n;
+  if (total >= limits_.max_streams) {
+    if (refused_streams_) refused_streams_->Inc();
+    return {grpc::StatusCode::RESOURCE_EXHAUSTED, "too many streams (subscribers.max)"};
+  }
+  if (per_peer_[peer] >= limits_.max_streams_per_connection) {
+    if (refused_per_connection_) refused_per_connection_->Inc();
+    return {grpc::StatusCode::RESOURCE_EXHAUSTED,
+            "too many streams on this connection (subscribers.max_per_connection)"};
+  }
+  ++per_peer_[peer];  // the reactor built next registers under this reservation
+  return grpc::Status::OK;
 }
 
 grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerContext* ctx,
                                                        const v1::OpenSessionRequest* req,
                                                        v1::OpenSessionResponse* resp) {
-  if (auto s = Admit(*ctx); !s.ok()) return Done(ctx, s);
+  RoomGrant grant;
+  if (auto s = Admit(*ctx, &grant); !s.ok()) return Done(ctx, s);
   TrackingCore& core = *core_;
   const float height = req->user_height_m();
   if (!std::isfinite(height) || height < 0 || (height > 0 && (height < 0.5f || height > 2.6f)))
@@ -143,16 +220,27 @@ grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerConte
       return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT, "resume_secret must be 32 bytes"});
     std::memcpy(secret.data(), req->resume_secret().data(), secret.size());
     h = core.Resume(req->resume_session_id(), secret);
-    if (!h)
+    if (!h || !grant.Allows(h->info.room))
       return Done(
           ctx, {grpc::StatusCode::NOT_FOUND, "no open session with that id and secret (reaped?)"});
   } else {
-    h = core.Open(req->room(), height);
-    if (!h) return Done(ctx, {grpc::StatusCode::RESOURCE_EXHAUSTED, "session table full"});
+    if (!grant.Allows(req->room()))
+      return Done(ctx, {grpc::StatusCode::PERMISSION_DENIED,
+                        "the bearer token is not allowed for room '" + ClientText(req->room()) +
+                            "'"});
+    TrackingCore::OpenRefusal refusal = TrackingCore::OpenRefusal::kNone;
+    h = core.Open(req->room(), height, PeerAddress(ctx->peer()), &refusal);
+    if (!h)
+      return Done(ctx, {grpc::StatusCode::RESOURCE_EXHAUSTED,
+                        refusal == TrackingCore::OpenRefusal::kOwnerFull
+                            ? "too many sessions from this address (sessions.max_per_client)"
+                            : "session table full (sessions.max)"});
   }
   resp->set_session_id(h->info.id);
   resp->set_udp_secret(
       std::string(reinterpret_cast<const char*>(h->info.secret.data()), h->info.secret.size()));
+  resp->set_session_token(
+      std::string(reinterpret_cast<const char*>(h->info.token.data()), h->info.token.size()));
   {
     std::lock_guard<std::mutex> lock(mu_);
     resp->set_udp_port(info_.udp_port);
@@ -164,10 +252,21 @@ grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* TrackingService::CloseSession(grpc::CallbackServerContext* ctx,
                                                         const v1::CloseSessionRequest* req,
                                                         v1::CloseSessionResponse*) {
+  // Closing is allowed while shutting down (clients clean up); not before the core exists.
   if (!core_) return Done(ctx, {grpc::StatusCode::UNAVAILABLE, "model loading; retry shortly"});
   if (auto s = auth_.Check(*ctx); !s.ok()) return Done(ctx, s);
-  if (!core_.load()->Close(req->session_id()))
-    return Done(ctx, {grpc::StatusCode::NOT_FOUND, "no open session '" + req->session_id() + "'"});
+  TrackingCore& core = *core_;
+  const auto h = core.Find(req->session_id());
+  if (!h)
+    return Done(ctx, {grpc::StatusCode::NOT_FOUND,
+                      "no open session '" + ClientText(req->session_id()) + "'"});
+  if (!Owns(SessionTokens(*ctx), h->info)) {
+    if (refused_token_) refused_token_->Inc();
+    return Done(ctx, kNoSessionToken);
+  }
+  if (!core.Close(req->session_id()))
+    return Done(ctx, {grpc::StatusCode::NOT_FOUND,
+                      "no open session '" + ClientText(req->session_id()) + "'"});
   return Done(ctx, grpc::Status::OK);
 }
 
@@ -195,38 +294,84 @@ class RefusedStream final : public Base {
 
 grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* TrackingService::Stream(
     grpc::CallbackServerContext* ctx) {
-  if (auto s = Admit(*ctx); !s.ok())
-    return new RefusedStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>>(s);
-  return new StreamReactor(*this, *core_, subscriber_queue_, recorder_);
+  using Refused = RefusedStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>>;
+  if (auto s = Admit(*ctx); !s.ok()) return new Refused(s);
+  auto tokens = SessionTokens(*ctx);
+  if (tokens.empty()) {
+    if (refused_token_) refused_token_->Inc();
+    return new Refused(kNoSessionToken);
+  }
+  const std::string peer = ctx->peer();
+  if (auto s = AdmitStream(peer); !s.ok()) return new Refused(s);
+  return new StreamReactor(*this, *core_, subscriber_queue_, recorder_, peer, std::move(tokens));
 }
 
 grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
     grpc::CallbackServerContext* ctx, const v1::SubscribeRequest* req) {
-  if (auto s = Admit(*ctx); !s.ok())
-    return new RefusedStream<grpc::ServerWriteReactor<v1::PoseFrame>>(s);
+  using Refused = RefusedStream<grpc::ServerWriteReactor<v1::PoseFrame>>;
+  RoomGrant grant;
+  if (auto s = Admit(*ctx, &grant); !s.ok()) return new Refused(s);
+  if (static_cast<size_t>(req->session_ids_size()) > limits_.max_filter_ids) {
+    if (refused_filter_) refused_filter_->Inc();
+    return new Refused({grpc::StatusCode::INVALID_ARGUMENT,
+                        "more than " + std::to_string(limits_.max_filter_ids) +
+                            " session ids (subscribers.max_filter_ids)"});
+  }
+  if (req->room().size() > 128)
+    return new Refused({grpc::StatusCode::INVALID_ARGUMENT, "room name over 128 bytes"});
   SubscriptionFilter filter;
-  for (const auto& id : req->session_ids()) filter.session_ids.insert(id);
   filter.room = req->room();
+  if (!filter.room.empty() && !grant.Allows(filter.room))
+    return new Refused({grpc::StatusCode::PERMISSION_DENIED,
+                        "the bearer token is not allowed for room '" + ClientText(filter.room) +
+                            "'"});
+  // By id: the session's own token, or a bearer token allowed for the session's room (with
+  // auth configured; without it, bearer grants mean nothing).
+  const auto tokens = SessionTokens(*ctx);
+  TrackingCore& core = *core_;
+  for (const auto& id : req->session_ids()) {
+    const auto h = core.Find(id);
+    if (!h)
+      return new Refused(
+          {grpc::StatusCode::NOT_FOUND, "no open session '" + ClientText(id) + "'"});
+    if (!Owns(tokens, h->info) && !(auth_.enabled() && grant.Allows(h->info.room))) {
+      if (refused_token_) refused_token_->Inc();
+      return new Refused({grpc::StatusCode::PERMISSION_DENIED,
+                          "session " + h->info.id +
+                              ": send its fp-session-token, or a bearer token allowed for its room"});
+    }
+    filter.session_ids.insert(id);
+  }
   if (filter.session_ids.empty() && filter.room.empty())
-    return new RefusedStream<grpc::ServerWriteReactor<v1::PoseFrame>>(
-        {grpc::StatusCode::INVALID_ARGUMENT, "subscribe to session_ids or a room"});
-  return new SubscribeReactor(*this, *core_, subscriber_queue_, std::move(filter));
+    return new Refused({grpc::StatusCode::INVALID_ARGUMENT, "subscribe to session_ids or a room"});
+  const std::string peer = ctx->peer();
+  if (auto s = AdmitStream(peer); !s.ok()) return new Refused(s);
+  return new SubscribeReactor(*this, *core_, subscriber_queue_, std::move(filter), peer);
 }
 
-void TrackingService::AddStream(FinishableStream* s) {
+void TrackingService::AddStream(FinishableStream* s, const std::string& peer) {
   std::lock_guard<std::mutex> lock(mu_);
-  streams_.insert(s);
+  streams_[s] = peer;  // counted in per_peer_ by AdmitStream
 }
 
 void TrackingService::RemoveStream(FinishableStream* s) {
   std::lock_guard<std::mutex> lock(mu_);
-  streams_.erase(s);
+  const auto it = streams_.find(s);
+  if (it == streams_.end()) return;
+  const auto p = per_peer_.find(it->second);
+  if (p != per_peer_.end() && --p->second == 0) per_peer_.erase(p);
+  streams_.erase(it);
+}
+
+size_t TrackingService::stream_count() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return streams_.size();
 }
 
 void TrackingService::BeginShutdown() {
   shutting_down_ = true;
   std::lock_guard<std::mutex> lock(mu_);
-  for (auto* s : streams_)
+  for (auto& [s, peer] : streams_)
     s->RequestFinish({grpc::StatusCode::UNAVAILABLE, "server shutting down"});
 }
 

@@ -2,11 +2,17 @@
 // tracker stream and the subscriber stream. Until the core is attached (model loaded and
 // warmed up) every call but GetServerInfo answers UNAVAILABLE; after BeginShutdown new
 // sessions and streams are refused and open streams end with UNAVAILABLE once flushed.
+//
+// Ownership: OpenSession returns a session token; Stream and CloseSession must carry it as
+// `fp-session-token` metadata (PERMISSION_DENIED otherwise, before anything is touched), and
+// Subscribe by session id needs it too unless the bearer token is allowed for the session's
+// room. Limits: sessions per client address, streams + subscribers in total and per
+// connection, session ids per Subscribe; each refusal is counted by limit.
 #pragma once
 
 #include <atomic>
 #include <mutex>
-#include <set>
+#include <map>
 #include <string>
 
 #include "fisherposer/v1/tracking.grpc.pb.h"
@@ -16,6 +22,12 @@
 #include "server/tracking_core.h"
 
 namespace fisherposer::server {
+
+struct ServiceLimits {
+  size_t max_streams = 1024;               // Stream + Subscribe calls open at once, in total
+  size_t max_streams_per_connection = 64;  // ... per client connection (gRPC peer)
+  size_t max_filter_ids = 64;              // session ids in one SubscribeRequest
+};
 
 struct ServiceInfo {
   std::string version, model_variant;
@@ -27,7 +39,8 @@ struct ServiceInfo {
 
 class TrackingService final : public v1::Tracking::CallbackService {
  public:
-  TrackingService(BearerAuth auth, size_t subscriber_queue);
+  TrackingService(BearerAuth auth, size_t subscriber_queue, ServiceLimits limits = {},
+                  MetricsRegistry* metrics = nullptr);
 
   // recorder may be null (no recording).
   void Attach(TrackingCore* core, const ServiceInfo& info, IngressRecorder* recorder = nullptr);
@@ -48,24 +61,36 @@ class TrackingService final : public v1::Tracking::CallbackService {
   grpc::ServerWriteReactor<v1::PoseFrame>* Subscribe(grpc::CallbackServerContext* ctx,
                                                      const v1::SubscribeRequest* req) override;
 
-  // Bookkeeping of live streams (for shutdown); used by the reactors.
-  void AddStream(FinishableStream* s);
+  // Bookkeeping of live streams (for shutdown and the limits); used by the reactors.
+  void AddStream(FinishableStream* s, const std::string& peer);
   void RemoveStream(FinishableStream* s);
+  size_t stream_count() const;
+  void CountTokenRefusal() {
+    if (refused_token_) refused_token_->Inc();
+  }
 
  private:
   class StreamReactor;
   class SubscribeReactor;
   // OK when calls may proceed (core attached, not shutting down, token accepted).
-  grpc::Status Admit(const grpc::CallbackServerContext& ctx) const;
+  grpc::Status Admit(const grpc::CallbackServerContext& ctx, RoomGrant* grant = nullptr) const;
+  // OK when another stream may open for this peer (counts the refusal otherwise).
+  grpc::Status AdmitStream(const std::string& peer);
 
   BearerAuth auth_;
   const size_t subscriber_queue_;
+  const ServiceLimits limits_;
+  Counter* refused_streams_ = nullptr;
+  Counter* refused_per_connection_ = nullptr;
+  Counter* refused_filter_ = nullptr;
+  Counter* refused_token_ = nullptr;
   std::atomic<TrackingCore*> core_{nullptr};
   IngressRecorder* recorder_ = nullptr;
   std::atomic<bool> shutting_down_{false};
   mutable std::mutex mu_;
   ServiceInfo info_;
-  std::set<FinishableStream*> streams_;
+  std::map<FinishableStream*, std::string> streams_;  // -> peer
+  std::map<std::string, size_t> per_peer_;
 };
 
 }  // namespace fisherposer::server

@@ -9,9 +9,10 @@ namespace fisherposer::server {
 namespace asio = boost::asio;
 
 UdpListener::UdpListener(TrackingCore& core, const std::string& address, uint16_t port,
-                         IngressRecorder* recorder)
+                         IngressRecorder* recorder, StallMonitor* monitor)
     : core_(core),
       recorder_(recorder),
+      monitor_(monitor),
       socket_(io_, asio::ip::udp::endpoint(asio::ip::make_address(address), port)),
       datagrams_(
           core.metrics().GetCounter("fisherposer_udp_datagrams_total", "UDP datagrams received")) {
@@ -37,36 +38,30 @@ void UdpListener::Receive() {
 }
 
 void UdpListener::Handle(size_t bytes) {
+  StallMonitor::Busy busy(monitor_, "udp");
   datagrams_.Inc();
   const uint64_t received = core_.clock().NowNs();
+  LiveSessionHandle h;
   const auto decoded =
       DecodeUdpDatagram(std::string_view(buffer_.data(), bytes),
-                        [this](const std::string& id) -> std::optional<SessionSecret> {
-                          const auto h = core_.Find(id);
+                        [&](const std::string& id) -> std::optional<SessionSecret> {
+                          h = core_.Find(id);
                           if (!h) return std::nullopt;
                           return h->info.secret;
                         });
-  if (!decoded.datagram) {
-    core_.CountDrop(std::string("udp_") + std::string(UdpDropReasonName(decoded.reason)));
-    return;
-  }
+  if (!decoded.datagram) return core_.CountDrop(decoded.reason);
   const auto& d = *decoded.datagram;
-  const auto h = core_.Touch(d.session_id);
-  if (!h) return core_.CountDrop("udp_unknown_session");
-  {
-    std::lock_guard<std::mutex> lock(h->mu);
-    const auto verdict = h->state->anti_replay().CheckAndUpdate(d.sequence);
-    if (verdict != AntiReplayWindow::Verdict::kAccept)
-      return core_.CountDrop(verdict == AntiReplayWindow::Verdict::kReplay ? "udp_replay"
-                                                                           : "udp_too_old");
-  }
+  // Replays are refused before they count as activity: only a fresh, authenticated datagram
+  // keeps a session alive.
+  if (core_.CheckReplay(h, d.sequence)) return;  // counted
   v1::TrackerFrame frame;
   if (!frame.ParseFromArray(d.payload.data(), static_cast<int>(d.payload.size())))
-    return core_.CountDrop("udp_bad_payload");
+    return core_.CountDrop(DropReason::kUdpBadPayload);
   if (frame.session_id() != d.session_id || frame.sequence() != d.sequence)
-    return core_.CountDrop("udp_header_mismatch");
-  if (recorder_) recorder_->Record(d.session_id, frame, received);
-  core_.Ingest(h, FromProto(frame), received);
+    return core_.CountDrop(DropReason::kUdpHeaderMismatch);
+  if (!core_.Touch(h)) return core_.CountDrop(DropReason::kUdpUnknownSession);  // closed since
+  const auto verdict = core_.Ingest(h, FromProto(frame), received);
+  if (recorder_ && verdict.accepted) recorder_->Record(d.session_id, frame, received);
 }
 
 }  // namespace fisherposer::server

@@ -1,6 +1,7 @@
 // The UDP tracker path: one Asio socket on its own thread. Each datagram is authenticated
 // (HMAC-SHA256 under the session secret) before anything in it is trusted, then checked
-// against the session's anti-replay window, parsed and ingested like a gRPC frame. Garbage,
+// against the session's anti-replay window (only then does it count as activity), parsed and
+// ingested like a gRPC frame. Garbage,
 // bad MACs, replays and floods are counted by reason and dropped; none reaches the model.
 #pragma once
 
@@ -17,9 +18,10 @@ namespace fisherposer::server {
 
 class UdpListener {
  public:
-  // recorder may be null (no recording).
+  // recorder may be null (no recording); monitor may be null (each datagram is a unit of
+  // work there, under "udp").
   UdpListener(TrackingCore& core, const std::string& address, uint16_t port,
-              IngressRecorder* recorder = nullptr);
+              IngressRecorder* recorder = nullptr, StallMonitor* monitor = nullptr);
   ~UdpListener();
   uint16_t port() const { return port_; }
   void Stop();
@@ -30,6 +32,7 @@ class UdpListener {
 
   TrackingCore& core_;
   IngressRecorder* recorder_;
+  StallMonitor* monitor_;
   boost::asio::io_context io_;
   boost::asio::ip::udp::socket socket_;
   boost::asio::ip::udp::endpoint sender_;

@@ -10,17 +10,16 @@ namespace fisherposer::server {
 
 WorkerPool::WorkerPool(const WorkerPoolOptions& options,
                        const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
-                       MetricsRegistry& metrics, PublishFn publish)
+                       MetricsRegistry& metrics, PublishFn publish, StallMonitor* monitor)
     : options_(options),
       clock_(clock),
       publish_(std::move(publish)),
       batcher_(options.batcher),
+      monitor_(monitor),
+      drops_(metrics),
       batches_(metrics.GetCounter("fisherposer_batches_total", "Network steps run by the workers")),
       failures_(metrics.GetCounter("fisherposer_inference_failures_total",
                                    "Batches whose network step threw")),
-      refused_(metrics.GetCounter("fisherposer_frames_dropped_total",
-                                  "Frames or samples dropped, by reason", "reason=\"queue_full\"")),
-      skipped_(metrics.GetCounter("fisherposer_frames_dropped_total", "", "reason=\"overload\"")),
       batch_size_(metrics.GetHistogram("fisherposer_batch_size", "Sessions per network step",
                                        {1, 2, 4, 8, 16, 32, 64, 128, 256})),
       queue_delay_(metrics.GetHistogram("fisherposer_queue_delay_seconds",
@@ -61,10 +60,9 @@ bool WorkerPool::Submit(const LiveSessionHandle& session) {
   const auto r = batcher_.Submit(session->info.id, session);
   if (r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kQueueFull ||
       r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kClosed) {
-    refused_.Inc();
+    drops_.Count(DropReason::kQueueFull);
     // Not queued: the frame stays unsolved and the session's next ingest starts the next one.
-    std::lock_guard<std::mutex> lock(session->mu);
-    session->state->CancelInFlight();
+    session->WithState([](std::unique_ptr<LiveSession>& s) { s->CancelInFlight(); });
     return false;
   }
   return true;
@@ -81,6 +79,7 @@ void WorkerPool::Run(size_t worker) {
   for (;;) {
     auto batch = batcher_.NextBatch();
     if (batch.empty()) return;  // closed and drained
+    StallMonitor::Busy busy(monitor_, "worker");
     SolveBatch(worker, batch);
   }
 }
@@ -95,9 +94,9 @@ void WorkerPool::SolveBatch(size_t worker,
   std::vector<Item> items;
   items.reserve(batch.size());
   for (auto& [id, h] : batch) {
-    std::lock_guard<std::mutex> lock(h->mu);
-    if (!h->state || !h->state->in_flight()) continue;
-    items.push_back({h, h->state->window(), h->state->calibration()});
+    h->WithState([&](std::unique_ptr<LiveSession>& s) {
+      if (s && s->in_flight()) items.push_back({h, s->window(), s->calibration()});
+    });
   }
   if (items.empty()) return;
   std::vector<const ModelWindow*> windows;
@@ -131,11 +130,12 @@ void WorkerPool::SolveBatch(size_t worker,
       result->inference_start_ns = start;
       result->inference_end_ns = end;
     }
-    {
-      std::lock_guard<std::mutex> lock(h->mu);
-      resubmit = result ? h->state->Complete(predictions[i]) : h->state->Abandon();
-      skipped_.Inc(h->state->TakeSkipped());
-    }
+    uint64_t skipped = 0;
+    h->WithState([&](std::unique_ptr<LiveSession>& s) {
+      resubmit = result ? s->Complete(predictions[i]) : s->Abandon();
+      skipped = s->TakeSkipped();
+    });
+    drops_.Count(DropReason::kOverload, skipped);
     if (result) {
       result->published_ns = clock_.NowNs();
       publish_(result);

@@ -13,8 +13,10 @@
 #include <vector>
 
 #include "model/fisherposer_network.h"
+#include "server/health/stall_monitor.h"
 #include "server/inference/dynamic_batcher.h"
 #include "server/inference/pose_solver.h"
+#include "server/metrics/drop_reason.h"
 #include "server/metrics/metrics_registry.h"
 #include "server/publish/pose_result.h"
 #include "server/session/clock.h"
@@ -32,10 +34,11 @@ struct WorkerPoolOptions {
 class WorkerPool {
  public:
   using PublishFn = std::function<void(SharedPoseResult)>;
-  // make_replica is called once per worker (each gets its own copy of the weights).
+  // make_replica is called once per worker (each gets its own copy of the weights). Each
+  // batch is a unit of work on `monitor` (may be null), under "worker".
   WorkerPool(const WorkerPoolOptions& options,
              const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
-             MetricsRegistry& metrics, PublishFn publish);
+             MetricsRegistry& metrics, PublishFn publish, StallMonitor* monitor = nullptr);
   ~WorkerPool();
 
   // Runs one batch through every replica (first calls are slow: allocator, kernels).
@@ -58,7 +61,9 @@ class WorkerPool {
   DynamicBatcher<LiveSessionHandle> batcher_;
   std::vector<std::unique_ptr<PoseSolver>> replicas_;
   std::vector<std::thread> threads_;
-  Counter &batches_, &failures_, &refused_, &skipped_;
+  StallMonitor* monitor_;
+  DropCounters drops_;
+  Counter &batches_, &failures_;
   Histogram &batch_size_, &queue_delay_, &inference_time_;
 };
 

@@ -19,22 +19,6 @@ std::array<uint8_t, kUdpMacBytes> Mac(const SessionSecret& secret, const char* d
 
 }  // namespace
 
-std::string_view UdpDropReasonName(UdpDropReason r) {
-  switch (r) {
-    case UdpDropReason::kTooShort:
-      return "too_short";
-    case UdpDropReason::kTooLong:
-      return "too_long";
-    case UdpDropReason::kBadMagic:
-      return "bad_magic";
-    case UdpDropReason::kUnknownSession:
-      return "unknown_session";
-    case UdpDropReason::kBadMac:
-      return "bad_mac";
-  }
-  return "unknown";
-}
-
 std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence,
                               std::string_view payload, const SessionSecret& secret) {
   std::string out(kUdpHeaderBytes, '\0');
@@ -52,28 +36,28 @@ UdpDecodeResult DecodeUdpDatagram(
     const std::function<std::optional<SessionSecret>(const std::string&)>& lookup) {
   UdpDecodeResult r;
   if (bytes.size() < kUdpHeaderBytes + kUdpMacBytes) {
-    r.reason = UdpDropReason::kTooShort;
+    r.reason = DropReason::kUdpTooShort;
     return r;
   }
   if (bytes.size() > kUdpMaxDatagram) {
-    r.reason = UdpDropReason::kTooLong;
+    r.reason = DropReason::kUdpTooLong;
     return r;
   }
   if (std::memcmp(bytes.data(), "FPT1", 4) != 0) {
-    r.reason = UdpDropReason::kBadMagic;
+    r.reason = DropReason::kUdpBadMagic;
     return r;
   }
   std::string id(bytes.data() + 4, 16);
   id.resize(std::strlen(id.c_str()));
   const auto secret = lookup(id);
   if (!secret) {
-    r.reason = UdpDropReason::kUnknownSession;
+    r.reason = DropReason::kUdpUnknownSession;
     return r;
   }
   const size_t signed_len = bytes.size() - kUdpMacBytes;
   const auto mac = Mac(*secret, bytes.data(), signed_len);
   if (CRYPTO_memcmp(mac.data(), bytes.data() + signed_len, kUdpMacBytes) != 0) {
-    r.reason = UdpDropReason::kBadMac;
+    r.reason = DropReason::kUdpBadMac;
     return r;
   }
   UdpDatagram d;

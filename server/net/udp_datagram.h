@@ -19,6 +19,8 @@
 #include <string>
 #include <string_view>
 
+#include "server/metrics/drop_reason.h"
+
 namespace fisherposer::server {
 
 inline constexpr size_t kUdpHeaderBytes = 28, kUdpMacBytes = 32, kUdpMaxDatagram = 1400;
@@ -28,8 +30,6 @@ using SessionSecret = std::array<uint8_t, 32>;
 std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence,
                               std::string_view payload, const SessionSecret& secret);
 
-enum class UdpDropReason { kTooShort, kTooLong, kBadMagic, kUnknownSession, kBadMac };
-std::string_view UdpDropReasonName(UdpDropReason r);
 
 struct UdpDatagram {
   std::string session_id;
@@ -40,7 +40,8 @@ struct UdpDatagram {
 // lookup: the secret of a session id, or nullopt for unknown sessions.
 struct UdpDecodeResult {
   std::optional<UdpDatagram> datagram;
-  UdpDropReason reason = UdpDropReason::kTooShort;  // when !datagram
+  // When !datagram: kUdpTooShort, kUdpTooLong, kUdpBadMagic, kUdpUnknownSession or kUdpBadMac.
+  DropReason reason = DropReason::kUdpTooShort;
 };
 UdpDecodeResult DecodeUdpDatagram(
     std::string_view bytes,

@@ -4,10 +4,16 @@
 
 namespace fisherposer::server {
 namespace {
-// Consecutive time leaps after which the client's clock is taken to have restarted (a
-// headset resuming from sleep): the session's timeline starts afresh instead of refusing
-// every later sample.
-constexpr int kLeapsBeforeNewTimeline = 30;
+// Consecutive samples off the session's timeline (a clock that leapt ahead or stepped back,
+// or a sender whose sequence numbers restarted) after which the client's clock is taken to
+// have restarted (a headset resuming from sleep, an app restarted on a resumed session): the
+// session's timeline starts afresh instead of refusing every later sample.
+constexpr int kOffTimelineBeforeNewTimeline = 30;
+
+bool OffTimeline(DropReason r) {
+  return r == DropReason::kTimeLeap || r == DropReason::kTimeBackwards ||
+         r == DropReason::kDuplicateSequence;
+}
 // Frames waiting while one solve is in flight, at most (10 s at 60 Hz).
 constexpr size_t kMaxPendingHardLimit = 600;
 }  // namespace
@@ -27,25 +33,29 @@ LiveSession::LiveSession(const LiveSessionOptions& options, float user_height_m)
 LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t received_ns) {
   IngestResult r;
   if (!rate_limiter_.Allow(received_ns)) {
-    r.drop_reason = "rate_limited";
+    r.drop_reason = DropReason::kRateLimited;
     return r;
   }
   if (const auto reject =
           ValidateSample(sample, last_accepted_ ? &*last_accepted_ : nullptr, options_.limits)) {
-    r.drop_reason = RejectReasonName(*reject);
-    if (*reject == RejectReason::kTimeLeap && ++consecutive_leaps_ >= kLeapsBeforeNewTimeline) {
+    r.drop_reason = *reject;
+    if (!OffTimeline(*reject)) {
+      consecutive_off_timeline_ = 0;
+    } else if (++consecutive_off_timeline_ >= kOffTimelineBeforeNewTimeline) {
       last_accepted_.reset();
       history_ = TrackerHistory(512);
       clock_ = ModelClock(options_.model_fps);
-      consecutive_leaps_ = 0;
+      consecutive_off_timeline_ = 0;
+      ++new_timelines_;
     }
     return r;
   }
-  consecutive_leaps_ = 0;
+  consecutive_off_timeline_ = 0;
   last_accepted_ = sample;
+  r.accepted = true;
   for (const auto& d : sample.devices) {
     if (!d.tracked) {  // a device lost tracking: no sample (short gaps are interpolated over)
-      r.drop_reason = "not_tracked";
+      r.drop_reason = DropReason::kNotTracked;
       return r;
     }
   }

@@ -18,7 +18,6 @@
 #include <cstdint>
 #include <deque>
 #include <optional>
-#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -47,8 +46,11 @@ class LiveSession {
   LiveSession(const LiveSessionOptions& options, float user_height_m);
 
   struct IngestResult {
-    // Why the sample was dropped (a counter label), or empty when accepted.
-    std::string_view drop_reason;
+    // Why the sample was dropped, or nullopt when it entered the pipeline.
+    std::optional<DropReason> drop_reason;
+    // Passed validation (on the session's timeline, well-formed): true also for a valid sample
+    // with a device not tracked. Only such samples are recorded or keep a UDP session alive.
+    bool accepted = false;
     bool submit = false;     // a frame entered the window: hand the session to the batcher
     size_t frames_lost = 0;  // pending frames dropped for overload by this call
   };
@@ -69,7 +71,12 @@ class LiveSession {
 
   const XrCalibration& calibration() const { return calibration_; }
   bool calibrated() const { return calibrated_; }
-  AntiReplayWindow& anti_replay() { return anti_replay_; }
+  // The UDP path's replay check of an authenticated datagram's sequence number.
+  AntiReplayWindow::Verdict CheckReplay(uint64_t sequence) {
+    return anti_replay_.CheckAndUpdate(sequence);
+  }
+  // Times the session's timeline started afresh after a clock restart.
+  uint64_t new_timelines() const { return new_timelines_; }
   bool in_flight() const { return in_flight_; }
   // Frames skipped under overload since the last call.
   uint64_t TakeSkipped() { return std::exchange(skipped_, 0); }
@@ -91,7 +98,8 @@ class LiveSession {
   ModelWindow window_;
   std::deque<ModelFrame> pending_;
   bool in_flight_ = false;
-  int consecutive_leaps_ = 0;
+  int consecutive_off_timeline_ = 0;
+  uint64_t new_timelines_ = 0;
   uint64_t skipped_ = 0;
   size_t catch_up_ = 0;  // pending frames of the calibration backlog, solved without skipping
   AntiReplayWindow anti_replay_;

@@ -23,14 +23,16 @@ class ModelClock {
 
   // Every model frame that has become due since the last call. Frames whose time falls in a
   // tracking gap are skipped (counted in skipped()); after a leap longer than
-  // max_catch_up_frames the clock jumps ahead instead of replaying the gap.
+  // max_catch_up_frames the clock jumps ahead instead of replaying the gap. Whatever the
+  // sample times (any u64), one call returns at most max_catch_up_frames frames and does
+  // work bounded by that, and frame times never wrap.
   std::vector<ModelFrameInput> DueFrames(const TrackerHistory& history);
 
   uint64_t skipped() const { return skipped_; }
   uint64_t next_frame() const { return next_frame_; }
 
  private:
-  uint64_t FrameTime(uint64_t k) const;  // t0 + k/fps, rounded per frame (no drift)
+  uint64_t FrameOffset(uint64_t k) const;  // k/fps in ns from t0, saturating at 2^64-1
   double fps_;
   uint64_t period_ns_;
   uint64_t max_catch_up_;

@@ -75,7 +75,7 @@ TEST(Daemon, LifecycleOpenStreamResumeClose) {
 
   const auto clip = WalkClip(90);
   Collector got;
-  auto stream = c.Stream(got.callback());
+  auto stream = c.Stream(t, got.callback());
   for (size_t k = 0; k < 60; ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
   ASSERT_TRUE(WaitFor([&] { return got.count >= 60; }));
   // The connection drops; the session survives and is resumed with its secret.
@@ -85,7 +85,7 @@ TEST(Daemon, LifecycleOpenStreamResumeClose) {
   wrong.secret[0] ^= 1;
   EXPECT_EQ(c.Resume(wrong, &resumed).error_code(), grpc::StatusCode::NOT_FOUND);
   ASSERT_TRUE(c.Resume(t, &resumed).ok());
-  auto stream2 = c.Stream(got.callback());
+  auto stream2 = c.Stream(t, got.callback());
   for (size_t k = 60; k < 90; ++k) ASSERT_TRUE(stream2->Send(Frame(clip, k, t.id)));
   ASSERT_TRUE(WaitFor([&] { return got.count >= 90; }));
   stream2->CloseSending();
@@ -99,8 +99,8 @@ TEST(Daemon, LifecycleOpenStreamResumeClose) {
       EXPECT_LE(got.frames[i].times().received_ns(), got.frames[i].times().published_ns());
     }
   }
-  EXPECT_TRUE(c.Close(t.id).ok());
-  EXPECT_EQ(c.Close(t.id).error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_TRUE(c.Close(t).ok());
+  EXPECT_EQ(c.Close(t).error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(d->core().released(), 1u);
 }
 
@@ -118,7 +118,7 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
   ASSERT_TRUE(c.Open("", static_cast<float>(1.535 / 0.90), &t).ok());  // user height -> scale 1
   const auto clip = client::MakeReplayClip("walk", trackers, {});
   Collector got;
-  auto stream = c.Stream(got.callback());
+  auto stream = c.Stream(t, got.callback());
   for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
   ASSERT_TRUE(WaitFor([&] { return got.count >= 50; }));
   stream->CloseSending();
@@ -152,7 +152,7 @@ TEST(Daemon, UdpPathAuthenticatesAndCountsGarbage) {
   SessionTicket t;
   ASSERT_TRUE(c.Open("udp", 0, &t).ok());  // height estimated from the standing head
   Collector got;
-  auto sub = c.Subscribe({t.id}, "", got.callback());
+  auto sub = c.Subscribe({t.id}, "", got.callback(), {t});
   ASSERT_TRUE(WaitFor([&] { return d->core().hub().size() == 1; }));
   client::UdpTrackerSender udp("127.0.0.1", static_cast<uint16_t>(t.udp_port), t);
   const auto clip = WalkClip(60);
@@ -205,8 +205,8 @@ TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
   ASSERT_TRUE(c.Open("", 1.7f, &good).ok());
   const auto clip = WalkClip(120, 0.3);
   Collector good_poses, bad_poses;
-  auto good_stream = c.Stream(good_poses.callback());
-  auto bad_stream = c.Stream(bad_poses.callback());
+  auto good_stream = c.Stream(good, good_poses.callback());
+  auto bad_stream = c.Stream(bad, bad_poses.callback());
   ASSERT_TRUE(bad_stream->Send(Frame(clip, 0, bad.id)));
   ASSERT_TRUE(bad_stream->Send(Frame(clip, 1, bad.id)));
   auto nan = Frame(clip, 2, bad.id);
@@ -240,10 +240,10 @@ TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
   // Another session's id on this stream, an unknown session, an oversized message.
   ASSERT_TRUE(bad_stream->Send(Frame(clip, 40, good.id)));
   EXPECT_EQ(bad_stream->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  auto unknown = c.Stream(nullptr);
+  auto unknown = c.Stream(SessionTicket{}, nullptr);
   unknown->Send(Frame(clip, 0, "0123456789abcdef"));
   EXPECT_EQ(unknown->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
-  auto huge_stream = c.Stream(nullptr);
+  auto huge_stream = c.Stream(good, nullptr);
   auto huge = Frame(clip, 50, good.id);
   huge.set_session_id(std::string(200 * 1024, 'x'));
   huge_stream->Send(huge);
@@ -279,7 +279,7 @@ TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
   // More frames than HTTP/2 flow control lets the slow reader's connection buffer.
   const auto clip = WalkClip(600);
   Collector own;
-  auto stream = c.Stream(own.callback());
+  auto stream = c.Stream(t, own.callback());
   for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
   ASSERT_TRUE(WaitFor([&] { return own.count >= 600 && fast.count >= 600; }, 30000))
       << own.count << " " << fast.count;
@@ -301,7 +301,7 @@ TEST(Daemon, ShutdownMidStreamEndsStreamsWithUnavailable) {
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   Collector got;
-  auto stream = c.Stream(got.callback());
+  auto stream = c.Stream(t, got.callback());
   const auto clip = WalkClip(60);
   for (size_t k = 0; k < 30; ++k) stream->Send(Frame(clip, k, t.id));
   ASSERT_TRUE(WaitFor([&] { return got.count >= 10; }));
@@ -321,7 +321,7 @@ TEST(Daemon, IdleSessionsAreReapedAndReleasedOnceUnderRaces) {
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 0, &t).ok());
   ASSERT_TRUE(WaitFor([&] { return d->core().session_count() == 0; }));  // the reaper thread
-  EXPECT_EQ(c.Close(t.id).error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(c.Close(t).error_code(), grpc::StatusCode::NOT_FOUND);
   // Client closes racing the reaper: every session is released exactly once.
   auto& core = d->core();
   const uint64_t released0 = core.released();
@@ -369,7 +369,7 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
     SessionTicket t;
     ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
     id = t.id;
-    auto stream = c.Stream(original.callback());
+    auto stream = c.Stream(t, original.callback());
     for (size_t k = 0; k < clip.samples.size(); ++k)
       ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
     auto nan = Frame(clip, 79, t.id);  // a bad sample is recorded (and dropped) too
@@ -378,7 +378,7 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
     ASSERT_TRUE(WaitFor([&] { return original.count >= 80 && Drops(*d, "not_finite") == 1; }));
     stream->CloseSending();
     stream->Finish();
-    ASSERT_TRUE(c.Close(t.id).ok());
+    ASSERT_TRUE(c.Close(t).ok());
   }
   const auto frames = server::ReadIngressRecording((dir / (id + ".fprec")).string());
   ASSERT_EQ(frames.size(), 81u);
@@ -431,7 +431,7 @@ TEST(Daemon, AReapedSessionsRecordingIsComplete) {
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   Collector got;
-  auto stream = c.Stream(got.callback());
+  auto stream = c.Stream(t, got.callback());
   const auto clip = WalkClip(20);
   for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
   ASSERT_TRUE(WaitFor([&] { return got.count >= 20; }));
@@ -456,7 +456,7 @@ TEST(Daemon, DrivesAVmcAvatarFromARoom) {
   SessionTicket t;
   ASSERT_TRUE(c.Open("stage", 1.7f, &t).ok());
   Collector got;
-  auto stream = c.Stream(got.callback());
+  auto stream = c.Stream(t, got.callback());
   const auto clip = WalkClip(30);
   for (size_t k = 0; k < clip.samples.size(); ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
   EXPECT_TRUE(WaitFor([&] { return got.count >= 30 && bundles >= 30; })) << bundles.load();

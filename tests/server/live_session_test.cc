@@ -50,7 +50,7 @@ TEST(LiveSession, EstimatesTheHeightFromTheStandingHead) {
   LiveSession s(o, 0.0f);
   for (uint64_t k = 0; k < 4; ++k) {
     const auto r = s.Ingest(Standing(k, 1.40), 0);
-    EXPECT_TRUE(r.drop_reason.empty());
+    EXPECT_FALSE(r.drop_reason);
     EXPECT_FALSE(r.submit);  // buffered until calibrated
   }
   EXPECT_FALSE(s.calibrated());
@@ -69,10 +69,10 @@ TEST(LiveSession, GivenHeightSkipsEstimationAndRateLimitCounts) {
   EXPECT_TRUE(s.calibrated());
   int limited = 0;
   for (uint64_t k = 0; k < 6; ++k)  // all at the same server instant
-    limited += s.Ingest(Standing(k), 5'000'000'000ull).drop_reason == "rate_limited";
+    limited += s.Ingest(Standing(k), 5'000'000'000ull).drop_reason == DropReason::kRateLimited;
   EXPECT_EQ(limited, 3);
-  EXPECT_TRUE(s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull)
-                  .drop_reason.empty());  // tokens refilled
+  EXPECT_FALSE(s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull)
+                   .drop_reason);  // tokens refilled
 }
 
 TEST(LiveSession, OverloadSkipsOlderFramesButKeepsTheWindowContinuous) {
@@ -124,16 +124,16 @@ TEST(LiveSession, RejectsBadSamplesAndStartsANewTimelineAfterAClockJump) {
   LiveSessionOptions o;
   o.rate_limit_hz = 0;
   LiveSession s(o, 1.70f);
-  EXPECT_TRUE(s.Ingest(Standing(0), 0).drop_reason.empty());
+  EXPECT_FALSE(s.Ingest(Standing(0), 0).drop_reason);
   auto untracked = Standing(1);
   untracked.devices[kLeftHandDevice].tracked = false;
-  EXPECT_EQ(s.Ingest(untracked, 0).drop_reason, "not_tracked");
+  EXPECT_EQ(s.Ingest(untracked, 0).drop_reason, DropReason::kNotTracked);
   // The headset's clock jumps an hour ahead: refused as leaps, then accepted as a new timeline.
   int leaps = 0;
   for (uint64_t k = 2; k < 40; ++k) {
     auto later = Standing(k);
     later.sample_time_ns += 3'600'000'000'000ull;
-    leaps += s.Ingest(later, 0).drop_reason == "time_leap";
+    leaps += s.Ingest(later, 0).drop_reason == DropReason::kTimeLeap;
   }
   EXPECT_EQ(leaps, 30);
 }

@@ -176,27 +176,33 @@ TEST(SampleValidation, EveryKindOfBadInputHasItsReason) {
   };
   EXPECT_FALSE(with([](TrackerSample&) {}));
   EXPECT_EQ(with([](TrackerSample& s) { s.devices[1].position.x() = NAN; }),
-            RejectReason::kNotFinite);
+            DropReason::kNotFinite);
   EXPECT_EQ(with([](TrackerSample& s) { s.devices[2].orientation.coeffs().setConstant(INFINITY); }),
-            RejectReason::kNotFinite);
+            DropReason::kNotFinite);
   EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs().setZero(); }),
-            RejectReason::kBadQuaternion);
+            DropReason::kBadQuaternion);
   EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].orientation.coeffs() *= 2.0; }),
-            RejectReason::kBadQuaternion);
+            DropReason::kBadQuaternion);
   EXPECT_EQ(with([](TrackerSample& s) { s.devices[0].position.y() = 1e4; }),
-            RejectReason::kPositionOutOfRange);
-  EXPECT_EQ(with([](TrackerSample& s) { s.sequence = 7; }), RejectReason::kDuplicateSequence);
+            DropReason::kPositionOutOfRange);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sequence = 7; }), DropReason::kDuplicateSequence);
   EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 1'999'000'000; }),
-            RejectReason::kTimeBackwards);
+            DropReason::kTimeBackwards);
   EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = 60'000'000'000; }),
-            RejectReason::kTimeLeap);
+            DropReason::kTimeLeap);
   // Slightly off-unit quaternions are accepted and renormalised.
   auto s = Sample(2'020'000'000, 0.1);
   s.sequence = 9;
   s.devices[0].orientation.coeffs() *= 1.05;
   EXPECT_FALSE(ValidateSample(s, &good));
   EXPECT_NEAR(s.devices[0].orientation.norm(), 1.0, 1e-12);
-  EXPECT_EQ(RejectReasonName(RejectReason::kTimeLeap), "time_leap");
+  EXPECT_EQ(DropReasonLabel(DropReason::kTimeLeap), "time_leap");
+  // Times no clock produces are bad input, whatever else the sample is.
+  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = ~0ull; }), DropReason::kBadTime);
+  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = (1ull << 62) + 1; }),
+            DropReason::kBadTime);
+  auto first = Sample(~0ull - 5, 0.1);
+  EXPECT_EQ(ValidateSample(first, nullptr), DropReason::kBadTime);
 }
 
 TEST(UdpDatagram, RoundTripAndEveryDropReason) {
@@ -214,21 +220,21 @@ TEST(UdpDatagram, RoundTripAndEveryDropReason) {
   EXPECT_EQ(r.datagram->payload, payload);
   auto tampered = d;
   tampered[30] ^= 1;
-  EXPECT_EQ(DecodeUdpDatagram(tampered, lookup).reason, UdpDropReason::kBadMac);
+  EXPECT_EQ(DecodeUdpDatagram(tampered, lookup).reason, DropReason::kUdpBadMac);
   auto forged_seq = d;
   forged_seq[20] ^= 1;
-  EXPECT_EQ(DecodeUdpDatagram(forged_seq, lookup).reason, UdpDropReason::kBadMac);
+  EXPECT_EQ(DecodeUdpDatagram(forged_seq, lookup).reason, DropReason::kUdpBadMac);
   SessionSecret other = secret;
   other[0] ^= 0xff;
   EXPECT_EQ(
       DecodeUdpDatagram(EncodeUdpDatagram("0123456789abcdef", 1, payload, other), lookup).reason,
-      UdpDropReason::kBadMac);
+      DropReason::kUdpBadMac);
   EXPECT_EQ(
       DecodeUdpDatagram(EncodeUdpDatagram("ffffffffffffffff", 1, payload, secret), lookup).reason,
-      UdpDropReason::kUnknownSession);
-  EXPECT_EQ(DecodeUdpDatagram("short", lookup).reason, UdpDropReason::kTooShort);
-  EXPECT_EQ(DecodeUdpDatagram(std::string(2000, 'x'), lookup).reason, UdpDropReason::kTooLong);
-  EXPECT_EQ(DecodeUdpDatagram(std::string(100, 'x'), lookup).reason, UdpDropReason::kBadMagic);
+      DropReason::kUdpUnknownSession);
+  EXPECT_EQ(DecodeUdpDatagram("short", lookup).reason, DropReason::kUdpTooShort);
+  EXPECT_EQ(DecodeUdpDatagram(std::string(2000, 'x'), lookup).reason, DropReason::kUdpTooLong);
+  EXPECT_EQ(DecodeUdpDatagram(std::string(100, 'x'), lookup).reason, DropReason::kUdpBadMagic);
 }
 
 TEST(OpenXrConversion, AxesAndOffsetsLandOnTheJoints) {

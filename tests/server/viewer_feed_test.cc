@@ -113,7 +113,7 @@ int UpgradeStatus(int port, const std::string& target, const std::string& extra_
 struct Streamer {
   Streamer(client::TrackingClient& c, const std::string& room) : client(c) {
     EXPECT_TRUE(c.Open(room, 0, &ticket).ok());
-    stream = c.Stream([](const v1::PoseFrame&) {});
+    stream = c.Stream(ticket, [](const v1::PoseFrame&) {});
   }
   void Send(int frames) {
     const auto clip = WalkClip(frames);

@@ -61,7 +61,7 @@ struct StreamingSession {
       : daemon(StartTestDaemon(TestDaemonConfig())), client(Options(*daemon)) {
     const auto status = client.Open(room, user_height_m, &ticket);
     if (!status.ok()) throw std::runtime_error("open: " + status.error_message());
-    stream = client.Stream([this](const v1::PoseFrame&) { ++poses; });
+    stream = client.Stream(ticket, [this](const v1::PoseFrame&) { ++poses; });
   }
   static client::ClientOptions Options(const server::Daemon& d) {
     client::ClientOptions o;
