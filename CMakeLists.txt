@@ -16,7 +16,9 @@ if(CCACHE_PROGRAM)
 endif()
 
 option(FISHERPOSER_WERROR "Treat warnings in our own targets as errors" ON)
-option(FISHERPOSER_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+# Sanitizers for our own targets: OFF, ON (= address,undefined), or a -fsanitize= list such as
+# "address,undefined" or "thread" (deploy/scripts/sanitize).
+set(FISHERPOSER_SANITIZE OFF CACHE STRING "OFF, ON, or a -fsanitize list (address,undefined | thread)")
 
 # Warnings (and optionally sanitizers) for our own targets only; third-party headers
 # come in as SYSTEM includes through their imported targets.
@@ -27,8 +29,12 @@ function(fisherposer_target_defaults target)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
   if(FISHERPOSER_SANITIZE)
-    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer)
-    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+    set(sanitizers ${FISHERPOSER_SANITIZE})
+    if(sanitizers STREQUAL "ON")
+      set(sanitizers address,undefined)
+    endif()
+    target_compile_options(${target} PRIVATE -fsanitize=${sanitizers} -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=${sanitizers})
   endif()
 endfunction()
 

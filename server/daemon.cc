@@ -220,8 +220,7 @@ void Daemon::ReaperLoop() {
 }
 
 void Daemon::Watchdog() {
-  const auto stuck =
-      monitor_.Stuck(static_cast<uint64_t>(config_.health_stall_timeout_s * 1e9));
+  const auto stuck = monitor_.Stuck(static_cast<uint64_t>(config_.health_stall_timeout_s * 1e9));
   const bool now_stalled = !stuck.empty();
   if (now_stalled == stalled_.exchange(now_stalled)) return;
   auto log = spdlog::get("daemon");
@@ -250,14 +249,16 @@ void Daemon::WarnAboutExposure() const {
   const bool udp_public = config_.udp_enabled && !loopback(config_.udp_listen);
   const bool http_public = config_.metrics_enabled && !loopback(config_.metrics_listen);
   if (!config_.auth_tokens.empty() && config_.tls_cert.empty())
-    log->warn("SECURITY: auth.tokens are set but TLS is off: bearer and session tokens cross "
-              "the network in plaintext (set tls.cert and tls.key)");
+    log->warn(
+        "SECURITY: auth.tokens are set but TLS is off: bearer and session tokens cross "
+        "the network in plaintext (set tls.cert and tls.key)");
   if ((grpc_public || udp_public || http_public) && config_.auth_tokens.empty())
-    log->warn("SECURITY: listening on a non-loopback address ({}{}{}) without auth.tokens: "
-              "anyone who can reach it may open sessions and watch every room",
-              grpc_public ? "gRPC " + config_.grpc_listen + " " : "",
-              udp_public ? "UDP " + config_.udp_listen + " " : "",
-              http_public ? "HTTP " + config_.metrics_listen : "");
+    log->warn(
+        "SECURITY: listening on a non-loopback address ({}{}{}) without auth.tokens: "
+        "anyone who can reach it may open sessions and watch every room",
+        grpc_public ? "gRPC " + config_.grpc_listen + " " : "",
+        udp_public ? "UDP " + config_.udp_listen + " " : "",
+        http_public ? "HTTP " + config_.metrics_listen : "");
 }
 
 void Daemon::Shutdown() {

@@ -1,9 +1,9 @@
 // The one place the daemon is wired together: config -> loggers, metrics, the gRPC server
 // (tracking + health services, TLS, auth), the model replicas and the tracking core, the UDP
 // listener, the HTTP metrics/health endpoint, the idle reaper and the watchdog (health that
-// can fail: a thread stuck on one unit of work turns /healthz and gRPC health NOT_SERVING). Start() returns once the
-// daemon serves; Shutdown() is graceful (refuse new work, flush queued frames, end streams
-// with UNAVAILABLE, stop the listeners) and safe to call from any thread, once or more.
+// can fail: a thread stuck on one unit of work turns /healthz and gRPC health NOT_SERVING). Start()
+// returns once the daemon serves; Shutdown() is graceful (refuse new work, flush queued frames, end
+// streams with UNAVAILABLE, stop the listeners) and safe to call from any thread, once or more.
 #pragma once
 
 #include <grpcpp/grpcpp.h>

@@ -12,8 +12,9 @@ TrackingCore::TrackingCore(const TrackingCoreOptions& options,
       metrics_(metrics),
       sessions_(clock, static_cast<uint64_t>(options.idle_timeout_s * 1e9), options.max_sessions,
                 options.max_sessions_per_owner),
-      workers_(options.workers, make_replica, clock, metrics,
-               [this](SharedPoseResult p) { Publish(p); }, monitor),
+      workers_(
+          options.workers, make_replica, clock, metrics, [this](SharedPoseResult p) { Publish(p); },
+          monitor),
       monitor_(monitor),
       drops_(metrics),
       opened_(metrics.GetCounter("fisherposer_sessions_opened_total", "Sessions opened")),
@@ -90,14 +91,12 @@ void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
   spdlog::get("session")->info("{} {}", why, h->info.id);
 }
 
-std::optional<DropReason> TrackingCore::CheckReplay(const LiveSessionHandle& h,
-                                                   uint64_t sequence) {
-  const auto verdict = h->WithState([&](std::unique_ptr<LiveSession>& state) {
-    return state->CheckReplay(sequence);
-  });
+std::optional<DropReason> TrackingCore::CheckReplay(const LiveSessionHandle& h, uint64_t sequence) {
+  const auto verdict = h->WithState(
+      [&](std::unique_ptr<LiveSession>& state) { return state->CheckReplay(sequence); });
   if (verdict == AntiReplayWindow::Verdict::kAccept) return std::nullopt;
   const DropReason r = verdict == AntiReplayWindow::Verdict::kReplay ? DropReason::kUdpReplay
-                                                                      : DropReason::kUdpTooOld;
+                                                                     : DropReason::kUdpTooOld;
   drops_.Count(r);
   return r;
 }

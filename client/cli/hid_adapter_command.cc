@@ -47,12 +47,12 @@ int RunHidAdapter(int argc, char** argv) {
   // Survives daemon restarts: resumes or reopens the session with backoff (on the next report).
   client::ResilientSession session(client, room, height, [&](const v1::PoseFrame&) { ++poses; });
   if (auto s = session.Open(); !s.ok()) throw std::runtime_error("open: " + s.error_message());
-  adapters::HidTrackerSource source(
-      adapters::MakeHidapiBackend(), layout, [&](const server::TrackerSample& s) {
-        v1::TrackerFrame f;
-        server::ToProto(s, session.session_id(), &f);
-        session.Send(f);
-      });
+  adapters::HidTrackerSource source(adapters::MakeHidapiBackend(), layout,
+                                    [&](const server::TrackerSample& s) {
+                                      v1::TrackerFrame f;
+                                      server::ToProto(s, session.session_id(), &f);
+                                      session.Send(f);
+                                    });
   source.Start();
   std::printf("hid-adapter: session %s, waiting for %04x:%04x\n", session.session_id().c_str(),
               layout.vendor_id, layout.product_id);

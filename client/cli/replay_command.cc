@@ -36,6 +36,8 @@ int RunReplay(int argc, char** argv) {
                   "frame rate for files that do not state it")(
       "sessions", po::value(&run.sessions)->default_value(1), "concurrent fake sessions")(
       "transport", po::value(&run.transport)->default_value("grpc"), "grpc or udp")(
+      "udp-loss", po::value(&run.udp_loss)->default_value(0.0),
+      "with --transport udp: this fraction of datagrams is not sent (a lossy network)")(
       "rate", po::value(&source.rate_hz)->default_value(60.0),
       "client sample rate in Hz (72, 90, 120 ...)")(
       "fast", po::bool_switch(&fast), "send as fast as possible instead of real time")(

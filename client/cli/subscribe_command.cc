@@ -19,9 +19,9 @@
 #include "client/cli/connection_options.h"
 #include "client/cli/options.h"
 #include "client/lib/tracking_client.h"
-#include "server/net/secure_random.h"
 #include "model/bvh_writer.h"
 #include "model/smpl_motion.h"
+#include "server/net/secure_random.h"
 #include "server/session/openxr_conversion.h"
 
 namespace fisherposer::cli {
@@ -98,8 +98,8 @@ int RunSubscribe(int argc, char** argv) {
       "session", po::value(&sessions)->composing(), "watch this session (repeatable)")(
       "session-token", po::value(&session_tokens)->composing(),
       "hex session_token of a --session (repeatable; not needed with a bearer token allowed "
-      "for the session's room)")(
-      "json", po::bool_switch(&json), "JSON lines on stdout instead of one summary line per pose")(
+      "for the session's room)")("json", po::bool_switch(&json),
+                                 "JSON lines on stdout instead of one summary line per pose")(
       "out", po::value(&out_path)->default_value(""), "also record JSON lines to this file")(
       "bvh", po::value(&bvh_prefix)->default_value(""),
       "at the end, write each session's poses as BVH (PREFIX-<session>.bvh; opens in Blender)")(
@@ -131,25 +131,26 @@ int RunSubscribe(int argc, char** argv) {
   auto sub = client.Subscribe(
       sessions, room,
       [&](const v1::PoseFrame& f) {
-    std::lock_guard<std::mutex> lock(mu);
-    const std::string line = json || out.is_open() ? ToJson(f) : "";
-    if (out.is_open()) out << line << '\n';
-    if (!bvh_prefix.empty()) tracks[f.session_id()].Add(f);
-    if (json) {
-      std::cout << line << '\n';
-    } else {
-      const auto& p = f.joint_positions();
-      float worst = 0;
-      for (const auto& c : f.confidence()) worst = std::max(worst, c.expected_error_deg());
-      std::printf(
-          "%s frame %6lu  head (%+.2f %+.2f %+.2f)  pelvis (%+.2f %+.2f %+.2f)  worst joint err "
-          "%5.1f deg  "
-          "latency %.2f ms\n",
-          f.session_id().c_str(), static_cast<unsigned long>(f.model_frame()), p[15].x(), p[15].y(),
-          p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
-          (f.times().published_ns() - f.times().received_ns()) * 1e-6);
-    }
-    if (++received >= count && count > 0) cv.notify_all();
+        std::lock_guard<std::mutex> lock(mu);
+        const std::string line = json || out.is_open() ? ToJson(f) : "";
+        if (out.is_open()) out << line << '\n';
+        if (!bvh_prefix.empty()) tracks[f.session_id()].Add(f);
+        if (json) {
+          std::cout << line << '\n';
+        } else {
+          const auto& p = f.joint_positions();
+          float worst = 0;
+          for (const auto& c : f.confidence()) worst = std::max(worst, c.expected_error_deg());
+          std::printf(
+              "%s frame %6lu  head (%+.2f %+.2f %+.2f)  pelvis (%+.2f %+.2f %+.2f)  worst joint "
+              "err "
+              "%5.1f deg  "
+              "latency %.2f ms\n",
+              f.session_id().c_str(), static_cast<unsigned long>(f.model_frame()), p[15].x(),
+              p[15].y(), p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
+              (f.times().published_ns() - f.times().received_ns()) * 1e-6);
+        }
+        if (++received >= count && count > 0) cv.notify_all();
       },
       owned);
   {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <mutex>
+#include <random>
 #include <thread>
 
 #include "client/lib/udp_tracker_sender.h"
@@ -90,7 +91,8 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
     const double duration = clip.samples.back().sample_time_ns * 1e-9 + 1.0 / clip.rate_hz;
     const uint64_t t0 = NowNs();
     const auto pace0 = SteadyTime::now();
-    uint64_t sent = 0, failures = 0, seq = 0;
+    uint64_t sent = 0, failures = 0, seq = 0, lost = 0;
+    std::minstd_rand loss_rng(static_cast<unsigned>(k + 1));
     v1::TrackerFrame frame;
     for (int loop = 0;; ++loop) {
       bool done = false;
@@ -112,6 +114,10 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
         s.sequence = ++seq;
         frame.Clear();
         server::ToProto(s, ticket.id, &frame);
+        if (udp && o.udp_loss > 0 && loss_rng() < o.udp_loss * loss_rng.max()) {
+          ++lost;  // dropped on the "network"
+          continue;
+        }
         const bool ok = udp ? udp->Send(frame) : stream->Send(frame);
         ok ? ++sent : ++failures;
         if (!ok && !udp) {
@@ -135,6 +141,7 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
     std::lock_guard<std::mutex> lock(mu);
     stats.sent += sent;
     stats.send_failures += failures;
+    stats.lost += lost;
     stats.poses += poses;
     stats.latency_ms.insert(stats.latency_ms.end(), latencies.begin(), latencies.end());
     if (!status.ok())

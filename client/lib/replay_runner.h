@@ -20,6 +20,7 @@ struct ReplayRunOptions {
   int sessions = 1;
   std::string transport = "grpc";  // grpc or udp
   std::string udp_host = "127.0.0.1";
+  double udp_loss = 0;  // fraction of datagrams not sent (a lossy network, for soak tests)
   bool realtime = true;
   double seconds = 0;  // > 0: loop clips until this long; 0: each session plays its clip once
   std::string room = "replay";
@@ -31,6 +32,7 @@ struct ReplayRunOptions {
 
 struct ReplayStats {
   uint64_t sent = 0, send_failures = 0, poses = 0, sessions_failed = 0;
+  uint64_t lost = 0;               // datagrams left out by udp_loss
   std::vector<double> latency_ms;  // received -> published, per pose (server stage times)
   double wall_s = 0;
   std::vector<std::string> errors;

@@ -11,7 +11,10 @@ bool Fatal(const grpc::Status& s) {
 
 ResilientSession::ResilientSession(TrackingClient& client, std::string room, float user_height_m,
                                    PoseCallback on_pose)
-    : client_(client), room_(std::move(room)), height_(user_height_m), on_pose_(std::move(on_pose)) {}
+    : client_(client),
+      room_(std::move(room)),
+      height_(user_height_m),
+      on_pose_(std::move(on_pose)) {}
 
 ResilientSession::~ResilientSession() { Close(); }
 
@@ -64,7 +67,7 @@ bool ResilientSession::Send(v1::TrackerFrame frame) {
     const auto now = std::chrono::steady_clock::now();
     if (now < next_attempt_ || !Reconnect()) {
       if (now >= next_attempt_) {
-        backoff_ = std::min(std::chrono::milliseconds(1000),
+        backoff_ = std::min(std::chrono::milliseconds(400),
                             std::max(std::chrono::milliseconds(50), backoff_ * 2));
         next_attempt_ = now + backoff_;
       }

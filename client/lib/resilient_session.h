@@ -1,6 +1,6 @@
 // A tracker session that survives the daemon: frames go out on a gRPC stream; when the stream
 // breaks (daemon restarted, connection lost) the session is resumed if the daemon still has
-// it, or a new one is opened, with backoff (50 ms doubling to 1 s), without blocking the
+// it, or a new one is opened, with backoff (50 ms doubling to 400 ms), without blocking the
 // caller's sample loop for longer than one attempt. Frames sent while disconnected are
 // dropped (tracking is live; nothing is worth replaying late) and counted. Used by the
 // OpenXR and HID adapters.

@@ -32,10 +32,11 @@ void CopyBytes(const std::string& from, std::array<uint8_t, 32>* to) {
 
 std::shared_ptr<grpc::Channel> MakeChannel(const ClientOptions& o) {
   grpc::ChannelArguments args;
-  // Reconnect quickly after a daemon restart (gRPC's default backoff grows to 2 minutes).
+  // Reconnect quickly after a daemon restart (gRPC's default backoff grows to 2 minutes): a
+  // headset's daemon is one hop away, so a retry every 0.5 s at most costs nothing.
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
-  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 500);
   if (!o.tls_server_name.empty()) args.SetSslTargetNameOverride(o.tls_server_name);
   for (const auto& [name, value] : o.channel_args) args.SetInt(name, value);
   if (o.ca_file.empty())
@@ -174,7 +175,7 @@ grpc::Status TrackingClient::Info(v1::ServerInfo* out) {
 }
 
 std::unique_ptr<TrackerStream> TrackingClient::Stream(const SessionTicket& session,
-                                                     PoseCallback on_pose) {
+                                                      PoseCallback on_pose) {
   std::unique_ptr<TrackerStream> s(new TrackerStream());
   Prepare(&s->context_, false);
   AddSessionToken(&s->context_, session);

@@ -6,8 +6,8 @@
 #include <functional>
 #include <limits>
 
-#include "server/auth/token_policy.h"
 #include <sstream>
+#include "server/auth/token_policy.h"
 
 namespace fisherposer::server {
 namespace {

@@ -69,7 +69,7 @@ struct DaemonConfig {
   std::string log_level = "info";
   std::string recording_dir;  // non-empty: record every session's raw ingress there
   int64_t recording_max_bytes = 1ll << 30;
-  std::string vmc_target;     // host:port; empty: no VMC output
+  std::string vmc_target;  // host:port; empty: no VMC output
   std::string vmc_room, vmc_session;
   double vmc_max_rate_hz = 60;
 

@@ -77,8 +77,8 @@ struct HttpEndpoint::Router {
     if (!origin.empty()) {
       const std::string host(req[http::field::host]);
       const auto& allowed = options.viewer_origins;
-      const bool own = HostIsAddress(host) &&
-                       (origin == "http://" + host || origin == "https://" + host);
+      const bool own =
+          HostIsAddress(host) && (origin == "http://" + host || origin == "https://" + host);
       if (!own && std::find(allowed.begin(), allowed.end(), std::string(origin)) == allowed.end())
         return refuse(http::status::forbidden, "cross-origin viewer connections are refused");
     }
@@ -90,9 +90,9 @@ struct HttpEndpoint::Router {
         return refuse(http::status::unauthorized, "the viewer needs ?token=<one of auth.tokens>");
       const std::string room = target.Param("room");
       if (room.empty() ? !grant->all_rooms : !grant->Allows(room))
-        return refuse(http::status::forbidden,
-                      room.empty() ? "this token is scoped to rooms: pass ?room="
-                                   : "this token is not allowed for that room");
+        return refuse(http::status::forbidden, room.empty()
+                                                   ? "this token is scoped to rooms: pass ?room="
+                                                   : "this token is not allowed for that room");
     }
     const auto f = Feed();
     if (!f) return refuse(http::status::service_unavailable, "the daemon is starting");
@@ -176,10 +176,10 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
       response_.body() = "request header over http.max_header_bytes\n";
       response_.keep_alive(false);
       response_.prepare_payload();
-      http::async_write(stream_, response_, [self = shared_from_this()](beast::error_code e,
-                                                                         size_t) {
-        self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
-      });
+      http::async_write(stream_, response_,
+                        [self = shared_from_this()](beast::error_code e, size_t) {
+                          self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
+                        });
       return;
     }
     if (ec) {
@@ -226,8 +226,8 @@ HttpEndpoint::HttpEndpoint(HttpEndpointOptions options)
       backoff_timer_(io_),
       open_connections_(std::make_shared<std::atomic<size_t>>(0)) {
   if (options.metrics) {
-    accept_errors_ = &options.metrics->GetCounter(
-        "fisherposer_http_accept_errors_total", "HTTP accept failures (e.g. EMFILE), backed off");
+    accept_errors_ = &options.metrics->GetCounter("fisherposer_http_accept_errors_total",
+                                                  "HTTP accept failures (e.g. EMFILE), backed off");
     refused_connections_ = &options.metrics->GetCounter(
         "fisherposer_refused_total",
         "Calls and connections refused by a limit or a credential, by limit",

@@ -38,8 +38,8 @@ struct HttpEndpointOptions {
   uint16_t port = 0;
   std::function<std::string()> metrics_text;
   std::function<bool()> ready;
-  std::string viewer_root;                 // empty: no viewer files
-  std::vector<std::string> viewer_tokens;  // non-empty: /viewer/ws needs ?token= one of them
+  std::string viewer_root;                  // empty: no viewer files
+  std::vector<std::string> viewer_tokens;   // non-empty: /viewer/ws needs ?token= one of them
   std::vector<std::string> viewer_origins;  // browser origins allowed besides the daemon's own
   size_t max_connections = 64;
   size_t max_header_bytes = 8192;

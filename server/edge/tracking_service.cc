@@ -225,9 +225,9 @@ grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerConte
           ctx, {grpc::StatusCode::NOT_FOUND, "no open session with that id and secret (reaped?)"});
   } else {
     if (!grant.Allows(req->room()))
-      return Done(ctx, {grpc::StatusCode::PERMISSION_DENIED,
-                        "the bearer token is not allowed for room '" + ClientText(req->room()) +
-                            "'"});
+      return Done(ctx,
+                  {grpc::StatusCode::PERMISSION_DENIED,
+                   "the bearer token is not allowed for room '" + ClientText(req->room()) + "'"});
     TrackingCore::OpenRefusal refusal = TrackingCore::OpenRefusal::kNone;
     h = core.Open(req->room(), height, PeerAddress(ctx->peer()), &refusal);
     if (!h)
@@ -313,18 +313,18 @@ grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
   if (auto s = Admit(*ctx, &grant); !s.ok()) return new Refused(s);
   if (static_cast<size_t>(req->session_ids_size()) > limits_.max_filter_ids) {
     if (refused_filter_) refused_filter_->Inc();
-    return new Refused({grpc::StatusCode::INVALID_ARGUMENT,
-                        "more than " + std::to_string(limits_.max_filter_ids) +
-                            " session ids (subscribers.max_filter_ids)"});
+    return new Refused(
+        {grpc::StatusCode::INVALID_ARGUMENT, "more than " + std::to_string(limits_.max_filter_ids) +
+                                                 " session ids (subscribers.max_filter_ids)"});
   }
   if (req->room().size() > 128)
     return new Refused({grpc::StatusCode::INVALID_ARGUMENT, "room name over 128 bytes"});
   SubscriptionFilter filter;
   filter.room = req->room();
   if (!filter.room.empty() && !grant.Allows(filter.room))
-    return new Refused({grpc::StatusCode::PERMISSION_DENIED,
-                        "the bearer token is not allowed for room '" + ClientText(filter.room) +
-                            "'"});
+    return new Refused(
+        {grpc::StatusCode::PERMISSION_DENIED,
+         "the bearer token is not allowed for room '" + ClientText(filter.room) + "'"});
   // By id: the session's own token, or a bearer token allowed for the session's room (with
   // auth configured; without it, bearer grants mean nothing).
   const auto tokens = SessionTokens(*ctx);
@@ -332,13 +332,13 @@ grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
   for (const auto& id : req->session_ids()) {
     const auto h = core.Find(id);
     if (!h)
-      return new Refused(
-          {grpc::StatusCode::NOT_FOUND, "no open session '" + ClientText(id) + "'"});
+      return new Refused({grpc::StatusCode::NOT_FOUND, "no open session '" + ClientText(id) + "'"});
     if (!Owns(tokens, h->info) && !(auth_.enabled() && grant.Allows(h->info.room))) {
       if (refused_token_) refused_token_->Inc();
-      return new Refused({grpc::StatusCode::PERMISSION_DENIED,
-                          "session " + h->info.id +
-                              ": send its fp-session-token, or a bearer token allowed for its room"});
+      return new Refused(
+          {grpc::StatusCode::PERMISSION_DENIED,
+           "session " + h->info.id +
+               ": send its fp-session-token, or a bearer token allowed for its room"});
     }
     filter.session_ids.insert(id);
   }

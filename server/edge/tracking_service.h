@@ -11,8 +11,8 @@
 #pragma once
 
 #include <atomic>
-#include <mutex>
 #include <map>
+#include <mutex>
 #include <string>
 
 #include "fisherposer/v1/tracking.grpc.pb.h"

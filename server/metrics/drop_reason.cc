@@ -8,29 +8,52 @@ namespace fisherposer::server {
 
 std::string_view DropReasonLabel(DropReason reason) {
   switch (reason) {
-    case DropReason::kRateLimited: return "rate_limited";
-    case DropReason::kNotFinite: return "not_finite";
-    case DropReason::kBadQuaternion: return "bad_quaternion";
-    case DropReason::kPositionOutOfRange: return "position_out_of_range";
-    case DropReason::kBadTime: return "bad_time";
-    case DropReason::kTimeBackwards: return "time_backwards";
-    case DropReason::kTimeLeap: return "time_leap";
-    case DropReason::kDuplicateSequence: return "duplicate_sequence";
-    case DropReason::kNotTracked: return "not_tracked";
-    case DropReason::kShuttingDown: return "shutting_down";
-    case DropReason::kOverload: return "overload";
-    case DropReason::kStalled: return "stalled";
-    case DropReason::kQueueFull: return "queue_full";
-    case DropReason::kUdpTooShort: return "udp_too_short";
-    case DropReason::kUdpTooLong: return "udp_too_long";
-    case DropReason::kUdpBadMagic: return "udp_bad_magic";
-    case DropReason::kUdpUnknownSession: return "udp_unknown_session";
-    case DropReason::kUdpBadMac: return "udp_bad_mac";
-    case DropReason::kUdpReplay: return "udp_replay";
-    case DropReason::kUdpTooOld: return "udp_too_old";
-    case DropReason::kUdpBadPayload: return "udp_bad_payload";
-    case DropReason::kUdpHeaderMismatch: return "udp_header_mismatch";
-    case DropReason::kCount: break;
+    case DropReason::kRateLimited:
+      return "rate_limited";
+    case DropReason::kNotFinite:
+      return "not_finite";
+    case DropReason::kBadQuaternion:
+      return "bad_quaternion";
+    case DropReason::kPositionOutOfRange:
+      return "position_out_of_range";
+    case DropReason::kBadTime:
+      return "bad_time";
+    case DropReason::kTimeBackwards:
+      return "time_backwards";
+    case DropReason::kTimeLeap:
+      return "time_leap";
+    case DropReason::kDuplicateSequence:
+      return "duplicate_sequence";
+    case DropReason::kNotTracked:
+      return "not_tracked";
+    case DropReason::kShuttingDown:
+      return "shutting_down";
+    case DropReason::kOverload:
+      return "overload";
+    case DropReason::kStalled:
+      return "stalled";
+    case DropReason::kQueueFull:
+      return "queue_full";
+    case DropReason::kUdpTooShort:
+      return "udp_too_short";
+    case DropReason::kUdpTooLong:
+      return "udp_too_long";
+    case DropReason::kUdpBadMagic:
+      return "udp_bad_magic";
+    case DropReason::kUdpUnknownSession:
+      return "udp_unknown_session";
+    case DropReason::kUdpBadMac:
+      return "udp_bad_mac";
+    case DropReason::kUdpReplay:
+      return "udp_replay";
+    case DropReason::kUdpTooOld:
+      return "udp_too_old";
+    case DropReason::kUdpBadPayload:
+      return "udp_bad_payload";
+    case DropReason::kUdpHeaderMismatch:
+      return "udp_header_mismatch";
+    case DropReason::kCount:
+      break;
   }
   return "unknown";
 }

@@ -9,6 +9,8 @@
 #include <string>
 #include <string_view>
 
+#include "server/net/hex.h"  // ids and tokens are shown as hex
+
 namespace fisherposer::server {
 
 // Fills `out` with n random bytes; throws std::runtime_error when OpenSSL cannot (no entropy).
@@ -20,10 +22,6 @@ std::array<uint8_t, N> SecureRandomArray() {
   SecureRandomBytes(a.data(), a.size());
   return a;
 }
-
-// Lowercase hex of bytes, and its inverse (nullopt-like: false on bad input).
-std::string ToHex(const uint8_t* data, size_t n);
-bool FromHex(std::string_view hex, uint8_t* out, size_t n);
 
 // Constant-time equality of two byte strings of equal length (CRYPTO_memcmp); false when the
 // lengths differ.

@@ -30,7 +30,6 @@ using SessionSecret = std::array<uint8_t, 32>;
 std::string EncodeUdpDatagram(const std::string& session_id, uint64_t sequence,
                               std::string_view payload, const SessionSecret& secret);
 
-
 struct UdpDatagram {
   std::string session_id;
   uint64_t sequence = 0;

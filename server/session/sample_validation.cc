@@ -6,8 +6,7 @@ namespace fisherposer::server {
 
 std::optional<DropReason> ValidateSample(TrackerSample& s, const TrackerSample* prev,
                                          const ValidationLimits& limits) {
-  if (s.sample_time_ns > limits.max_sample_time_ns)
-    return DropReason::kBadTime;
+  if (s.sample_time_ns > limits.max_sample_time_ns) return DropReason::kBadTime;
   for (auto& d : s.devices) {
     if (!d.position.allFinite() || !d.orientation.coeffs().allFinite())
       return DropReason::kNotFinite;

@@ -31,18 +31,13 @@ namespace {
 
 using client::SessionTicket;
 using client::TrackingClient;
+using testing::Drops;
 using testing::Frame;
 using testing::HttpGet;
 using testing::StartTestDaemon;
 using testing::TestDaemonConfig;
 using testing::WaitFor;
 using testing::WalkClip;
-
-client::ClientOptions Local(const server::Daemon& d) {
-  client::ClientOptions o;
-  o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
-  return o;
-}
 
 struct Collector {
   std::mutex mu;
@@ -57,13 +52,9 @@ struct Collector {
   }
 };
 
-uint64_t Drops(server::Daemon& d, const std::string& reason) {
-  return d.metrics().CounterValue("fisherposer_frames_dropped_total", "reason=\"" + reason + "\"");
-}
-
 TEST(Daemon, LifecycleOpenStreamResumeClose) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   EXPECT_EQ(c.Health(), "SERVING");
   v1::ServerInfo info;
   ASSERT_TRUE(c.Info(&info).ok());
@@ -113,7 +104,7 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
   net->eval();
   const auto reference = StreamSequences(net, {trackers})[0];
 
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", static_cast<float>(1.535 / 0.90), &t).ok());  // user height -> scale 1
   const auto clip = client::MakeReplayClip("walk", trackers, {});
@@ -148,7 +139,7 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
 
 TEST(Daemon, UdpPathAuthenticatesAndCountsGarbage) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("udp", 0, &t).ok());  // height estimated from the standing head
   Collector got;
@@ -184,9 +175,9 @@ TEST(Daemon, BearerTokensGuardSessionsAndSubscriptions) {
   cfg.auth_tokens = {"s3cret"};
   auto d = StartTestDaemon(cfg);
   SessionTicket t;
-  TrackingClient none(Local(*d));
+  TrackingClient none(testing::LocalClient(*d));
   EXPECT_EQ(none.Open("", 0, &t).error_code(), grpc::StatusCode::UNAUTHENTICATED);
-  auto o = Local(*d);
+  auto o = testing::LocalClient(*d);
   o.token = "wrong";
   TrackingClient wrong(o);
   EXPECT_EQ(wrong.Open("", 0, &t).error_code(), grpc::StatusCode::PERMISSION_DENIED);
@@ -199,7 +190,7 @@ TEST(Daemon, BearerTokensGuardSessionsAndSubscriptions) {
 
 TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket bad, good;
   ASSERT_TRUE(c.Open("", 1.7f, &bad).ok());
   ASSERT_TRUE(c.Open("", 1.7f, &good).ok());
@@ -259,13 +250,13 @@ TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
   auto cfg = TestDaemonConfig();
   cfg.subscribers_queue = 4;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("lobby", 1.7f, &t).ok());
   std::atomic<size_t> slow_count{0};
   // The slow reader on its own connection with a small HTTP/2 window (no BDP growth), so its
   // backlog piles up in the daemon's queue rather than in socket buffers.
-  auto slow_options = Local(*d);
+  auto slow_options = testing::LocalClient(*d);
   slow_options.channel_args = {{GRPC_ARG_HTTP2_BDP_PROBE, 0},
                                {GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8192}};
   TrackingClient slow_client(slow_options);
@@ -297,7 +288,7 @@ TEST(Daemon, SlowSubscriberLosesOldestFramesOnly) {
 
 TEST(Daemon, ShutdownMidStreamEndsStreamsWithUnavailable) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   Collector got;
@@ -317,7 +308,7 @@ TEST(Daemon, IdleSessionsAreReapedAndReleasedOnceUnderRaces) {
   auto cfg = TestDaemonConfig();
   cfg.sessions_idle_timeout_s = 0.2;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 0, &t).ok());
   ASSERT_TRUE(WaitFor([&] { return d->core().session_count() == 0; }));  // the reaper thread
@@ -342,7 +333,7 @@ TEST(Daemon, IdleSessionsAreReapedAndReleasedOnceUnderRaces) {
 
 TEST(Daemon, MetricsAndHealthOverHttp) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 0, &t).ok());
   const auto health = HttpGet(d->metrics_port(), "/healthz");
@@ -365,7 +356,7 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
   std::string id;
   {
     auto d = StartTestDaemon(cfg);
-    TrackingClient c(Local(*d));
+    TrackingClient c(testing::LocalClient(*d));
     SessionTicket t;
     ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
     id = t.id;
@@ -386,7 +377,7 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
 
   cfg.recording_dir.clear();
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   Collector replayed;
   client::ReplayRunOptions o;
   o.realtime = false;
@@ -427,7 +418,7 @@ TEST(Daemon, AReapedSessionsRecordingIsComplete) {
   cfg.recording_dir = dir.string();
   cfg.sessions_idle_timeout_s = 0.2;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   Collector got;
@@ -452,7 +443,7 @@ TEST(Daemon, DrivesAVmcAvatarFromARoom) {
   cfg.vmc_room = "stage";
   cfg.vmc_max_rate_hz = 0;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("stage", 1.7f, &t).ok());
   Collector got;
@@ -477,7 +468,7 @@ TEST(Daemon, TlsAndMutualTls) {
   cfg.tls_key = Certs("server.key");
   auto d = StartTestDaemon(cfg);
   SessionTicket t;
-  auto o = Local(*d);
+  auto o = testing::LocalClient(*d);
   TrackingClient plain(o);
   EXPECT_FALSE(plain.Open("", 0, &t).ok());
   o.ca_file = Certs("ca.pem");

@@ -71,8 +71,8 @@ TEST(LiveSession, GivenHeightSkipsEstimationAndRateLimitCounts) {
   for (uint64_t k = 0; k < 6; ++k)  // all at the same server instant
     limited += s.Ingest(Standing(k), 5'000'000'000ull).drop_reason == DropReason::kRateLimited;
   EXPECT_EQ(limited, 3);
-  EXPECT_FALSE(s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull)
-                   .drop_reason);  // tokens refilled
+  EXPECT_FALSE(
+      s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull).drop_reason);  // tokens refilled
 }
 
 TEST(LiveSession, OverloadSkipsOlderFramesButKeepsTheWindowContinuous) {

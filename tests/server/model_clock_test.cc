@@ -40,7 +40,9 @@ void CheckInvariants(const std::vector<uint64_t>& times, uint64_t catch_up) {
         << "DueFrames took too long at t=" << t;
     ASSERT_LE(frames.size(), catch_up) << "t=" << t;
     for (const auto& f : frames) {
-      if (any) ASSERT_GT(f.frame_index, last_index);
+      if (any) {
+        ASSERT_GT(f.frame_index, last_index);
+      }
       any = true;
       last_index = f.frame_index;
       ASSERT_LE(f.sample_time_ns, h.newest_ns());  // due only once a sample reached it

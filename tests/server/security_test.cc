@@ -2,8 +2,8 @@
 // each as a test that failed before its fix: the 2^64 timestamp hang, session ownership,
 // replayed datagrams keeping sessions alive, recordings of rejected frames, unbounded
 // subscriptions, the DNS-rebinding Origin check, health that could not fail, EMFILE.
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/resource.h>
 #include <unistd.h>
@@ -30,6 +30,7 @@ namespace {
 
 using client::SessionTicket;
 using client::TrackingClient;
+using testing::Drops;
 using testing::Frame;
 using testing::HttpGet;
 using testing::StartTestDaemon;
@@ -39,20 +40,9 @@ using testing::WalkClip;
 
 constexpr uint64_t kMax = std::numeric_limits<uint64_t>::max();
 
-client::ClientOptions Local(const server::Daemon& d, const std::string& token = "") {
-  client::ClientOptions o;
-  o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
-  o.token = token;
-  return o;
-}
-
-uint64_t Drops(server::Daemon& d, const std::string& reason) {
-  return d.metrics().CounterValue("fisherposer_frames_dropped_total", "reason=\"" + reason + "\"");
-}
-
 TEST(Security, ATimestampNearTwoToThe64IsDroppedAndTheDaemonStaysResponsive) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t, other;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   ASSERT_TRUE(c.Open("", 1.7f, &other).ok());
@@ -75,9 +65,8 @@ TEST(Security, ATimestampNearTwoToThe64IsDroppedAndTheDaemonStaysResponsive) {
   for (size_t k = 1; k < 40; ++k) ASSERT_TRUE(stream->Send(Frame(clip, k, other.id)));
   ASSERT_TRUE(WaitFor([&] { return poses >= 39; }));
   for (size_t k = 2; k < 40; ++k) ASSERT_TRUE(udp.Send(Frame(clip, k, t.id)));
-  ASSERT_TRUE(WaitFor([&] {
-    return d->metrics().CounterValue("fisherposer_samples_accepted_total") >= 39 + 38;
-  }));
+  ASSERT_TRUE(WaitFor(
+      [&] { return d->metrics().CounterValue("fisherposer_samples_accepted_total") >= 39 + 38; }));
   EXPECT_TRUE(d->healthy());
   stream->CloseSending();
   stream->Finish();
@@ -89,7 +78,7 @@ TEST(Security, ATimestampNearTwoToThe64IsDroppedAndTheDaemonStaysResponsive) {
 
 TEST(Security, AnotherSessionsIdWithoutItsTokenIsRefusedAndTouchesNothing) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket victim, attacker;
   ASSERT_TRUE(c.Open("room", 1.7f, &victim).ok());
   ASSERT_TRUE(c.Open("room", 1.7f, &attacker).ok());
@@ -130,7 +119,7 @@ TEST(Security, RoomScopedBearerTokens) {
   auto cfg = TestDaemonConfig();
   cfg.auth_tokens = {"admin", "guest@lobby|stage"};
   auto d = StartTestDaemon(cfg);
-  TrackingClient admin(Local(*d, "admin")), guest(Local(*d, "guest"));
+  TrackingClient admin(testing::LocalClient(*d, "admin")), guest(testing::LocalClient(*d, "guest"));
   SessionTicket in_lobby, in_vip, t;
   ASSERT_TRUE(admin.Open("vip", 1.7f, &in_vip).ok());
   ASSERT_TRUE(guest.Open("lobby", 1.7f, &in_lobby).ok());
@@ -168,14 +157,15 @@ TEST(Security, AReplayedDatagramDoesNotKeepASessionAlive) {
   auto cfg = TestDaemonConfig();
   cfg.sessions_idle_timeout_s = 0.6;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   client::UdpTrackerSender udp("127.0.0.1", static_cast<uint16_t>(t.udp_port), t);
   const auto clip = WalkClip(5);
   const std::string datagram = udp.Encode(Frame(clip, 0, t.id));
   udp.SendRaw(datagram);
-  ASSERT_TRUE(WaitFor([&] { return d->metrics().CounterValue("fisherposer_samples_received_total") == 1; }));
+  ASSERT_TRUE(WaitFor(
+      [&] { return d->metrics().CounterValue("fisherposer_samples_received_total") == 1; }));
   // An attacker who captured it replays it every 100 ms: the session is reaped anyway.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
   while (d->core().session_count() > 0 && std::chrono::steady_clock::now() < deadline) {
@@ -187,13 +177,13 @@ TEST(Security, AReplayedDatagramDoesNotKeepASessionAlive) {
 }
 
 TEST(Security, RecordingKeepsOnlyValidatedFramesWithinItsBudget) {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("fp-security-rec-" + std::to_string(getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fp-security-rec-" + std::to_string(getpid()));
   std::filesystem::remove_all(dir);
   auto cfg = TestDaemonConfig();
   cfg.recording_dir = dir.string();
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
   ASSERT_TRUE(c.Open("", 1.7f, &t).ok());
   const auto clip = WalkClip(20);
@@ -205,7 +195,8 @@ TEST(Security, RecordingKeepsOnlyValidatedFramesWithinItsBudget) {
   auto huge = Frame(clip, 10, t.id);
   huge.set_sample_time_ns(kMax);
   ASSERT_TRUE(stream->Send(huge));
-  ASSERT_TRUE(WaitFor([&] { return d->metrics().CounterValue("fisherposer_samples_received_total") == 12; }));
+  ASSERT_TRUE(WaitFor(
+      [&] { return d->metrics().CounterValue("fisherposer_samples_received_total") == 12; }));
   stream->CloseSending();
   stream->Finish();
   ASSERT_TRUE(c.Close(t).ok());
@@ -229,7 +220,7 @@ TEST(Security, SubscriptionsAreBounded) {
   cfg.subscribers_max_filter_ids = 4;
   cfg.sessions_max_per_client = 5;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   std::vector<std::unique_ptr<client::Subscription>> subs;
   for (int k = 0; k < 3; ++k) subs.push_back(c.Subscribe({}, "r" + std::to_string(k), nullptr));
   ASSERT_TRUE(WaitFor([&] { return d->core().hub().size() == 3; }));
@@ -259,7 +250,7 @@ TEST(Security, SubscriptionsAreBounded) {
 
 TEST(Security, StatusMessagesDoNotEchoLongClientStrings) {
   auto d = StartTestDaemon(TestDaemonConfig());
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   const std::string id(10'000, 'A');
   SessionTicket t;
   t.id = id;
@@ -279,8 +270,7 @@ TEST(Security, ViewerOriginMustBeTheDaemonsAddressOrListed) {
   auto d = StartTestDaemon(TestDaemonConfig());
   const auto upgrade = [&](const std::string& host, const std::string& origin) {
     const auto r = HttpGet(d->metrics_port(), "",
-                           "GET /viewer/ws HTTP/1.1\r\nHost: " + host +
-                               "\r\nOrigin: " + origin +
+                           "GET /viewer/ws HTTP/1.1\r\nHost: " + host + "\r\nOrigin: " + origin +
                                "\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n"
                                "Sec-WebSocket-Version: 13\r\n"
                                "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
@@ -296,7 +286,7 @@ TEST(Security, HealthFailsWhileAThreadIsStuck) {
   auto cfg = TestDaemonConfig();
   cfg.health_stall_timeout_s = 0.3;
   auto d = StartTestDaemon(cfg);
-  TrackingClient c(Local(*d));
+  TrackingClient c(testing::LocalClient(*d));
   EXPECT_EQ(c.Health(), "SERVING");
   std::atomic<bool> release{false};
   std::thread stuck([&] {
@@ -339,8 +329,9 @@ TEST(Security, HttpAcceptBacksOffOnEmfileAndRecovers) {
   EXPECT_GE(errors, 1u);
   EXPECT_LT(errors, 20u);  // backed off: a spinning accept makes thousands a second
   // Descriptors are free again: the pending connection and new ones are served.
-  boost::asio::write(s, boost::asio::buffer(std::string(
-                            "GET /metrics HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")));
+  boost::asio::write(
+      s, boost::asio::buffer(
+             std::string("GET /metrics HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")));
   std::string out;
   boost::system::error_code ec;
   char buf[512];

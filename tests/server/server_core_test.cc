@@ -198,8 +198,8 @@ TEST(SampleValidation, EveryKindOfBadInputHasItsReason) {
   EXPECT_NEAR(s.devices[0].orientation.norm(), 1.0, 1e-12);
   EXPECT_EQ(DropReasonLabel(DropReason::kTimeLeap), "time_leap");
   // Times no clock produces are bad input, whatever else the sample is.
-  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = ~0ull; }), DropReason::kBadTime);
-  EXPECT_EQ(with([](TrackerSample& s) { s.sample_time_ns = (1ull << 62) + 1; }),
+  EXPECT_EQ(with([](TrackerSample& x) { x.sample_time_ns = ~0ull; }), DropReason::kBadTime);
+  EXPECT_EQ(with([](TrackerSample& x) { x.sample_time_ns = (1ull << 62) + 1; }),
             DropReason::kBadTime);
   auto first = Sample(~0ull - 5, 0.1);
   EXPECT_EQ(ValidateSample(first, nullptr), DropReason::kBadTime);

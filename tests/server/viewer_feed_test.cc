@@ -124,12 +124,6 @@ struct Streamer {
   std::unique_ptr<client::TrackerStream> stream;
 };
 
-client::ClientOptions Local(const server::Daemon& d) {
-  client::ClientOptions o;
-  o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
-  return o;
-}
-
 TEST(ViewerFeed, HelloThenTheRoomsPosesOnly) {
   auto d = StartTestDaemon(TestDaemonConfig());
   ViewerClient room_a, everyone;
@@ -138,7 +132,7 @@ TEST(ViewerFeed, HelloThenTheRoomsPosesOnly) {
   ASSERT_TRUE(WaitFor([&] {
     return d->metrics().RenderText().find("fisherposer_viewers 2") != std::string::npos;
   }));
-  client::TrackingClient c(Local(*d));
+  client::TrackingClient c(testing::LocalClient(*d));
   Streamer in_a(c, "a"), in_b(c, "b");
   in_a.Send(60);
   in_b.Send(60);

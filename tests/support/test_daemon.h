@@ -48,6 +48,19 @@ inline server::DaemonConfig TestDaemonConfig() {
   return c;
 }
 
+// Client options for the test daemon's gRPC port (with a bearer token when given).
+inline client::ClientOptions LocalClient(const server::Daemon& d, const std::string& token = "") {
+  client::ClientOptions o;
+  o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
+  o.token = token;
+  return o;
+}
+
+// fisherposer_frames_dropped_total{reason="<reason>"} of the daemon.
+inline uint64_t Drops(server::Daemon& d, const std::string& reason) {
+  return d.metrics().CounterValue("fisherposer_frames_dropped_total", "reason=\"" + reason + "\"");
+}
+
 inline std::unique_ptr<server::Daemon> StartTestDaemon(const server::DaemonConfig& c) {
   auto d = std::make_unique<server::Daemon>(c, "");
   d->Start();
@@ -63,11 +76,7 @@ struct StreamingSession {
     if (!status.ok()) throw std::runtime_error("open: " + status.error_message());
     stream = client.Stream(ticket, [this](const v1::PoseFrame&) { ++poses; });
   }
-  static client::ClientOptions Options(const server::Daemon& d) {
-    client::ClientOptions o;
-    o.target = "127.0.0.1:" + std::to_string(d.grpc_port());
-    return o;
-  }
+  static client::ClientOptions Options(const server::Daemon& d) { return LocalClient(d); }
   std::unique_ptr<server::Daemon> daemon;
   client::TrackingClient client;
   client::SessionTicket ticket;
