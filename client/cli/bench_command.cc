@@ -84,6 +84,9 @@ int RunBench(int argc, char** argv) {
     c.model_threads = threads;
     c.batch_max_queue_delay_us = delay_us;
     c.sessions_max = 1024;
+    c.sessions_max_per_client = 0;  // every bench session comes from this one process
+    c.subscribers_max_per_connection = 4096;
+    c.grpc_max_concurrent_streams = 4096;
     c.log_level = "warn";
     daemon = std::make_unique<server::Daemon>(c, DefaultModelPath());
     daemon->Start();

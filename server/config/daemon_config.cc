@@ -322,7 +322,7 @@ void DaemonConfig::Validate() const {
   int_range("batch.max_queue_delay_us", batch_max_queue_delay_us, 0, 10'000'000);
   int_range("sessions.max", sessions_max, 1, 1 << 20);
   int_range("sessions.max_per_client", sessions_max_per_client, 0, 1 << 20);
-  int_range("sessions.max_pending_frames", sessions_max_pending_frames, 1, 600);
+  int_range("sessions.max_pending_frames", sessions_max_pending_frames, 1, 1 << 20);
   int_range("sessions.calibration_samples", sessions_calibration_samples, 1, 10000);
   int_range("subscribers.queue", subscribers_queue, 1, 1 << 20);
   int_range("subscribers.max", subscribers_max, 1, 1 << 20);

@@ -51,7 +51,7 @@ struct DaemonConfig {
   int64_t batch_max_queue_delay_us = 1000;
   int64_t batch_max_queue = 1024;
   int64_t sessions_max = 256;
-  int64_t sessions_max_per_client = 32;  // per client address
+  int64_t sessions_max_per_client = 64;  // per client address
   double sessions_idle_timeout_s = 30;
   double sessions_rate_limit_hz = 300;
   double sessions_rate_burst = 60;
@@ -61,7 +61,7 @@ struct DaemonConfig {
   double sessions_max_time_leap_s = 10;
   int64_t subscribers_queue = 120;
   int64_t subscribers_max = 1024;
-  int64_t subscribers_max_per_connection = 64;
+  int64_t subscribers_max_per_connection = 256;
   int64_t subscribers_max_filter_ids = 64;
   double health_stall_timeout_s = 5;
   double confidence_tracked_deg = 15;

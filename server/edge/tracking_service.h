@@ -25,7 +25,7 @@ namespace fisherposer::server {
 
 struct ServiceLimits {
   size_t max_streams = 1024;               // Stream + Subscribe calls open at once, in total
-  size_t max_streams_per_connection = 64;  // ... per client connection (gRPC peer)
+  size_t max_streams_per_connection = 256;  // ... per client connection (gRPC peer)
   size_t max_filter_ids = 64;              // session ids in one SubscribeRequest
 };
 

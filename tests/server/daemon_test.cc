@@ -363,7 +363,7 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
     auto stream = c.Stream(t, original.callback());
     for (size_t k = 0; k < clip.samples.size(); ++k)
       ASSERT_TRUE(stream->Send(Frame(clip, k, t.id)));
-    auto nan = Frame(clip, 79, t.id);  // a bad sample is recorded (and dropped) too
+    auto nan = Frame(clip, 79, t.id);  // a bad sample is dropped and not recorded
     nan.mutable_head()->mutable_pose()->mutable_position()->set_y(std::nanf(""));
     ASSERT_TRUE(stream->Send(nan));
     ASSERT_TRUE(WaitFor([&] { return original.count >= 80 && Drops(*d, "not_finite") == 1; }));
@@ -372,8 +372,8 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
     ASSERT_TRUE(c.Close(t).ok());
   }
   const auto frames = server::ReadIngressRecording((dir / (id + ".fprec")).string());
-  ASSERT_EQ(frames.size(), 81u);
-  EXPECT_GT(frames[80].received_ns, frames[0].received_ns);
+  ASSERT_EQ(frames.size(), 80u);  // recorded after validation: not the NaN sample
+  EXPECT_GT(frames[79].received_ns, frames[0].received_ns);
 
   cfg.recording_dir.clear();
   auto d = StartTestDaemon(cfg);
@@ -385,9 +385,9 @@ TEST(Daemon, RecordedSessionReplaysToTheSamePoses) {
   o.drain_s = 0.2;
   o.on_pose = [&](int, const v1::PoseFrame& f) { replayed.callback()(f); };
   const auto stats = client::ReplayRecording(c, frames, o);
-  EXPECT_EQ(stats.sent, 81u);
+  EXPECT_EQ(stats.sent, 80u);
   ASSERT_TRUE(WaitFor([&] { return replayed.count >= 80; }));
-  EXPECT_EQ(Drops(*d, "not_finite"), 1u);
+  EXPECT_EQ(Drops(*d, "not_finite"), 0u);
   std::lock_guard<std::mutex> la(original.mu), lb(replayed.mu);
   for (size_t i = 0; i < 80; ++i) {
     ASSERT_EQ(replayed.frames[i].model_frame(), original.frames[i].model_frame());
@@ -478,7 +478,7 @@ TEST(Daemon, TlsAndMutualTls) {
 
   cfg.tls_client_ca = Certs("ca.pem");
   auto m = StartTestDaemon(cfg);
-  auto mo = Local(*m);
+  auto mo = testing::LocalClient(*m);
   mo.ca_file = Certs("ca.pem");
   TrackingClient no_cert(mo);
   EXPECT_FALSE(no_cert.Open("", 0, &t).ok());

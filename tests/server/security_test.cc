@@ -40,6 +40,20 @@ using testing::WalkClip;
 
 constexpr uint64_t kMax = std::numeric_limits<uint64_t>::max();
 
+// The status code of the answer to a raw request, reading only its head (a WebSocket that
+// was accepted stays open).
+std::string StatusOf(int port, const std::string& raw) {
+  boost::asio::io_context io;
+  boost::asio::ip::tcp::socket s(io);
+  s.connect({boost::asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
+  boost::asio::write(s, boost::asio::buffer(raw));
+  std::string out;
+  boost::system::error_code ec;
+  char buf[512];
+  while (out.size() < 12 && !ec) out.append(buf, s.read_some(boost::asio::buffer(buf), ec));
+  return out.size() >= 12 ? out.substr(9, 3) : "";
+}
+
 TEST(Security, ATimestampNearTwoToThe64IsDroppedAndTheDaemonStaysResponsive) {
   auto d = StartTestDaemon(TestDaemonConfig());
   TrackingClient c(testing::LocalClient(*d));
@@ -138,12 +152,10 @@ TEST(Security, RoomScopedBearerTokens) {
   // The viewer: scoped tokens need a room they are allowed for.
   const int port = d->metrics_port();
   const auto upgrade = [&](const std::string& query) {
-    const auto r = HttpGet(port, "",
-                           "GET /viewer/ws" + query +
-                               " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: Upgrade\r\n"
-                               "Upgrade: websocket\r\nSec-WebSocket-Version: 13\r\n"
-                               "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
-    return r.substr(9, 3);
+    return StatusOf(port, "GET /viewer/ws" + query +
+                              " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: Upgrade\r\n"
+                              "Upgrade: websocket\r\nSec-WebSocket-Version: 13\r\n"
+                              "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
   };
   EXPECT_EQ(upgrade("?token=guest"), "403");
   EXPECT_EQ(upgrade("?token=guest&room=vip"), "403");
@@ -269,12 +281,11 @@ TEST(Security, ViewerOriginMustBeTheDaemonsAddressOrListed) {
   EXPECT_FALSE(server::HostIsAddress("evil.example:9464"));
   auto d = StartTestDaemon(TestDaemonConfig());
   const auto upgrade = [&](const std::string& host, const std::string& origin) {
-    const auto r = HttpGet(d->metrics_port(), "",
-                           "GET /viewer/ws HTTP/1.1\r\nHost: " + host + "\r\nOrigin: " + origin +
-                               "\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n"
-                               "Sec-WebSocket-Version: 13\r\n"
-                               "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
-    return r.substr(9, 3);
+    return StatusOf(d->metrics_port(), "GET /viewer/ws HTTP/1.1\r\nHost: " + host +
+                                           "\r\nOrigin: " + origin +
+                                           "\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n"
+                                           "Sec-WebSocket-Version: 13\r\n"
+                                           "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
   };
   // DNS rebinding: the attacker's name resolves here, so Host and Origin agree.
   EXPECT_EQ(upgrade("evil.example:9464", "http://evil.example:9464"), "403");
@@ -314,13 +325,12 @@ TEST(Security, HttpAcceptBacksOffOnEmfileAndRecovers) {
   rlimit low = old;
   low.rlim_cur = 256;
   ASSERT_EQ(setrlimit(RLIMIT_NOFILE, &low), 0);
+  boost::asio::io_context io;  // the client's own descriptors first
+  boost::asio::ip::tcp::socket s(io);
+  s.open(boost::asio::ip::tcp::v4());
   std::vector<int> fds;
   for (int fd; (fd = open("/dev/null", O_RDONLY)) >= 0;) fds.push_back(fd);
   ASSERT_FALSE(fds.empty());
-  close(fds.back());  // one for the client's socket
-  fds.pop_back();
-  boost::asio::io_context io;
-  boost::asio::ip::tcp::socket s(io);
   s.connect({boost::asio::ip::make_address("127.0.0.1"), http.port()});
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   const uint64_t errors = m.CounterValue("fisherposer_http_accept_errors_total");
