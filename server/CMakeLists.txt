@@ -37,7 +37,7 @@ target_link_libraries(fisherposer_server_inference PUBLIC fisherposer_server_cor
 fisherposer_target_defaults(fisherposer_server_inference)
 
 # The wire conversions (protobuf <-> core), shared by the server edge and the client tools.
-add_library(fisherposer_wire edge/proto_conversion.cc edge/ingress_recording.cc)
+add_library(fisherposer_wire edge/wire/proto_conversion.cc edge/recording/ingress_recording.cc)
 target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherposer_proto PRIVATE spdlog::spdlog)
 fisherposer_target_defaults(fisherposer_wire)
 
@@ -45,13 +45,13 @@ fisherposer_target_defaults(fisherposer_wire)
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET GLOBAL liblo)
 add_library(fisherposer_server
   outputs/vmc_output.cc
-  edge/tracking_service.cc
-  edge/udp_listener.cc
-  edge/url_query.cc
-  edge/static_files.cc
-  edge/viewer_messages.cc
-  edge/viewer_feed.cc
-  edge/http_endpoint.cc
+  edge/grpc/tracking_service.cc
+  edge/udp/udp_listener.cc
+  edge/http/url_query.cc
+  edge/http/static_files.cc
+  edge/viewer/viewer_messages.cc
+  edge/viewer/viewer_feed.cc
+  edge/http/http_endpoint.cc
   daemon.cc
 )
 target_link_libraries(fisherposer_server PUBLIC fisherposer_server_inference fisherposer_wire Boost::boost

@@ -9,9 +9,9 @@
 
 #include "model/checkpoint.h"
 #include "model/torch_threads.h"
-#include "server/edge/http_endpoint.h"
-#include "server/edge/tracking_service.h"
-#include "server/edge/udp_listener.h"
+#include "server/edge/http/http_endpoint.h"
+#include "server/edge/grpc/tracking_service.h"
+#include "server/edge/udp/udp_listener.h"
 #include "server/outputs/vmc_output.h"
 #include "server/tracking_core.h"
 

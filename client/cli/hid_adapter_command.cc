@@ -18,7 +18,7 @@
 #include "client/cli/options.h"
 #include "client/lib/resilient_session.h"
 #include "client/lib/tracking_client.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 
 namespace fisherposer::cli {
 namespace po = boost::program_options;

@@ -41,6 +41,8 @@ int RunReplay(int argc, char** argv) {
       "rate", po::value(&source.rate_hz)->default_value(60.0),
       "client sample rate in Hz (72, 90, 120 ...)")(
       "fast", po::bool_switch(&fast), "send as fast as possible instead of real time")(
+      "reconnect", po::bool_switch(&run.reconnect),
+      "gRPC: survive a daemon restart (resume, else open a new session, with backoff)")(
       "seconds", po::value(&run.seconds)->default_value(0.0),
       "loop clips for this long (0: play each once)")(
       "room", po::value(&run.room)->default_value("replay"), "room the sessions join")(
@@ -113,9 +115,11 @@ int RunReplay(int argc, char** argv) {
   const auto stats = client::RunReplay(client, clips, run);
   std::printf(
       "replay done: %lu samples sent, %lu poses received in %.1f s; latency p50 %.2f ms, p99 %.2f "
-      "ms\n",
+      "ms; %lu reconnects, %lu sends failed\n",
       static_cast<unsigned long>(stats.sent), static_cast<unsigned long>(stats.poses), stats.wall_s,
-      client::Percentile(stats.latency_ms, 50), client::Percentile(stats.latency_ms, 99));
+      client::Percentile(stats.latency_ms, 50), client::Percentile(stats.latency_ms, 99),
+      static_cast<unsigned long>(stats.reconnects),
+      static_cast<unsigned long>(stats.send_failures));
   for (const auto& e : stats.errors) std::fprintf(stderr, "replay: %s\n", e.c_str());
   return stats.sessions_failed > 0 || stats.poses == 0 ? 1 : 0;
 }

@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 #include <sstream>
+#include <thread>
 
 #include <torch/torch.h>
 #include <Eigen/Geometry>
@@ -92,14 +93,17 @@ int RunSubscribe(int argc, char** argv) {
   bool json = false;
   int64_t count = 0;
   double seconds = 0;
+  bool reconnect = false;
   po::options_description opts("fisherposer subscribe (--room NAME | --session ID...) [options]");
   opts.add_options()("help,h", "show this help")("room", po::value(&room)->default_value(""),
                                                  "watch everyone in a room")(
       "session", po::value(&sessions)->composing(), "watch this session (repeatable)")(
       "session-token", po::value(&session_tokens)->composing(),
       "hex session_token of a --session (repeatable; not needed with a bearer token allowed "
-      "for the session's room)")("json", po::bool_switch(&json),
-                                 "JSON lines on stdout instead of one summary line per pose")(
+      "for the session's room)")(
+      "reconnect", po::bool_switch(&reconnect),
+      "subscribe again (with backoff) whenever the daemon goes away, until --seconds/--count")(
+      "json", po::bool_switch(&json), "JSON lines on stdout instead of one summary line per pose")(
       "out", po::value(&out_path)->default_value(""), "also record JSON lines to this file")(
       "bvh", po::value(&bvh_prefix)->default_value(""),
       "at the end, write each session's poses as BVH (PREFIX-<session>.bvh; opens in Blender)")(
@@ -128,41 +132,74 @@ int RunSubscribe(int argc, char** argv) {
   std::condition_variable cv;
   std::atomic<int64_t> received{0};
   std::map<std::string, BvhTrack> tracks;
-  auto sub = client.Subscribe(
-      sessions, room,
-      [&](const v1::PoseFrame& f) {
-        std::lock_guard<std::mutex> lock(mu);
-        const std::string line = json || out.is_open() ? ToJson(f) : "";
-        if (out.is_open()) out << line << '\n';
-        if (!bvh_prefix.empty()) tracks[f.session_id()].Add(f);
-        if (json) {
-          std::cout << line << '\n';
-        } else {
-          const auto& p = f.joint_positions();
-          float worst = 0;
-          for (const auto& c : f.confidence()) worst = std::max(worst, c.expected_error_deg());
-          std::printf(
-              "%s frame %6lu  head (%+.2f %+.2f %+.2f)  pelvis (%+.2f %+.2f %+.2f)  worst joint "
-              "err "
-              "%5.1f deg  "
-              "latency %.2f ms\n",
-              f.session_id().c_str(), static_cast<unsigned long>(f.model_frame()), p[15].x(),
-              p[15].y(), p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
-              (f.times().published_ns() - f.times().received_ns()) * 1e-6);
-        }
-        if (++received >= count && count > 0) cv.notify_all();
-      },
-      owned);
+  const client::PoseCallback on_pose = [&](const v1::PoseFrame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    const std::string line = json || out.is_open() ? ToJson(f) : "";
+    if (out.is_open()) out << line << '\n';
+    if (!bvh_prefix.empty()) tracks[f.session_id()].Add(f);
+    if (json) {
+      std::cout << line << '\n';
+    } else {
+      const auto& p = f.joint_positions();
+      float worst = 0;
+      for (const auto& c : f.confidence()) worst = std::max(worst, c.expected_error_deg());
+      std::printf(
+          "%s frame %6lu  head (%+.2f %+.2f %+.2f)  pelvis (%+.2f %+.2f %+.2f)  worst joint "
+          "err "
+          "%5.1f deg  "
+          "latency %.2f ms\n",
+          f.session_id().c_str(), static_cast<unsigned long>(f.model_frame()), p[15].x(), p[15].y(),
+          p[15].z(), p[0].x(), p[0].y(), p[0].z(), worst,
+          (f.times().published_ns() - f.times().received_ns()) * 1e-6);
+    }
+    if (++received >= count && count > 0) cv.notify_all();
+  };
+  // The subscription, and with --reconnect a new one whenever the daemon goes away
+  // (UNAVAILABLE: shut down, killed, or not up yet), with backoff 100 ms doubling to 400 ms.
+  std::mutex sub_mu;
+  std::unique_ptr<client::Subscription> sub;
+  bool stopping = false, loop_done = false;
+  grpc::Status status;
+  uint64_t resubscribes = 0;
+  std::thread loop([&] {
+    auto backoff = std::chrono::milliseconds(100);
+    for (;;) {
+      auto next = client.Subscribe(sessions, room, on_pose, owned);
+      client::Subscription* current = next.get();
+      {
+        std::lock_guard<std::mutex> lock(sub_mu);
+        if (stopping) next->Cancel();
+        sub = std::move(next);
+      }
+      const auto st = current->Wait();
+      std::lock_guard<std::mutex> lock(sub_mu);
+      status = st;
+      if (stopping || !reconnect || st.error_code() != grpc::StatusCode::UNAVAILABLE) break;
+      ++resubscribes;
+      sub_mu.unlock();
+      std::this_thread::sleep_for(backoff);
+      backoff = std::min(backoff * 2, std::chrono::milliseconds(400));
+      sub_mu.lock();
+    }
+    std::lock_guard<std::mutex> lock(mu);
+    loop_done = true;
+    cv.notify_all();
+  });
   {
     std::unique_lock<std::mutex> lock(mu);
-    auto limit = [&] { return count > 0 && received >= count; };
+    auto limit = [&] { return (count > 0 && received >= count) || loop_done; };
     if (seconds > 0)
       cv.wait_for(lock, std::chrono::duration<double>(seconds), limit);
-    else if (count > 0)
+    else
       cv.wait(lock, limit);
   }
-  if (seconds > 0 || count > 0) sub->Cancel();
-  const auto status = sub->Wait();
+  {
+    std::lock_guard<std::mutex> lock(sub_mu);
+    stopping = true;
+    if (sub) sub->Cancel();
+  }
+  loop.join();
+  if (resubscribes > 0) std::cerr << "subscribe: resubscribed " << resubscribes << " times\n";
   std::fflush(stdout);
   for (auto& [id, track] : tracks) {
     const std::string path = bvh_prefix + "-" + id + ".bvh";

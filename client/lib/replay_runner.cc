@@ -7,8 +7,9 @@
 #include <random>
 #include <thread>
 
+#include "client/lib/resilient_session.h"
 #include "client/lib/udp_tracker_sender.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 
 namespace fisherposer::client {
 namespace {
@@ -57,13 +58,6 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
   const auto start = SteadyTime::now();
   auto session_main = [&](int k) {
     const ReplayClip& clip = clips[k % clips.size()];
-    SessionTicket ticket;
-    if (auto s = client.Open(o.room, o.user_height_m, &ticket); !s.ok()) {
-      std::lock_guard<std::mutex> lock(mu);
-      ++stats.sessions_failed;
-      stats.errors.push_back("open: " + s.error_message());
-      return;
-    }
     std::vector<double> latencies;
     std::atomic<uint64_t> poses{0};
     std::mutex lat_mu;
@@ -77,10 +71,25 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
       }
       if (o.on_pose) o.on_pose(k, f);
     };
+    const auto open_failed = [&](const grpc::Status& s) {
+      std::lock_guard<std::mutex> lock(mu);
+      ++stats.sessions_failed;
+      stats.errors.push_back("open: " + s.error_message());
+    };
+    SessionTicket ticket;
+    std::unique_ptr<ResilientSession> resilient;
+    if (o.reconnect && o.transport != "udp") {
+      resilient = std::make_unique<ResilientSession>(client, o.room, o.user_height_m, on_pose);
+      if (auto s = resilient->Open(); !s.ok()) return open_failed(s);
+    } else if (auto s = client.Open(o.room, o.user_height_m, &ticket); !s.ok()) {
+      return open_failed(s);
+    }
     std::unique_ptr<TrackerStream> stream;
     std::unique_ptr<Subscription> subscription;
     std::unique_ptr<UdpTrackerSender> udp;
-    if (o.transport == "udp") {
+    if (resilient) {
+      // frames go through resilient->Send
+    } else if (o.transport == "udp") {
       subscription = client.Subscribe({ticket.id}, "", on_pose, {ticket});
       udp = std::make_unique<UdpTrackerSender>(o.udp_host, static_cast<uint16_t>(ticket.udp_port),
                                                ticket);
@@ -118,9 +127,11 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
           ++lost;  // dropped on the "network"
           continue;
         }
-        const bool ok = udp ? udp->Send(frame) : stream->Send(frame);
+        const bool ok = resilient ? resilient->Send(frame)
+                        : udp     ? udp->Send(frame)
+                                  : stream->Send(frame);
         ok ? ++sent : ++failures;
-        if (!ok && !udp) {
+        if (!ok && stream) {
           done = true;
           break;
         }
@@ -133,7 +144,16 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
       stream->CloseSending();
       status = stream->Finish();
     }
-    client.Close(ticket);
+    if (resilient) {
+      if (resilient->reconnects() > 0) {
+        std::lock_guard<std::mutex> lock(mu);
+        stats.reconnects += resilient->reconnects();
+      }
+      status = resilient->fatal();
+      resilient->Close();
+    } else {
+      client.Close(ticket);
+    }
     if (subscription) {
       subscription->Cancel();
       subscription->Wait();
@@ -145,7 +165,8 @@ ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& cli
     stats.poses += poses;
     stats.latency_ms.insert(stats.latency_ms.end(), latencies.begin(), latencies.end());
     if (!status.ok())
-      stats.errors.push_back("session " + ticket.id + ": " + status.error_message());
+      stats.errors.push_back("session " + (resilient ? resilient->session_id() : ticket.id) + ": " +
+                             status.error_message());
   };
   std::vector<std::thread> threads;
   for (int k = 0; k < o.sessions; ++k) threads.emplace_back(session_main, k);

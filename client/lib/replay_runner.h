@@ -12,7 +12,7 @@
 
 #include "client/lib/replay_source.h"
 #include "client/lib/tracking_client.h"
-#include "server/edge/ingress_recording.h"
+#include "server/edge/recording/ingress_recording.h"
 
 namespace fisherposer::client {
 
@@ -26,6 +26,10 @@ struct ReplayRunOptions {
   std::string room = "replay";
   float user_height_m = 0;  // 0: the daemon estimates it
   double drain_s = 1.0;     // after sending, wait until no pose arrived for this long
+  // gRPC transport: survive a daemon restart (ResilientSession: resume, else a new session,
+  // with backoff; frames sent meanwhile count as send failures). Off: a broken stream ends
+  // the session's replay.
+  bool reconnect = false;
   // Called from stream reader threads (keep it short and thread-safe).
   std::function<void(int session, const v1::PoseFrame&)> on_pose;
 };
@@ -33,6 +37,7 @@ struct ReplayRunOptions {
 struct ReplayStats {
   uint64_t sent = 0, send_failures = 0, poses = 0, sessions_failed = 0;
   uint64_t lost = 0;               // datagrams left out by udp_loss
+  uint64_t reconnects = 0;         // with reconnect: new streams after the daemon went away
   std::vector<double> latency_ms;  // received -> published, per pose (server stage times)
   double wall_s = 0;
   std::vector<std::string> errors;
@@ -41,8 +46,8 @@ struct ReplayStats {
 ReplayStats RunReplay(TrackingClient& client, const std::vector<ReplayClip>& clips,
                       const ReplayRunOptions& options, const std::atomic<bool>* stop = nullptr);
 
-// A recorded session (server/edge/ingress_recording.h) into a new session, frame for frame as
-// recorded (sample times, sequence numbers, flags and any bad samples unchanged; only the
+// A recorded session (server/edge/recording/ingress_recording.h) into a new session, frame for
+// frame as recorded (sample times, sequence numbers, flags and any bad samples unchanged; only the
 // session id is replaced), paced by the recorded receive times or as fast as possible.
 ReplayStats ReplayRecording(TrackingClient& client,
                             const std::vector<server::RecordedFrame>& frames,

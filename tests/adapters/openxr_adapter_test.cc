@@ -12,7 +12,7 @@
 
 #include "adapters/openxr/openxr_tracker_source.h"
 #include "client/lib/tracking_client.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 #include "tests/support/test_daemon.h"
 
 namespace fisherposer::adapters {

@@ -11,3 +11,7 @@ add_test(NAME live_demo
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/live_demo_test.sh $<TARGET_FILE:fisherposer>
                  ${CMAKE_BINARY_DIR}/tests/small-live.fpck)
 set_tests_properties(live_demo PROPERTIES LABELS integration TIMEOUT 300 FIXTURES_REQUIRED small_live_model)
+add_test(NAME kill_restart
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/kill_restart_test.sh $<TARGET_FILE:fisherposer>
+                 ${CMAKE_BINARY_DIR}/tests/small-live.fpck ${PROJECT_SOURCE_DIR}/tests/data)
+set_tests_properties(kill_restart PROPERTIES LABELS integration TIMEOUT 120 FIXTURES_REQUIRED small_live_model)

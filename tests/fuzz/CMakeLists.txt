@@ -46,9 +46,9 @@ add_library(fuzz_under_test STATIC
   ${ROOT}/server/metrics/metrics_registry.cc
   ${ROOT}/server/metrics/drop_reason.cc
   ${ROOT}/server/config/daemon_config.cc
-  ${ROOT}/server/edge/proto_conversion.cc
-  ${ROOT}/server/edge/static_files.cc
-  ${ROOT}/server/edge/url_query.cc
+  ${ROOT}/server/edge/wire/proto_conversion.cc
+  ${ROOT}/server/edge/http/static_files.cc
+  ${ROOT}/server/edge/http/url_query.cc
   ${ROOT}/model/source_motion.cc
   ${ROOT}/model/bvh_loader.cc
   ${ROOT}/model/asf_amc_loader.cc

@@ -9,8 +9,8 @@
 #include <fstream>
 #include <string>
 
-#include "server/edge/static_files.h"
-#include "server/edge/url_query.h"
+#include "server/edge/http/static_files.h"
+#include "server/edge/http/url_query.h"
 
 using namespace fisherposer::server;
 

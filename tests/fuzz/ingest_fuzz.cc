@@ -7,7 +7,7 @@
 #include <cstring>
 
 #include "fisherposer/v1/tracking.pb.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 #include "server/session/live_session.h"
 
 using namespace fisherposer;

@@ -19,7 +19,7 @@
 #include "model/checkpoint.h"
 #include "model/streaming_evaluation.h"
 #include "model/tracker_synthesis.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 #include "server/tracking_core.h"
 #include "tests/support/http_get.h"
 #include "tests/support/test_daemon.h"

@@ -17,8 +17,8 @@
 
 #include "client/lib/tracking_client.h"
 #include "client/lib/udp_tracker_sender.h"
-#include "server/edge/http_endpoint.h"
-#include "server/edge/ingress_recording.h"
+#include "server/edge/http/http_endpoint.h"
+#include "server/edge/recording/ingress_recording.h"
 #include "server/tracking_core.h"
 #include "tests/support/http_get.h"
 #include "tests/support/test_daemon.h"

@@ -7,9 +7,9 @@
 #include <fstream>
 
 #include "model/skeleton.h"
-#include "server/edge/static_files.h"
-#include "server/edge/url_query.h"
-#include "server/edge/viewer_messages.h"
+#include "server/edge/http/static_files.h"
+#include "server/edge/http/url_query.h"
+#include "server/edge/viewer/viewer_messages.h"
 
 namespace fisherposer::server {
 namespace {

@@ -6,7 +6,7 @@
 
 #include "client/lib/replay_source.h"
 #include "model/tracker_synthesis.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 
 namespace fisherposer::testing {
 

@@ -1,4 +1,4 @@
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 
 namespace fisherposer::server {
 namespace {

@@ -11,7 +11,7 @@
 #include <string>
 #include <thread>
 
-#include "server/edge/ingress_recording.h"
+#include "server/edge/recording/ingress_recording.h"
 #include "server/tracking_core.h"
 
 namespace fisherposer::server {

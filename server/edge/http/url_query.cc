@@ -1,4 +1,4 @@
-#include "server/edge/url_query.h"
+#include "server/edge/http/url_query.h"
 
 #include "server/net/hex.h"
 

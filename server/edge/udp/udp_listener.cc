@@ -1,8 +1,8 @@
-#include "server/edge/udp_listener.h"
+#include "server/edge/udp/udp_listener.h"
 
 #include <spdlog/spdlog.h>
 
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 #include "server/net/udp_datagram.h"
 
 namespace fisherposer::server {

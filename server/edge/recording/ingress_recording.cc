@@ -1,4 +1,4 @@
-#include "server/edge/ingress_recording.h"
+#include "server/edge/recording/ingress_recording.h"
 
 #include <spdlog/spdlog.h>
 

@@ -1,4 +1,4 @@
-#include "server/edge/http_endpoint.h"
+#include "server/edge/http/http_endpoint.h"
 
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -10,7 +10,7 @@
 #include <mutex>
 
 #include "server/auth/token_policy.h"
-#include "server/edge/url_query.h"
+#include "server/edge/http/url_query.h"
 
 namespace fisherposer::server {
 namespace asio = boost::asio;

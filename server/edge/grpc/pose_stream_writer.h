@@ -12,7 +12,7 @@
 #include <optional>
 
 #include "fisherposer/v1/tracking.pb.h"
-#include "server/edge/proto_conversion.h"
+#include "server/edge/wire/proto_conversion.h"
 #include "server/metrics/metrics_registry.h"
 #include "server/publish/pose_hub.h"
 

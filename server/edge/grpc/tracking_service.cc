@@ -1,11 +1,11 @@
-#include "server/edge/tracking_service.h"
+#include "server/edge/grpc/tracking_service.h"
 
 #include <spdlog/spdlog.h>
 
 #include <cstring>
 #include <vector>
 
-#include "server/edge/status_text.h"
+#include "server/edge/grpc/status_text.h"
 #include "server/net/secure_random.h"
 
 namespace fisherposer::server {

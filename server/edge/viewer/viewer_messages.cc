@@ -1,4 +1,4 @@
-#include "server/edge/viewer_messages.h"
+#include "server/edge/viewer/viewer_messages.h"
 
 #include <chrono>
 #include <cmath>

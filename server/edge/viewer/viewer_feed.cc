@@ -1,4 +1,4 @@
-#include "server/edge/viewer_feed.h"
+#include "server/edge/viewer/viewer_feed.h"
 
 #include <boost/beast/core.hpp>
 #include <boost/beast/websocket.hpp>
@@ -8,7 +8,7 @@
 #include <deque>
 #include <thread>
 
-#include "server/edge/viewer_messages.h"
+#include "server/edge/viewer/viewer_messages.h"
 
 namespace fisherposer::server {
 namespace asio = boost::asio;

@@ -16,17 +16,17 @@
 #include <string>
 
 #include "fisherposer/v1/tracking.grpc.pb.h"
-#include "server/edge/bearer_auth.h"
-#include "server/edge/ingress_recording.h"
-#include "server/edge/pose_stream_writer.h"
+#include "server/edge/grpc/bearer_auth.h"
+#include "server/edge/grpc/pose_stream_writer.h"
+#include "server/edge/recording/ingress_recording.h"
 #include "server/tracking_core.h"
 
 namespace fisherposer::server {
 
 struct ServiceLimits {
-  size_t max_streams = 1024;               // Stream + Subscribe calls open at once, in total
+  size_t max_streams = 1024;                // Stream + Subscribe calls open at once, in total
   size_t max_streams_per_connection = 256;  // ... per client connection (gRPC peer)
-  size_t max_filter_ids = 64;              // session ids in one SubscribeRequest
+  size_t max_filter_ids = 64;               // session ids in one SubscribeRequest
 };
 
 struct ServiceInfo {

@@ -1,4 +1,4 @@
-#include "server/edge/static_files.h"
+#include "server/edge/http/static_files.h"
 
 #include <filesystem>
 #include <fstream>

@@ -24,8 +24,8 @@
 #include <thread>
 #include <vector>
 
-#include "server/edge/static_files.h"
-#include "server/edge/viewer_feed.h"
+#include "server/edge/http/static_files.h"
+#include "server/edge/viewer/viewer_feed.h"
 
 namespace fisherposer::server {
 
