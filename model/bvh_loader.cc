@@ -94,13 +94,20 @@ SourceMotion ParseBvh(const std::string& text, const std::string& path) {
       for (int k = 0; k < static_cast<int>(n); ++k) {
         const auto c = tk.Expect("channel name");
         Channel ch;
-        if (c == "Xposition") ch = Channel::kXpos;
-        else if (c == "Yposition") ch = Channel::kYpos;
-        else if (c == "Zposition") ch = Channel::kZpos;
-        else if (c == "Xrotation") ch = Channel::kXrot;
-        else if (c == "Yrotation") ch = Channel::kYrot;
-        else if (c == "Zrotation") ch = Channel::kZrot;
-        else tk.Fail("unknown channel '" + c + "'");
+        if (c == "Xposition")
+          ch = Channel::kXpos;
+        else if (c == "Yposition")
+          ch = Channel::kYpos;
+        else if (c == "Zposition")
+          ch = Channel::kZpos;
+        else if (c == "Xrotation")
+          ch = Channel::kXrot;
+        else if (c == "Yrotation")
+          ch = Channel::kYrot;
+        else if (c == "Zrotation")
+          ch = Channel::kZrot;
+        else
+          tk.Fail("unknown channel '" + c + "'");
         channels[stack.back()].push_back(ch);
       }
     } else if (tok == "JOINT") {
@@ -130,6 +137,17 @@ SourceMotion ParseBvh(const std::string& text, const std::string& path) {
   if (std::abs(m.fps - std::round(m.fps)) < 1e-3 * m.fps) m.fps = std::round(m.fps);
 
   const size_t J = m.joints.size();
+  // The header's frame count is checked against what the text can hold (each channel value
+  // takes at least 2 bytes) before anything is allocated: "Frames: 1e15" in a damaged or
+  // hostile file is an error, not an allocation of petabytes (found by fuzzing).
+  size_t values_per_frame = 0;
+  for (const auto& c : channels) values_per_frame += c.size();
+  const double most_frames =
+      values_per_frame == 0 ? 1e6
+                            : (text.size() / 2.0 + 1.0) / static_cast<double>(values_per_frame);
+  if (frames > most_frames)
+    tk.Fail("Frames: " + std::to_string(static_cast<long double>(frames)) +
+            " is more than the file holds");
   m.local_rotations.resize(static_cast<size_t>(frames));
   m.local_translations.resize(static_cast<size_t>(frames));
   for (size_t f = 0; f < static_cast<size_t>(frames); ++f) {
@@ -143,10 +161,17 @@ SourceMotion ParseBvh(const std::string& text, const std::string& path) {
       for (const Channel ch : channels[j]) {
         const double v = tk.Number("a channel value");
         switch (ch) {
-          case Channel::kXpos: t[0] = v; break;
-          case Channel::kYpos: t[1] = v; break;
-          case Channel::kZpos: t[2] = v; break;
-          default: R = R * AxisRotation(ch, v);  // channels apply in the listed order
+          case Channel::kXpos:
+            t[0] = v;
+            break;
+          case Channel::kYpos:
+            t[1] = v;
+            break;
+          case Channel::kZpos:
+            t[2] = v;
+            break;
+          default:
+            R = R * AxisRotation(ch, v);  // channels apply in the listed order
         }
       }
       rots[j] = R;

@@ -61,6 +61,13 @@ TEST(BvhLoader, MalformedFilesNameTheLine) {
   expect_error(good + "4\n", "more values than");
   expect_error("HIERARCHY\nROOT a\n{\n}\nMOTION\nFrames: 1\nFrame Time: 0\n",
                "Frame Time must be positive");
+  // A frame count the file cannot hold is refused before anything is allocated (the fuzzer's
+  // input asked for 10^15 frames and ran the process out of memory).
+  std::string huge = good;
+  huge.replace(huge.find("Frames: 1"), 9, "Frames: 1000000000000000");
+  expect_error(huge, "more than the file holds");
+  huge.replace(huge.find("Frames: 1000000000000000"), 24, "Frames: 1e300");
+  expect_error(huge, "more than the file holds");
   EXPECT_THROW(LoadBvh("/nonexistent.bvh"), MotionFileError);
 }
 
