@@ -87,7 +87,7 @@ void Daemon::Start() {
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
                              static_cast<int>(config_.grpc_keepalive_timeout_s * 1000));
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
-  // Clients may ping idle connections every 10 s (the client library's keepalive).
+  // A client's own keepalive pings are accepted down to one per 10 s on an idle connection.
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();

@@ -112,16 +112,15 @@ IngestVerdict TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample sam
     return v;
   }
   LiveSession::IngestResult r;
-  uint64_t skipped = 0, timelines_before = 0, timelines_after = 0;
+  uint64_t skipped = 0, new_timelines = 0;
   h->WithState([&](std::unique_ptr<LiveSession>& state) {
-    timelines_before = state->new_timelines();
     r = state->Ingest(std::move(sample), received_ns);
     skipped = state->TakeSkipped();
-    timelines_after = state->new_timelines();
+    new_timelines = state->TakeNewTimelines();
   });
   drops_.Count(DropReason::kOverload, skipped);
   drops_.Count(DropReason::kStalled, r.frames_lost);
-  new_timelines_.Inc(timelines_after - timelines_before);
+  new_timelines_.Inc(new_timelines);
   v.accepted = r.accepted;
   if (r.drop_reason) {
     drops_.Count(*r.drop_reason);

@@ -172,14 +172,14 @@ int RunSubscribe(int argc, char** argv) {
         sub = std::move(next);
       }
       const auto st = current->Wait();
-      std::lock_guard<std::mutex> lock(sub_mu);
-      status = st;
-      if (stopping || !reconnect || st.error_code() != grpc::StatusCode::UNAVAILABLE) break;
+      {
+        std::lock_guard<std::mutex> lock(sub_mu);
+        status = st;
+        if (stopping || !reconnect || st.error_code() != grpc::StatusCode::UNAVAILABLE) break;
+      }
       ++resubscribes;
-      sub_mu.unlock();
       std::this_thread::sleep_for(backoff);
       backoff = std::min(backoff * 2, std::chrono::milliseconds(400));
-      sub_mu.lock();
     }
     std::lock_guard<std::mutex> lock(mu);
     loop_done = true;

@@ -75,8 +75,8 @@ class LiveSession {
   AntiReplayWindow::Verdict CheckReplay(uint64_t sequence) {
     return anti_replay_.CheckAndUpdate(sequence);
   }
-  // Times the session's timeline started afresh after a clock restart.
-  uint64_t new_timelines() const { return new_timelines_; }
+  // Times the session's timeline started afresh after a clock restart, since the last call.
+  uint64_t TakeNewTimelines() { return std::exchange(new_timelines_, 0); }
   bool in_flight() const { return in_flight_; }
   // Frames skipped under overload since the last call.
   uint64_t TakeSkipped() { return std::exchange(skipped_, 0); }

@@ -12,10 +12,7 @@ constexpr double kTwoTo64 = 18446744073709551616.0;
 
 ModelClock::ModelClock(double fps, uint64_t max_catch_up_frames)
     : fps_(fps > 0 && std::isfinite(fps) ? fps : 60.0),
-      period_ns_(static_cast<uint64_t>(std::llround(1e9 / fps_))),
-      max_catch_up_(max_catch_up_frames > 0 ? max_catch_up_frames : 1) {
-  if (period_ns_ == 0) period_ns_ = 1;
-}
+      max_catch_up_(max_catch_up_frames > 0 ? max_catch_up_frames : 1) {}
 
 uint64_t ModelClock::FrameOffset(uint64_t k) const {
   // k/fps s in ns, rounded per frame (no drift); saturates instead of wrapping.
@@ -35,14 +32,15 @@ std::vector<ModelFrameInput> ModelClock::DueFrames(const TrackerHistory& history
   const uint64_t newest = history.newest_ns();
   if (newest < t0_ns_) return out;
   // Everything in offsets from t0, which cannot wrap: a frame is due when its offset is at
-  // most the newest sample's. The integer estimate is off by rounding only, so the two
-  // corrections below take a step or two; they are bounded so that no input can spin them.
+  // most the newest sample's. The estimate uses FrameOffset's own formula (not a rounded
+  // period, whose error grows with k), so it is off by double rounding only and the bounded
+  // corrections below take a step at most; no input can spin them.
   const uint64_t newest_offset = newest - t0_ns_;
-  uint64_t last_due = newest_offset / period_ns_;
+  const double estimate = std::floor(static_cast<double>(newest_offset) * fps_ / 1e9);
+  uint64_t last_due = estimate < kTwoTo64 ? static_cast<uint64_t>(estimate) : kMaxU64;
   for (int i = 0; i < 4 && last_due < kMaxU64 && FrameOffset(last_due + 1) <= newest_offset; ++i)
     ++last_due;
   for (int i = 0; i < 4 && last_due > 0 && FrameOffset(last_due) > newest_offset; ++i) --last_due;
-  if (FrameOffset(last_due) > newest_offset) return out;  // defensive: frame 0 is always due
   if (next_frame_ > last_due) return out;
   if (last_due - next_frame_ >= max_catch_up_) {  // leap: resume near the newest sample
     const uint64_t resume = last_due - max_catch_up_ + 1;

@@ -34,7 +34,6 @@ class ModelClock {
  private:
   uint64_t FrameOffset(uint64_t k) const;  // k/fps in ns from t0, saturating at 2^64-1
   double fps_;
-  uint64_t period_ns_;
   uint64_t max_catch_up_;
   bool started_ = false;
   uint64_t t0_ns_ = 0, next_frame_ = 0, skipped_ = 0;

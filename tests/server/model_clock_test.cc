@@ -94,6 +94,24 @@ TEST(ModelClockProperty, RegularInputStillGivesEveryFrameExactly) {
   }
 }
 
+TEST(ModelClockProperty, FramesStayDueFarFromTheFirstSample) {
+  // 2^62 ns (146 years) after t0, frame k is ~2.8e11: an estimate from the rounded period
+  // (16666667 ns at 60 Hz) lags by ~5500 frames there, so the newest frames never came due.
+  TrackerHistory h(64);
+  ModelClock clock(60.0, 30);
+  h.Add(At(0));
+  EXPECT_EQ(clock.DueFrames(h).size(), 1u);
+  size_t produced = 0;
+  for (int k = 0; k < 60; ++k) {
+    h.Add(At((1ull << 62) + static_cast<uint64_t>(k) * 16'666'667ull));
+    for (const auto& f : clock.DueFrames(h)) {
+      EXPECT_LE(h.newest_ns() - f.sample_time_ns, 16'666'667u);
+      ++produced;
+    }
+  }
+  EXPECT_GE(produced, 50u);
+}
+
 TEST(LiveSessionTimes, ATimestampNearTwoToThe64IsBadInputAndTheSessionGoesOn) {
   LiveSessionOptions o;
   o.rate_limit_hz = 0;
@@ -123,27 +141,23 @@ TEST(LiveSessionTimes, AClockThatStepsBackwardsStartsANewTimeline) {
   uint64_t seq = 1;
   for (int k = 0; k < 10; ++k)
     EXPECT_FALSE(s.Ingest(sample(seq++, 100'000'000'000ull + k * 16'666'667ull), 0).drop_reason);
+  // Samples from base_ns on at 60 Hz, sequence numbers from first_seq: how many were refused
+  // with `reason`, and how many accepted.
+  const auto feed = [&](uint64_t first_seq, uint64_t base_ns, DropReason reason) {
+    std::pair<int, int> refused_accepted{0, 0};
+    for (int k = 0; k < 60; ++k) {
+      const auto r = s.Ingest(sample(first_seq + k, base_ns + k * 16'666'667ull), 0);
+      refused_accepted.first += r.drop_reason == reason;
+      refused_accepted.second += !r.drop_reason;
+    }
+    return refused_accepted;
+  };
   // The headset's clock restarts near zero: refused at first, then a new timeline, on which
   // samples are accepted again (before the fix: time_backwards forever).
-  int refused = 0, accepted = 0;
-  for (int k = 0; k < 60; ++k) {
-    const auto r = s.Ingest(sample(seq++, 1'000'000'000ull + k * 16'666'667ull), 0);
-    refused += r.drop_reason == DropReason::kTimeBackwards;
-    accepted += !r.drop_reason;
-  }
-  EXPECT_EQ(refused, 30);
-  EXPECT_EQ(accepted, 30);
-  EXPECT_EQ(s.new_timelines(), 1u);
+  EXPECT_EQ(feed(seq, 1'000'000'000ull, DropReason::kTimeBackwards), std::make_pair(30, 30));
+  EXPECT_EQ(s.TakeNewTimelines(), 1u);
   // Sequence numbers that restart (an app restarted on a resumed session) recover the same way.
-  seq = 1;
-  refused = accepted = 0;
-  for (int k = 0; k < 60; ++k) {
-    const auto r = s.Ingest(sample(seq++, 2'000'000'000ull + k * 16'666'667ull), 0);
-    refused += r.drop_reason == DropReason::kDuplicateSequence;
-    accepted += !r.drop_reason;
-  }
-  EXPECT_EQ(refused, 30);
-  EXPECT_EQ(accepted, 30);
+  EXPECT_EQ(feed(1, 2'000'000'000ull, DropReason::kDuplicateSequence), std::make_pair(30, 30));
 }
 
 }  // namespace

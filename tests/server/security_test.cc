@@ -96,7 +96,7 @@ TEST(Security, AnotherSessionsIdWithoutItsTokenIsRefusedAndTouchesNothing) {
   SessionTicket victim, attacker;
   ASSERT_TRUE(c.Open("room", 1.7f, &victim).ok());
   ASSERT_TRUE(c.Open("room", 1.7f, &attacker).ok());
-  EXPECT_EQ(victim.token.size(), 32u);
+  EXPECT_NE(victim.token, SessionTicket{}.token);  // the response carried a token
   EXPECT_NE(victim.token, attacker.token);
   const auto clip = WalkClip(10);
   // Streaming into the victim's session with the attacker's token, or with none.

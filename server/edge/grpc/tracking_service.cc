@@ -186,9 +186,7 @@ grpc::Status TrackingService::Admit(const grpc::CallbackServerContext& ctx,
 
 grpc::Status TrackingService::AdmitStream(const std::string& peer) {
   std::lock_guard<std::mutex> lock(mu_);
-  size_t total = 0;
-  for (const auto& [p, n] : per_peer_) total += n;
-  if (total >= limits_.max_streams) {
+  if (reserved_streams_ >= limits_.max_streams) {
     if (refused_streams_) refused_streams_->Inc();
     return {grpc::StatusCode::RESOURCE_EXHAUSTED, "too many streams (subscribers.max)"};
   }
@@ -198,6 +196,7 @@ grpc::Status TrackingService::AdmitStream(const std::string& peer) {
             "too many streams on this connection (subscribers.max_per_connection)"};
   }
   ++per_peer_[peer];  // the reactor built next registers under this reservation
+  ++reserved_streams_;
   return grpc::Status::OK;
 }
 
@@ -360,6 +359,7 @@ void TrackingService::RemoveStream(FinishableStream* s) {
   if (it == streams_.end()) return;
   const auto p = per_peer_.find(it->second);
   if (p != per_peer_.end() && --p->second == 0) per_peer_.erase(p);
+  --reserved_streams_;
   streams_.erase(it);
 }
 

@@ -90,7 +90,8 @@ class TrackingService final : public v1::Tracking::CallbackService {
   mutable std::mutex mu_;
   ServiceInfo info_;
   std::map<FinishableStream*, std::string> streams_;  // -> peer
-  std::map<std::string, size_t> per_peer_;
+  std::map<std::string, size_t> per_peer_;            // reserved by AdmitStream, per peer
+  size_t reserved_streams_ = 0;                       // the sum of per_peer_
 };
 
 }  // namespace fisherposer::server

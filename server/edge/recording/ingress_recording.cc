@@ -74,8 +74,7 @@ bool IngressRecorder::Record(const std::string& session_id, const v1::TrackerFra
   PutLe<uint64_t>(*file, received_ns);
   PutLe<uint32_t>(*file, static_cast<uint32_t>(bytes.size()));
   file->write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  file->flush();  // a full disk shows here, not at shutdown
-  if (!*file) {
+  if (!*file) {  // a failed write (ENOSPC) sets the stream's badbit when its buffer flushes
     if (spdlog::get("daemon"))
       spdlog::get("daemon")->error("recording {}: write failed ({}); that recording stops",
                                    session_id, std::strerror(errno));
