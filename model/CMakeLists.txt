@@ -22,6 +22,9 @@ add_library(fisherposer_model
   joint_map.cc
   smpl_motion.cc
   retarget.cc
+  device_convention.cc
+  data_split.cc
+  motion_augmentation.cc
   bvh_writer.cc
   motion_loader.cc
   losses.cc

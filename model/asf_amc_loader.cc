@@ -149,7 +149,10 @@ SourceMotion LoadAsfAmc(const std::string& asf_path, const std::string& amc_path
       const Eigen::Vector3d offset = parent_bone < 0 ? Eigen::Vector3d::Zero()
                                                      : Eigen::Vector3d(bones[parent_bone].direction * bones[parent_bone].length);
       index[b.name] = static_cast<int>(m.joints.size());
-      m.joints.push_back({b.name, parent, offset});
+      SourceJoint joint{b.name, parent, offset};
+      joint.end_offset = b.direction * b.length;  // the bone's end (its children start there)
+      joint.has_end = b.length > 0;
+      m.joints.push_back(joint);
       bone_of_joint.push_back(static_cast<int>(i));
       ++added;
     }

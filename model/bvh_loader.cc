@@ -86,7 +86,13 @@ SourceMotion ParseBvh(const std::string& text, const std::string& path) {
     if (tok == "OFFSET") {
       Eigen::Vector3d o;
       for (int k = 0; k < 3; ++k) o[k] = tk.Number("OFFSET");
-      if (stack.back() >= 0) m.joints[stack.back()].offset = o;
+      if (stack.back() >= 0) {
+        m.joints[stack.back()].offset = o;
+      } else if (stack.size() >= 2 && stack[stack.size() - 2] >= 0) {  // End Site of its joint
+        auto& owner = m.joints[stack[stack.size() - 2]];
+        owner.end_offset = o;
+        owner.has_end = true;
+      }
     } else if (tok == "CHANNELS") {
       if (stack.back() < 0) tk.Fail("CHANNELS inside an End Site");
       const double n = tk.Number("channel count");

@@ -57,7 +57,7 @@ void SaveCheckpoint(const std::string& path, FisherPoserNetwork& network) {
   if (std::rename(tmp.c_str(), path.c_str()) != 0) Fail(path, "cannot rename '" + tmp + "'");
 }
 
-LoadedModel LoadCheckpoint(const std::string& path) {
+LoadedModel LoadCheckpoint(const std::string& path, bool weights_only_of_old_convention) {
   std::ifstream in(path, std::ios::binary);
   if (!in) Fail(path, "cannot open (missing or unreadable)");
   std::string magic, key1, key2, key3, crc_hex;
@@ -70,6 +70,9 @@ LoadedModel LoadCheckpoint(const std::string& path) {
                    std::to_string(kCheckpointFormatVersion) + "); upgrade fisherposer");
   }
   if (version < 1) Fail(path, "invalid format version " + std::to_string(version));
+  if (version == 1 && !weights_only_of_old_convention)
+    Fail(path, "format version 1: a model of the old tracker convention (head and wrist joint frames, "
+               "before the device convention of version 2); retrain it with this fisherposer");
   if (!(in >> key1 >> config_bytes) || key1 != "config-bytes" ||
       !(in >> key2 >> payload_bytes >> key3 >> crc_hex) || key2 != "payload-bytes" ||
       key3 != "crc32") {

@@ -16,7 +16,10 @@
 
 namespace fisherposer {
 
-inline constexpr int kCheckpointFormatVersion = 1;
+// 2: inputs are device poses (HMD view pose, grip poses; model/device_convention.h) of
+//    anatomically calibrated bodies (model/retarget.h). Version 1 models were trained on
+//    head/wrist joint frames and would be fed the wrong signals, so they are refused.
+inline constexpr int kCheckpointFormatVersion = 2;
 
 class CheckpointError : public std::runtime_error {
  public:
@@ -32,7 +35,9 @@ struct LoadedModel {
 };
 // Throws CheckpointError with the path and what is wrong (missing, not a checkpoint, newer
 // format, truncated, corrupted, config invalid, weights not matching the config).
-LoadedModel LoadCheckpoint(const std::string& path);
+// weights_only_of_old_convention: accept a version 1 file too (to initialise a training from
+// its weights, never to run it).
+LoadedModel LoadCheckpoint(const std::string& path, bool weights_only_of_old_convention = false);
 
 // Lower-level pieces for other file kinds (e.g. training state) that embed a model.
 std::string SerializeModule(torch::nn::Module& module);

@@ -1,5 +1,7 @@
 #include "model/losses.h"
 
+#include "model/device_convention.h"
+
 #include <torch/torch.h>
 
 #include "model/kinematics.h"
@@ -23,10 +25,14 @@ torch::Tensor FootContactLabels(const torch::Tensor& positions, double floor_hei
 }
 
 torch::Tensor AlignedWorldPositions(const torch::Tensor& model_rotations, const torch::Tensor& yaw,
-                                    const torch::Tensor& head_position) {
+                                    const torch::Tensor& hmd_position) {
   const auto world = ModelToWorldRotations(model_rotations, yaw);
-  const auto pose = ForwardKinematics(world, torch::zeros_like(head_position), RestOffsets(model_rotations.options()));
-  return AlignToHead(pose.positions, head_position);
+  const auto pose = ForwardKinematics(world, torch::zeros_like(hmd_position), RestOffsets(model_rotations.options()));
+  const auto& o = DeviceOffsetInJoint(0);
+  const auto offset = torch::tensor({o.x(), o.y(), o.z()}, torch::kFloat64).to(model_rotations.options());
+  const auto eyes = pose.positions.select(-2, kHead) +
+                    torch::matmul(pose.global_rotations.select(-3, kHead), offset.unsqueeze(-1)).squeeze(-1);
+  return pose.positions + (hmd_position - eyes).unsqueeze(-2);
 }
 
 torch::Tensor VelocityLoss(const torch::Tensor& pred, const torch::Tensor& gt, int stride) {
@@ -51,8 +57,7 @@ LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& tg, ModelVaria
   }
   r.terms["mode"] = GeodesicDistance(out.rotation, R).mean();
 
-  const auto head = tg.positions.select(-2, kHead);
-  const auto pred = AlignedWorldPositions(out.rotation, tg.yaw, head);
+  const auto pred = AlignedWorldPositions(out.rotation, tg.yaw, tg.hmd_position);
   const auto hands = torch::tensor({kLeftWrist, kRightWrist}, torch::kLong).to(pred.device());
   r.terms["hand"] = (pred.index_select(-2, hands) - tg.positions.index_select(-2, hands)).abs().sum(-1).mean();
   for (int l : {1, 3, 5}) r.terms["vel" + std::to_string(l)] = VelocityLoss(pred, tg.positions, l);

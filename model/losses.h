@@ -2,8 +2,8 @@
 //   L = 1.0 L_MF + 2.0 L_mode + 1.0 L_hand + 5.0 sum_{l in 1,3,5} L_v(l) + 2.0 L_fc
 // L_MF is the variant's rotation likelihood: Matrix-Fisher NLL, or the axis-angle Gaussian
 // NLL for ar-gaussian, or absent for the deterministic ar variant.
-// Position terms use world-frame joint positions after head alignment (the skeleton is moved
-// so its head joint lands on the measured head), in metres.
+// Position terms use world-frame joint positions after HMD alignment (the skeleton is moved
+// so its own view pose, head joint + eye offset, lands on the measured HMD), in metres.
 #pragma once
 
 #include <map>
@@ -24,6 +24,7 @@ struct LossTargets {
   torch::Tensor yaw;              // [B,T] canonical headings
   torch::Tensor positions;        // [B,T,22,3] ground-truth world joint positions
   torch::Tensor contact;          // [B,T,4] foot contact labels for joints 7, 8, 10, 11
+  torch::Tensor hmd_position;     // [B,T,3] the clean HMD position the skeleton hangs from
 };
 
 struct LossTerms {
@@ -37,9 +38,10 @@ struct LossTerms {
 torch::Tensor FootContactLabels(const torch::Tensor& positions, double floor_height, double fps);
 inline constexpr int kFootJoints[4] = {7, 8, 10, 11};
 
-// World positions after head alignment from model-frame rotations [B,T,22,3,3].
+// World positions after HMD alignment from model-frame rotations [B,T,22,3,3] and the HMD
+// position [B,T,3] (the live daemon aligns the same way).
 torch::Tensor AlignedWorldPositions(const torch::Tensor& model_rotations, const torch::Tensor& yaw,
-                                    const torch::Tensor& head_position);
+                                    const torch::Tensor& hmd_position);
 
 LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& targets, ModelVariant variant,
                         const LossWeights& weights = {});

@@ -16,6 +16,20 @@ std::string Extension(const std::string& path) {
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   return ext;
 }
+SourceMotion LoadSource(const std::string& path, const std::string& ext, const MotionLoadOptions& options) {
+  SourceMotion source;
+  if (ext == ".bvh") {
+    source = LoadBvh(path);
+  } else if (ext == ".amc") {
+    source = LoadAsfAmc(FindAsfFor(path), path);
+  } else {
+    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh, .amc or .npz)");
+  }
+  if (options.fps_override > 0) source.fps = options.fps_override;
+  if (source.num_frames() < 2) throw MotionFileError(path + ": fewer than 2 frames");
+  return source;
+}
+
 }  // namespace
 
 LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& options) {
@@ -29,21 +43,28 @@ LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& op
     out.motion = ResampleMotion(m, options.target_fps);
     return out;
   }
-  SourceMotion source;
-  if (ext == ".bvh") {
-    source = LoadBvh(path);
-  } else if (ext == ".amc") {
-    source = LoadAsfAmc(FindAsfFor(path), path);
-  } else {
-    throw MotionFileError(path + ": unsupported motion file type '" + ext + "' (expected .bvh, .amc or .npz)");
-  }
-  if (options.fps_override > 0) source.fps = options.fps_override;
-  if (source.num_frames() < 2) throw MotionFileError(path + ": fewer than 2 frames");
+  const SourceMotion source = LoadSource(path, ext, options);
   const JointMap& map = options.joint_map ? *options.joint_map : DetectJointMap(source);
+  const RigCalibration* pooled = nullptr;
+  if (options.calibrations) {
+    const auto it = options.calibrations->find(map.name);
+    if (it != options.calibrations->end()) pooled = &it->second;
+  }
   LoadedMotion out;
-  const auto native = Retarget(source, map, &out.report);
+  const auto native = Retarget(source, map, &out.report, pooled);
   out.motion = ResampleMotion(native, options.target_fps);
   return out;
+}
+
+bool MeasureMotionFile(const std::string& path, const MotionLoadOptions& options, std::string* map_name,
+                       RigCalibration* calibration) {
+  const auto ext = Extension(path);
+  if (ext == ".npz") return false;
+  const SourceMotion source = LoadSource(path, ext, options);
+  const JointMap& map = options.joint_map ? *options.joint_map : DetectJointMap(source);
+  *map_name = map.name;
+  *calibration = MeasureRigCalibration(source, map);
+  return true;
 }
 
 std::vector<std::string> FindMotionFiles(const std::string& path) {

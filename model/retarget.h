@@ -1,16 +1,34 @@
-// Retargeting a source motion onto SMPL-22 through a joint map.
+// Retargeting a source motion onto SMPL-22 through a joint map, in SMPL's anatomical
+// convention: every local rotation is identity in SMPL's T-pose (palms down, looking ahead).
 //
-// Rest-orientation calibration: the source is posed into the SMPL T-pose once ("source
-// T-pose"), top-down: a joint with two or more mapped descendants (pelvis, spine3) gets the
-// rotation that best aligns all those bone directions (Kabsch), a joint with one gets the
-// smallest extra rotation from its mapped parent's that aligns its bone, a leaf inherits its
-// parent's. With Q_j that T-pose rotation (in SMPL's world, after the up-axis change W), the
-// SMPL global rotation at each frame is G_j = W G_src(j) W^T Q_j^T, so every mapped bone
-// points exactly where the source bone points, whatever the source's zero pose looks like
-// (Bandai's is not a T-pose). Unmapped SMPL joints keep a zero local rotation. The root
-// translation is scaled by the ratio of total mapped bone lengths, then shifted vertically so
-// the lowest foot joint keeps the source's average height above its floor.
+// Each SMPL joint j gets a constant calibration C_j (source joint frame -> SMPL joint frame):
+// G_j = W A_src(j) W^T C_j, with W the up-axis change and A_src the source joint's global
+// rotation. C_j is found in two steps (docs/training.md, "Body convention"):
+//  1. Bone directions (rest pose): every mapped bone points where the source bone points. A
+//     branching joint (pelvis, spine3) is fixed by its continuing bone and the line through
+//     its left/right children; a joint with one bone takes the smallest rotation from its
+//     parent's frame; end joints (head, wrists, feet) use the source's own tip (child joints,
+//     End Site or ASF bone end) where the file has one.
+//  2. What bone directions leave free, read from the motion (reference §7):
+//     - twist about each limb bone from the hinge its bones bend about (thigh and shin from
+//       the knee, upper arm and forearm from the elbow, the ankle from the foot's flexion), so
+//       that knees bend about SMPL's lateral axis and elbows about its vertical one;
+//     - the head frame so that on average the face looks level, the way the pelvis faces;
+//     - the hand frame so that on average the hand is in line with the forearm (no mean wrist
+//       flexion or twist): palms then face the thighs when the arms hang;
+//     - the collars' twist about their bone so that on average they are not twisted against
+//       the chest (rigs such as Bandai's carry a constant roll between collar and upper arm).
+// The statistics add up over clips, so a whole collection of one rig is calibrated at once
+// (`RigCalibration`, pooled by joint map); one clip alone calibrates itself.
+//
+// Root translation is scaled by leg length (hip-knee-ankle), and the floor is found from the
+// frames where a foot is in contact (slow and low): the foot joints then sit at their T-pose
+// height above y = 0 while in contact.
 #pragma once
+
+#include <array>
+
+#include <Eigen/Geometry>
 
 #include "model/joint_map.h"
 #include "model/smpl_motion.h"
@@ -20,18 +38,43 @@ namespace fisherposer {
 
 struct RetargetReport {
   std::string skeleton;         // joint map used
-  double scale = 1.0;           // source units -> metres on the canonical skeleton
+  double scale = 1.0;           // source units -> metres on the canonical skeleton (leg length)
   double mean_bone_angle_deg = 0.0;  // fidelity: mean angle between corresponding bones
   double max_bone_angle_deg = 0.0;   // worst frame's mean
   // Same over the bones of unbranched joints (limbs, spine, neck): the branch bones at the
   // pelvis and spine3 also carry the skeletons' different rest geometry (e.g. SMPL's hips sit
   // 53 degrees below the pelvis, Bandai's 18), which no rotation can remove.
   double mean_limb_angle_deg = 0.0;
+  // Ground truth quality: mean horizontal speed of a foot joint while in contact with the
+  // floor (cm/s; 0 for a perfect stance), and the frames that had a foot in contact.
+  double foot_slide_cm_s = 0.0;
+  int contact_frames = 0;
   int frames = 0;
 };
 
-// At the source's frame rate; resample with ResampleMotion. Throws std::invalid_argument
-// when the map does not fit the skeleton (missing joints, wrong hierarchy).
-SmplMotion Retarget(const SourceMotion& source, const JointMap& map, RetargetReport* report);
+// Motion statistics of one rig (additive over clips of the same joint map), in the source
+// joints' own frames.
+struct RigCalibration {
+  // (Eigen's own constructors leave values uninitialised: every member is zeroed here.)
+  std::array<Eigen::Vector3d, 22> hinge;  // sum of hinge axes (sin-weighted) per SMPL joint
+  Eigen::Matrix3d head = Eigen::Matrix3d::Zero();           // sum of A_head^T * heading frame
+  std::array<Eigen::Matrix3d, 2> hand = {Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero()};  // A_wrist^T A_elbow
+  std::array<Eigen::Matrix3d, 2> collar = {Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero()};  // A_spine3^T A_collar
+  int64_t frames = 0;
+  RigCalibration() { hinge.fill(Eigen::Vector3d::Zero()); }
+  RigCalibration& operator+=(const RigCalibration& other);
+};
+
+// The statistics of one clip. Throws std::invalid_argument when the map does not fit.
+RigCalibration MeasureRigCalibration(const SourceMotion& source, const JointMap& map);
+
+// At the source's frame rate; resample with ResampleMotion. `calibration` null: the clip
+// calibrates itself. Throws std::invalid_argument when the map does not fit the skeleton
+// (missing joints, wrong hierarchy).
+SmplMotion Retarget(const SourceMotion& source, const JointMap& map, RetargetReport* report,
+                    const RigCalibration* calibration = nullptr);
+
+// Height of the foot joints above the floor in the canonical T-pose (metres).
+double RestFootJointHeight();
 
 }  // namespace fisherposer

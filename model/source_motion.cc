@@ -28,6 +28,24 @@ SourcePose SourceForwardKinematics(const SourceMotion& motion, int frame) {
   return pose;
 }
 
+bool SourceBoneTip(const SourceMotion& motion, const SourcePose& pose, int joint, Eigen::Vector3d* tip) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int children = 0;
+  for (size_t c = 0; c < motion.joints.size(); ++c) {
+    if (motion.joints[c].parent != joint || motion.joints[c].offset.norm() < 1e-9) continue;
+    sum += pose.positions[c];
+    ++children;
+  }
+  if (children > 0) {
+    *tip = sum / children;
+    return true;
+  }
+  const auto& j = motion.joints[joint];
+  if (!j.has_end || j.end_offset.norm() < 1e-9) return false;
+  *tip = pose.positions[joint] + pose.rotations[joint] * j.end_offset;
+  return true;
+}
+
 SourcePose SourceRestPose(const SourceMotion& motion) {
   const size_t n = motion.joints.size();
   SourcePose pose;

@@ -8,7 +8,7 @@
 namespace fisherposer {
 
 torch::Tensor HeadingYaw(const torch::Tensor& head_rotation) {
-  const auto f = head_rotation.select(-1, 2);  // forward axis in world
+  const auto f = -head_rotation.select(-1, 2);  // forward (the HMD's -Z) in world
   const auto u = head_rotation.select(-1, 1);  // up axis in world
   const auto fy = f.select(-1, 1);
   const auto hx = f.select(-1, 0) - fy * u.select(-1, 0);
@@ -113,7 +113,7 @@ RegionAnchors ComputeRegionAnchors(const torch::Tensor& x) {
   };
   RegionAnchors out;
   out.torso_and_arms = torch::stack({dev.select(-2, 0), arm(1), arm(2)}, -2);
-  const auto forward = rot.select(-3, 0).select(-1, 2);  // head +Z axis
+  const auto forward = -rot.select(-3, 0).select(-1, 2);  // the HMD's forward, -Z
   out.legs = torch::cat({forward, pos.select(-2, 0).narrow(-1, 1, 1),
                          vel.select(-2, 0).norm(2, -1, true)},
                         -1);

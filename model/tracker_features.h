@@ -1,7 +1,8 @@
 // What the network sees, computed the same way for training clips and the live daemon.
 //
 // World frame: SMPL's (+Y up, metres; the rest body faces +Z, +X is its left). Trackers are
-// the head joint and both wrists (reference §1), given as global position and rotation.
+// device poses as OpenXR reports them (model/device_convention.h): the HMD's view pose and
+// both controllers' grip poses, given as global position and rotation (device axes).
 //
 // Canonical frame (per frame t, causal): rotate about +Y by the head's heading yaw_t and
 // move the origin to the head's floor projection. Everything the network sees at frame t is
@@ -30,8 +31,8 @@ inline constexpr int kArmAnchorDim = 15;  // torso and arms
 inline constexpr int kLegAnchorDim = 5;
 inline constexpr double kModelFps = 60.0;
 
-// Heading yaw [...] (radians) of head rotations [...,3,3]. The heading is the horizontal part
-// of the head's forward axis (+Z) minus f_y times the horizontal part of its up axis (+Y): for
+// Heading yaw [...] (radians) of HMD rotations [...,3,3]. The heading is the horizontal part
+// of the HMD's forward axis (-Z) minus f_y times the horizontal part of its up axis (+Y): for
 // any pitch that vector points the way the face points (its length is >= the horizontal
 // length of the facing direction), so looking straight down or up stays well defined.
 torch::Tensor HeadingYaw(const torch::Tensor& head_rotation);
@@ -75,7 +76,7 @@ struct RegionAnchors {
 // Semantic anchors, computed from x_t alone (so they share its frame):
 //   torso     = head [position, velocity, rotation]                       (x_t's head block)
 //   arm       = [hand - head position, hand velocity, R_head^T R_hand]
-//   legs      = [head forward axis (3), head height (1), head speed (1)]
+//   legs      = [HMD forward axis (3), head height (1), head speed (1)]
 RegionAnchors ComputeRegionAnchors(const torch::Tensor& x);
 
 }  // namespace fisherposer

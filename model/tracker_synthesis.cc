@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "model/device_convention.h"
 #include "model/kinematics.h"
 #include "model/rotations.h"
 #include "model/skeleton.h"
@@ -19,7 +20,19 @@ TrackerSignals SynthesizeTrackers(const torch::Tensor& world_local_rotations,
                                       RestOffsets(world_local_rotations.options(), scale));
   const auto idx = torch::tensor({kHead, kLeftWrist, kRightWrist}, torch::kLong)
                        .to(world_local_rotations.device());
-  return {pose.positions.index_select(-2, idx), pose.global_rotations.index_select(-3, idx)};
+  const auto joint_pos = pose.positions.index_select(-2, idx);
+  const auto joint_rot = pose.global_rotations.index_select(-3, idx);
+  auto axes = torch::empty({kNumTrackers, 3, 3}, torch::kFloat64);
+  auto offsets = torch::empty({kNumTrackers, 3}, torch::kFloat64);
+  for (int d = 0; d < kNumTrackers; ++d) {
+    for (int r = 0; r < 3; ++r) {
+      offsets[d][r] = DeviceOffsetInJoint(d)[r] * scale;
+      for (int c = 0; c < 3; ++c) axes[d][r][c] = DeviceAxesInJoint(d)(r, c);
+    }
+  }
+  axes = axes.to(joint_rot.options());
+  offsets = offsets.to(joint_pos.options());
+  return {joint_pos + torch::matmul(joint_rot, offsets.unsqueeze(-1)).squeeze(-1), torch::matmul(joint_rot, axes)};
 }
 
 TrackerSignals ApplyTrackerRealism(const TrackerSignals& clean, const TrackerRealism& r) {
@@ -27,10 +40,6 @@ TrackerSignals ApplyTrackerRealism(const TrackerSignals& clean, const TrackerRea
   auto pos = clean.positions.clone();
   auto rot = clean.rotations.clone();
   const int64_t T = pos.size(0);
-  if (r.device_offsets) {
-    const auto offsets = torch::tensor({{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}}, pos.options());
-    pos = pos + torch::matmul(rot, offsets.unsqueeze(-1)).squeeze(-1);
-  }
   if (r.height_scale != 1.0) {
     auto pivot = pos[0][0].clone();
     pivot[1] = 0.0;  // the floor below the first head sample

@@ -1,5 +1,6 @@
-// Tracker signals from a body pose, as the peers synthesise them (reference §1): the head is
-// joint 15 and the hands are joints 20/21, with global rotations from forward kinematics.
+// Tracker signals from a body pose: what an OpenXR runtime would report for it, the HMD's
+// view pose and both controllers' grip poses (model/device_convention.h), from the head and
+// wrist joints' global poses by forward kinematics.
 #pragma once
 
 #include <torch/types.h>
@@ -7,8 +8,8 @@
 namespace fisherposer {
 
 struct TrackerSignals {
-  torch::Tensor positions;  // [...,3,3]: head, left hand, right hand; xyz
-  torch::Tensor rotations;  // [...,3,3,3]
+  torch::Tensor positions;  // [...,3,3]: HMD, left grip, right grip; xyz (model world)
+  torch::Tensor rotations;  // [...,3,3,3] device axes as columns
 };
 
 // world_local_rotations [...,22,3,3] (joint 0 global), root_positions [...,3] (pelvis).
@@ -17,8 +18,6 @@ TrackerSignals SynthesizeTrackers(const torch::Tensor& world_local_rotations,
 
 // Realism for training and the replay adapter; the benchmark protocol uses none of it.
 struct TrackerRealism {
-  bool device_offsets = false;     // HMD 9 cm up and 8 cm in front of the head joint (eyes),
-                                   // controller grips 8 cm from the wrist toward the fingers
   double position_noise_m = 0.0;   // Gaussian, per axis and frame
   double rotation_noise_deg = 0.0; // Gaussian rotation vector, per frame
   double dropouts_per_minute = 0.0;  // tracking losses per device: the pose freezes...

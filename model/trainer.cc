@@ -25,7 +25,7 @@ std::string OptionsFingerprint(const TrainOptions& o, int64_t total_steps) {
      << " start=" << o.sample.session_start_probability << " selffeed=" << o.self_feed_probability;
   if (o.sample.realism) {
     const auto& r = o.sample.realism_options;
-    os << " realism=" << r.device_offsets << "," << r.position_noise_m << "," << r.rotation_noise_deg << ","
+    os << " realism=" << r.position_noise_m << "," << r.rotation_noise_deg << ","
        << r.dropouts_per_minute << "," << r.height_scale;
   }
   os << "\n"
@@ -85,6 +85,20 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
   net->to(device);
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
   int64_t step = 0;
+  if (!std::filesystem::exists(o.state_path) && !o.init_path.empty()) {
+    auto init = LoadCheckpoint(o.init_path, /*weights_only_of_old_convention=*/true);
+    auto init_config = init.config, own = o.model;
+    init_config.metadata.clear();
+    own.metadata.clear();
+    if (init_config.ToText() != own.ToText())
+      throw std::invalid_argument(o.init_path + ": its model config differs from this training's");
+    torch::NoGradGuard no_grad;
+    auto src = init.network->named_parameters();
+    for (auto& p : net->named_parameters()) p.value().copy_(src[p.key()].to(device));
+    auto src_buffers = init.network->named_buffers();
+    for (auto& b : net->named_buffers()) b.value().copy_(src_buffers[b.key()].to(device));
+    log("initialised from " + o.init_path);
+  }
   if (std::filesystem::exists(o.state_path)) {
     torch::serialize::InputArchive archive, model, optim;
     archive.load_from(o.state_path, device);
@@ -125,6 +139,7 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
     b.targets.yaw = b.targets.yaw.to(device);
     b.targets.positions = b.targets.positions.to(device);
     b.targets.contact = b.targets.contact.to(device);
+    b.targets.hmd_position = b.targets.hmd_position.to(device);
     return b;
   };
 
@@ -145,7 +160,7 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
       const auto b = to_device(val.Windows(chunk, vs, rng));
       const auto out = net->forward(b.x, b.p);
       const auto terms = ComputeLosses(out, b.targets, o.model.variant);
-      const auto pred = AlignedWorldPositions(out.rotation, b.targets.yaw, b.targets.positions.select(-2, kHead));
+      const auto pred = AlignedWorldPositions(out.rotation, b.targets.yaw, b.targets.hmd_position);
       loss += terms.total.item<double>() * chunk.size();
       mpjpe += (pred - b.targets.positions).norm(2, -1).mean().item<double>() * 100 * chunk.size();
       n += static_cast<int64_t>(chunk.size());

@@ -33,6 +33,7 @@ struct TrainOptions {
   double time_budget_seconds = 0;  // > 0: stop (after saving) when this much wall time is used
   std::string state_path;          // training state (resume); required
   std::string model_path;          // deployable checkpoint of the latest validated weights
+  std::string init_path;           // a checkpoint whose weights start a new training (fine-tuning)
   std::string device = "cpu";
 };
 

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "model/kinematics.h"
@@ -13,29 +14,23 @@
 
 namespace fisherposer {
 
-bool IsValidationClip(const std::string& name, uint64_t seed, double fraction) {
-  uint64_t h = 1469598103934665603ull ^ seed;  // FNV-1a, seeded
-  for (unsigned char c : name) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  h ^= h >> 33;
-  h *= 0xff51afd7ed558ccdull;
-  h ^= h >> 33;
-  return static_cast<double>(h % 1000000) / 1e6 < fraction;
-}
-
-TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames) : min_frames_(min_frames) {
+TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections)
+    : min_frames_(min_frames) {
   torch::NoGradGuard no_grad;
-  for (auto& m : clips) {
+  for (size_t i = 0; i < clips.size(); ++i) {
+    auto& m = clips[i];
     if (m.num_frames() < min_frames) continue;
+    const std::string collection = i < collections.size() ? collections[i] : "all";
+    auto it = std::find_if(collections_.begin(), collections_.end(),
+                           [&](const Collection& k) { return k.name == collection; });
+    if (it == collections_.end()) it = collections_.insert(collections_.end(), Collection{collection, {}, {}, 0, 0});
     Clip c;
     c.motion = std::move(m);
     const auto pose = ForwardKinematics(c.motion.world_local_rotations, c.motion.root_positions, RestOffsets());
     c.positions = pose.positions.contiguous();
-    const auto idx = torch::tensor({kHead, kLeftWrist, kRightWrist}, torch::kLong);
-    c.tracker_positions = c.positions.index_select(1, idx).contiguous();
-    c.tracker_rotations = pose.global_rotations.index_select(1, idx).contiguous();
+    const auto devices = SynthesizeTrackers(c.motion.world_local_rotations, c.motion.root_positions);
+    c.tracker_positions = devices.positions.contiguous();
+    c.tracker_rotations = devices.rotations.contiguous();
     const auto f = ComputeTrackerFeatures(c.tracker_positions, c.tracker_rotations);
     c.x = f.x.contiguous();
     c.yaw = f.yaw.contiguous();
@@ -43,19 +38,48 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames) : mi
     const double floor = feet.select(-1, 1).min().item<double>();
     c.contact = FootContactLabels(c.positions, floor, kModelFps);
     total_frames_ += c.motion.num_frames();
-    cumulative_.push_back((cumulative_.empty() ? 0 : cumulative_.back()) + c.motion.num_frames() - min_frames + 1);
+    it->frames += c.motion.num_frames();
+    it->cumulative.push_back((it->cumulative.empty() ? 0 : it->cumulative.back()) + c.motion.num_frames() -
+                             min_frames + 1);
+    it->clips.push_back(clips_.size());
     clips_.push_back(std::move(c));
   }
+  for (auto& k : collections_) k.weight = std::sqrt(static_cast<double>(k.frames));
+}
+
+void TrainingSet::SetCollectionWeights(const std::map<std::string, double>& weights) {
+  for (const auto& [name, w] : weights) {
+    if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("collection weight for '" + name + "' must be >= 0");
+    if (std::none_of(collections_.begin(), collections_.end(), [&](const Collection& k) { return k.name == name; }))
+      throw std::invalid_argument("no collection '" + name + "' in the training data");
+  }
+  for (auto& k : collections_) {
+    const auto it = weights.find(k.name);
+    if (it != weights.end()) k.weight = it->second;
+  }
+}
+
+std::map<std::string, std::pair<int64_t, double>> TrainingSet::CollectionSummary() const {
+  double total = 0;
+  for (const auto& k : collections_) total += k.weight;
+  std::map<std::string, std::pair<int64_t, double>> out;
+  for (const auto& k : collections_) out[k.name] = {k.frames, total > 0 ? k.weight / total : 0.0};
+  return out;
 }
 
 TrainingBatch TrainingSet::Sample(int64_t batch, const SampleOptions& options, std::mt19937_64& rng) const {
   if (clips_.empty()) throw std::runtime_error("training set is empty");
+  std::vector<double> weights;
+  for (const auto& k : collections_) weights.push_back(k.weight);
+  if (std::all_of(weights.begin(), weights.end(), [](double w) { return w <= 0; }))
+    throw std::runtime_error("every collection has weight 0");
+  std::discrete_distribution<size_t> which(weights.begin(), weights.end());
   std::vector<std::pair<size_t, int64_t>> picks;
-  std::uniform_int_distribution<int64_t> any(0, cumulative_.back() - 1);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   for (int64_t b = 0; b < batch; ++b) {
-    const int64_t k = any(rng);
-    const size_t ci = std::upper_bound(cumulative_.begin(), cumulative_.end(), k) - cumulative_.begin();
+    const auto& col = collections_[which(rng)];
+    const int64_t k = std::uniform_int_distribution<int64_t>(0, col.cumulative.back() - 1)(rng);
+    const size_t ci = col.clips[std::upper_bound(col.cumulative.begin(), col.cumulative.end(), k) - col.cumulative.begin()];
     const int64_t max_start = clips_[ci].motion.num_frames() - options.frames;
     int64_t start = u(rng) < options.session_start_probability ? 0 : std::uniform_int_distribution<int64_t>(0, max_start)(rng);
     picks.emplace_back(ci, start);
@@ -67,7 +91,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
                                    const SampleOptions& options, std::mt19937_64& rng) const {
   torch::NoGradGuard no_grad;
   const int64_t T = options.frames;
-  std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact;
+  std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact, hmd;
   std::vector<int64_t> ci_list, start_list;
   std::normal_distribution<double> normal(0.0, 1.0);
   for (const auto& [ci, start] : picks) {
@@ -106,6 +130,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
     yaws.push_back(yaw);
     pos.push_back(c.positions.narrow(0, start, T));
     contact.push_back(c.contact.narrow(0, start, T));
+    hmd.push_back(c.tracker_positions.narrow(0, start, T).select(1, 0));
     ci_list.push_back(static_cast<int64_t>(ci));
     start_list.push_back(start);
   }
@@ -116,6 +141,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
   b.targets.yaw = torch::stack(yaws);
   b.targets.positions = torch::stack(pos);
   b.targets.contact = torch::stack(contact);
+  b.targets.hmd_position = torch::stack(hmd);
   b.clip_index = torch::tensor(ci_list);
   b.start = torch::tensor(start_list);
   return b;

@@ -1,8 +1,9 @@
-// Training and validation windows cut from SMPL-22 motions, with tracker signals synthesised
-// as the peers do and every target the losses need.
+// Training and validation windows cut from SMPL-22 motions, with device signals synthesised
+// as an OpenXR runtime would report them and every target the losses need.
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <random>
 #include <string>
 #include <vector>
@@ -14,10 +15,6 @@
 #include "model/tracker_synthesis.h"
 
 namespace fisherposer {
-
-// Deterministic split by file name: a clip is in validation when a seeded hash of its name
-// falls below `fraction`.
-bool IsValidationClip(const std::string& name, uint64_t seed, double fraction);
 
 struct SampleOptions {
   int64_t frames = 40;                 // T
@@ -37,8 +34,16 @@ struct TrainingBatch {
 
 class TrainingSet {
  public:
-  // Clips shorter than min_frames are skipped.
-  TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames);
+  // Clips shorter than min_frames are skipped. collections[i] names clip i's collection
+  // (empty: all one collection).
+  TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections = {});
+
+  // Sampling weight of each collection (relative; a collection left out keeps weight 0 and
+  // is never drawn). Default: proportional to the square root of its frames, so a large
+  // collection still leads but small ones are seen far more often than by length.
+  void SetCollectionWeights(const std::map<std::string, double>& weights);
+  // name -> (frames, share of draws), for the log.
+  std::map<std::string, std::pair<int64_t, double>> CollectionSummary() const;
 
   size_t size() const { return clips_.size(); }
   int64_t total_frames() const { return total_frames_; }
@@ -47,7 +52,8 @@ class TrainingSet {
   const torch::Tensor& tracker_positions(size_t i) const { return clips_[i].tracker_positions; }
   const torch::Tensor& tracker_rotations(size_t i) const { return clips_[i].tracker_rotations; }
 
-  // B random windows (clip chosen in proportion to its length, uniform start).
+  // B random windows (collection by weight, then clip in proportion to its length, uniform
+  // start).
   TrainingBatch Sample(int64_t batch, const SampleOptions& options, std::mt19937_64& rng) const;
   // Specific windows (for validation and tests).
   TrainingBatch Windows(const std::vector<std::pair<size_t, int64_t>>& clip_and_start,
@@ -62,8 +68,15 @@ class TrainingSet {
     torch::Tensor x, yaw;             // [F,45], [F] features as the live path computes them
     torch::Tensor contact;            // [F,4]
   };
+  struct Collection {
+    std::string name;
+    std::vector<size_t> clips;
+    std::vector<int64_t> cumulative;  // window starts per clip, cumulative
+    int64_t frames = 0;
+    double weight = 0;
+  };
   std::vector<Clip> clips_;
-  std::vector<int64_t> cumulative_;  // window starts per clip, cumulative
+  std::vector<Collection> collections_;
   int64_t total_frames_ = 0;
   int64_t min_frames_;
 };

@@ -15,6 +15,7 @@
 #include "client/cli/options.h"
 #include "model/checkpoint.h"
 #include "model/kinematics.h"
+#include "model/losses.h"
 #include "model/matrix_fisher.h"
 #include "model/skeleton.h"
 #include "model/streaming_window.h"
@@ -67,9 +68,7 @@ int RunDemo(int argc, char** argv) {
     window.CopyTo(x, p, 0);
     const auto out = net->Step(x, p, torch::tensor({int64_t(window.length())}));
     window.SetPrediction(out.rotation[0]);
-    const auto world = ModelToWorldRotations(out.rotation[0], features.yaw[t]);
-    const auto pose = ForwardKinematics(world, torch::zeros({3}), RestOffsets());
-    const auto positions = AlignToHead(pose.positions, trackers.positions[t][0]);
+    const auto positions = AlignedWorldPositions(out.rotation[0], features.yaw[t], trackers.positions[t][0]);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const double err_cm = (positions - gt.positions[t]).norm(2, -1).mean().item<double>() * 100;
     total_ms += ms;

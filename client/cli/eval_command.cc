@@ -14,6 +14,7 @@
 #include "client/cli/command.h"
 #include "client/cli/options.h"
 #include "model/checkpoint.h"
+#include "model/data_split.h"
 #include "model/matrix_fisher.h"
 #include "model/metrics.h"
 #include "model/motion_loader.h"
@@ -40,12 +41,12 @@ struct ModelResult {
 };
 
 std::vector<SmplMotion> LoadData(const std::vector<std::string>& paths, const MotionLoadOptions& opts,
-                                 const std::string& split, uint64_t split_seed, double fraction) {
+                                 const std::string& split, const std::vector<std::string>& holdout) {
   std::vector<SmplMotion> clips;
   for (const auto& path : paths) {
     if (fs::path(path).extension() == ".fpmc") {
       for (auto& c : LoadMotionCache(path)) {
-        const bool is_val = IsValidationClip(c.name, split_seed, fraction);
+        const bool is_val = IsHeldOut(c.name, holdout);
         if (split == "all" || (split == "validation") == is_val) clips.push_back(std::move(c));
       }
       continue;
@@ -119,8 +120,8 @@ std::string Json(const ModelResult& r, int64_t sequences) {
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
   std::string json_path, markdown_path, plot_path, map_arg, split, history;
-  double fps_override = 0, fraction = 0.1;
-  uint64_t split_seed = 2026;
+  double fps_override = 0;
+  std::vector<std::string> holdout = DefaultHoldoutPatterns();
   int threads = 0, max_sequences = 0;
   TrackerRealism realism;
   po::options_description opts("fisherposer eval --data PATH... [options]");
@@ -130,12 +131,11 @@ int RunEval(int argc, char** argv) {
       "joint-map", po::value(&map_arg)->default_value(""), "built-in map name or map file (default: detect)")(
       "fps-override", po::value(&fps_override)->default_value(0.0), "frame rate to use instead of the files'")(
       "split", po::value(&split)->default_value("validation"), "for caches: validation, train or all")(
-      "split-seed", po::value(&split_seed)->default_value(2026), "seed of the train/validation split")(
-      "val-fraction", po::value(&fraction)->default_value(0.1), "validation fraction of the split")(
+      "holdout", po::value(&holdout)->multitoken(),
+      "validation clips: names containing any of these (default: the training default, model/data_split.h)")(
       "max-sequences", po::value(&max_sequences)->default_value(0), "evaluate at most this many sequences (0 = all)")(
       "history", po::value(&history)->default_value("own"),
       "pose history: own (the model's predictions, as live) or ground-truth (teacher forcing)")(
-      "device-offsets", po::bool_switch(&realism.device_offsets), "realism: HMD and controller offsets from the joints, not removed (an uncalibrated adapter)")(
       "tracker-noise-m", po::value(&realism.position_noise_m)->default_value(0.0), "realism: position noise (m)")(
       "rotation-noise-deg", po::value(&realism.rotation_noise_deg)->default_value(0.0), "realism: rotation noise (deg)")(
       "dropouts-per-minute", po::value(&realism.dropouts_per_minute)->default_value(0.0),
@@ -152,7 +152,7 @@ int RunEval(int argc, char** argv) {
   MotionLoadOptions lo;
   lo.fps_override = fps_override;
   if (!map_arg.empty()) lo.joint_map = fs::exists(map_arg) ? JointMap::Load(map_arg) : BuiltInJointMap(map_arg);
-  auto clips = LoadData(data, lo, split, split_seed, fraction);
+  auto clips = LoadData(data, lo, split, holdout);
   if (max_sequences > 0 && static_cast<int>(clips.size()) > max_sequences) clips.resize(max_sequences);
   if (clips.empty()) throw std::invalid_argument("no sequences to evaluate");
   std::vector<TrackerSignals> trackers;

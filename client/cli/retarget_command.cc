@@ -4,6 +4,8 @@
 #include <torch/torch.h>
 
 #include <atomic>
+#include <functional>
+#include <map>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
@@ -24,6 +26,7 @@ int RunRetarget(int argc, char** argv) {
   std::string out_path, map_arg, bvh_dir;
   double fps_override = 0;
   int jobs = 0;
+  std::string calibrate = "per-rig";
   po::options_description opts("fisherposer retarget --input PATH... --out CACHE [options]");
   opts.add_options()("help,h", "show this help")(
       "input", po::value(&inputs)->multitoken()->required(), "motion files or folders (.bvh)")(
@@ -33,7 +36,9 @@ int RunRetarget(int argc, char** argv) {
       "fps-override", po::value(&fps_override)->default_value(0.0),
       "use this frame rate instead of the file's (CMU salsa BVH says 120 but is 60)")(
       "bvh-dir", po::value(&bvh_dir)->default_value(""), "also write each retargeted clip as BVH here")(
-      "jobs", po::value(&jobs)->default_value(0), "parallel files (0 = one per core)");
+      "jobs", po::value(&jobs)->default_value(0), "parallel files (0 = one per core)")(
+      "calibrate", po::value(&calibrate)->default_value("per-rig"),
+      "per-rig: rest frames from the motion of all given files of each rig (two passes); per-clip: each file alone");
   if (!ParseOptions(argc, argv, opts)) return 0;
   torch::set_num_threads(1);
 
@@ -48,13 +53,46 @@ int RunRetarget(int argc, char** argv) {
   if (files.empty()) throw std::invalid_argument("no motion files found");
   if (!bvh_dir.empty()) fs::create_directories(bvh_dir);
 
+  if (calibrate != "per-rig" && calibrate != "per-clip")
+    throw std::invalid_argument("--calibrate must be per-rig or per-clip");
+  const int n_jobs = jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  auto parallel = [&](const std::function<void(size_t)>& each) {
+    std::atomic<size_t> next{0};
+    std::vector<std::thread> pool;
+    for (int k = 0; k < n_jobs; ++k)
+      pool.emplace_back([&] {
+        for (size_t i; (i = next++) < files.size();) each(i);
+      });
+    for (auto& t : pool) t.join();
+  };
+  // Pass 1: each rig's motion statistics over all its files (model/retarget.h).
+  std::map<std::string, RigCalibration> calibrations;
+  if (calibrate == "per-rig") {
+    std::mutex merge;
+    std::atomic<size_t> measured{0};
+    parallel([&](size_t i) {
+      std::string name;
+      RigCalibration c;
+      try {
+        if (!MeasureMotionFile(files[i], options, &name, &c)) return;
+      } catch (const std::exception&) {
+        return;  // reported by pass 2
+      }
+      std::lock_guard<std::mutex> lock(merge);
+      calibrations[name] += c;
+      if (++measured % 200 == 0) std::cout << "calibrating: " << measured << "/" << files.size() << " files\n";
+    });
+    for (const auto& [name, c] : calibrations)
+      std::cout << "rig " << name << ": rest frames calibrated from " << c.frames << " frames\n";
+    options.calibrations = &calibrations;
+  }
+
   std::vector<std::optional<LoadedMotion>> results(files.size());
   std::vector<std::string> errors(files.size());
-  std::atomic<size_t> next{0}, done{0};
+  std::atomic<size_t> done{0};
   std::mutex print;
-  const int n_jobs = jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  auto worker = [&] {
-    for (size_t i; (i = next++) < files.size();) {
+  parallel([&](size_t i) {
+    {
       try {
         results[i] = LoadMotionFile(files[i], options);
         if (!bvh_dir.empty())
@@ -71,16 +109,13 @@ int RunRetarget(int argc, char** argv) {
         std::cout << "[" << d << "/" << files.size() << "] " << files[i] << ": " << r.skeleton << ", "
                   << results[i]->motion.num_frames() << " frames at 60 fps, bone angle " << std::fixed
                   << std::setprecision(2) << r.mean_bone_angle_deg << " deg (limbs " << r.mean_limb_angle_deg
-                  << ")\n";
+                  << "), foot slide " << r.foot_slide_cm_s << " cm/s\n";
       }
     }
-  };
-  std::vector<std::thread> pool;
-  for (int k = 0; k < n_jobs; ++k) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+  });
 
   std::vector<SmplMotion> clips;
-  double angle = 0, limb = 0, frames = 0;
+  double angle = 0, limb = 0, frames = 0, slide = 0, contacts = 0;
   size_t failed = 0;
   for (size_t i = 0; i < files.size(); ++i) {
     if (!results[i]) {
@@ -92,12 +127,15 @@ int RunRetarget(int argc, char** argv) {
     angle += results[i]->report.mean_bone_angle_deg * f;
     limb += results[i]->report.mean_limb_angle_deg * f;
     frames += f;
+    slide += results[i]->report.foot_slide_cm_s * results[i]->report.contact_frames;
+    contacts += results[i]->report.contact_frames;
   }
   if (!clips.empty()) SaveMotionCache(out_path, clips);
   std::cout << std::fixed << std::setprecision(2) << clips.size() << " clips, " << static_cast<int64_t>(frames)
             << " frames (" << frames / 60.0 / 60.0 << " min) -> " << out_path << "; frame-weighted bone angle "
-            << (frames ? angle / frames : 0) << " deg, limbs " << (frames ? limb / frames : 0) << " deg; "
-            << failed << " failed\n";
+            << (frames ? angle / frames : 0) << " deg, limbs " << (frames ? limb / frames : 0)
+            << " deg; foot slide in contact " << (contacts ? slide / contacts : 0) << " cm/s over "
+            << static_cast<int64_t>(contacts) << " foot-frames; " << failed << " failed\n";
   return failed == 0 ? 0 : 1;
 }
 

@@ -2,12 +2,18 @@
 #include <boost/program_options.hpp>
 #include <torch/torch.h>
 
+#include <array>
 #include <filesystem>
+#include <iomanip>
+#include <map>
+#include <random>
 #include <iostream>
 
 #include "client/cli/command.h"
 #include "client/cli/options.h"
 #include "model/torch_threads.h"
+#include "model/data_split.h"
+#include "model/motion_augmentation.h"
 #include "model/trainer.h"
 
 namespace fisherposer::cli {
@@ -16,9 +22,11 @@ namespace po = boost::program_options;
 int RunTrain(int argc, char** argv) {
   std::vector<std::string> data;
   std::string variant, state, out;
-  double val_fraction = 0.1, budget_min = 0;
+  double budget_min = 0;
   int threads = 0;
-  uint64_t split_seed = 2026;
+  std::vector<std::string> holdout = DefaultHoldoutPatterns(), weight_args;
+  bool mirror = true;
+  double speed_min = 0.8, speed_max = 1.25;
   TrainOptions o;
   po::options_description opts("fisherposer train --data CACHE... --state FILE [options]");
   opts.add_options()("help,h", "show this help")(
@@ -45,8 +53,15 @@ int RunTrain(int argc, char** argv) {
       "realism: tracker rotation noise (deg)")(
       "dropouts-per-minute", po::value(&o.sample.realism_options.dropouts_per_minute)->default_value(0.0),
       "realism: tracking losses per device and minute")(
-      "val-fraction", po::value(&val_fraction)->default_value(0.1), "clips held out for validation (by file)")(
-      "split-seed", po::value(&split_seed)->default_value(2026), "seed of the train/validation split")(
+      "holdout", po::value(&holdout)->multitoken(),
+      "validation clips: names containing any of these (default: model/data_split.h, by subject or style)")(
+      "collection-weights", po::value(&weight_args)->multitoken(),
+      "NAME=W per collection (cache file name without .fpmc); default: sqrt of its frames; 0 leaves it out")(
+      "mirror", po::value(&mirror)->default_value(true), "add the left/right mirror image of every training clip")(
+      "speed-min", po::value(&speed_min)->default_value(0.8), "time warp: add a copy of every training clip at a "
+      "random speed in [speed-min, speed-max] (speed-min = speed-max = 1: none)")(
+      "speed-max", po::value(&speed_max)->default_value(1.25), "see speed-min")(
+      "init", po::value(&o.init_path)->default_value(""), "start a new training from this checkpoint's weights")(
       "seed", po::value(&o.seed)->default_value(1), "training seed")(
       "validate-every", po::value(&o.validate_every)->default_value(200), "steps between validations")(
       "log-every", po::value(&o.log_every)->default_value(10), "steps between progress lines")(
@@ -60,15 +75,55 @@ int RunTrain(int argc, char** argv) {
   o.sample.realism = r.position_noise_m > 0 || r.rotation_noise_deg > 0 || r.dropouts_per_minute > 0;
   o.time_budget_seconds = budget_min * 60;
 
+  std::map<std::string, double> weights;
+  for (const auto& w : weight_args) {
+    const auto eq = w.find('=');
+    if (eq == std::string::npos) throw std::invalid_argument("--collection-weights wants NAME=W, got '" + w + "'");
+    weights[w.substr(0, eq)] = std::stod(w.substr(eq + 1));
+  }
+  if (!(speed_min > 0) || speed_max < speed_min) throw std::invalid_argument("need 0 < speed-min <= speed-max");
+
   std::vector<SmplMotion> train_clips, val_clips;
+  std::vector<std::string> train_collections, val_collections;
+  std::map<std::string, std::array<double, 2>> minutes;  // collection -> train, validation
+  std::mt19937_64 warp_rng(o.seed);
   for (const auto& path : data) {
+    const auto collection = CollectionName(path);
     for (auto& clip : LoadMotionCache(path)) {
-      (IsValidationClip(clip.name, split_seed, val_fraction) ? val_clips : train_clips).push_back(std::move(clip));
+      const bool val = IsHeldOut(clip.name, holdout);
+      minutes[collection][val ? 1 : 0] += clip.num_frames() / 3600.0;
+      if (val) {
+        val_clips.push_back(std::move(clip));
+        val_collections.push_back(collection);
+        continue;
+      }
+      auto add = [&](SmplMotion m) {
+        train_clips.push_back(std::move(m));
+        train_collections.push_back(collection);
+      };
+      if (mirror) add(MirrorMotion(clip));
+      if (speed_max > 1.0 || speed_min < 1.0) {
+        const double speed = std::uniform_real_distribution<double>(speed_min, speed_max)(warp_rng);
+        add(TimeWarpMotion(clip, speed));
+        if (mirror) add(MirrorMotion(TimeWarpMotion(clip, speed)));
+      }
+      add(std::move(clip));
     }
   }
-  std::cout << "split (seed " << split_seed << ", " << val_fraction << " by file): " << train_clips.size()
-            << " train clips, " << val_clips.size() << " validation clips" << std::endl;
-  const TrainingSet train(std::move(train_clips), o.sample.frames), val(std::move(val_clips), o.sample.frames);
+  std::cout << "split (held out by subject/style, " << holdout.size() << " patterns); minutes train / validation "
+            << "before augmentation:" << std::endl;
+  for (const auto& [name, m] : minutes) {
+    std::cout << "  " << name << ": " << std::fixed << std::setprecision(1) << m[0] << " / " << m[1] << std::endl;
+    if (m[1] == 0) std::cout << "  warning: collection " << name << " has no validation minutes" << std::endl;
+  }
+  std::cout << train_clips.size() << " train clips (with mirror/time-warp copies), " << val_clips.size()
+            << " validation clips" << std::endl;
+  TrainingSet train(std::move(train_clips), o.sample.frames, std::move(train_collections));
+  train.SetCollectionWeights(weights);
+  for (const auto& [name, fw] : train.CollectionSummary())
+    std::cout << "  draws from " << name << ": " << std::setprecision(1) << 100.0 * fw.second << " % ("
+              << fw.first << " frames)" << std::endl;
+  const TrainingSet val(std::move(val_clips), o.sample.frames, std::move(val_collections));
   const auto summary = Train(o, train, val, [](const std::string& line) { std::cout << line << std::endl; });
   std::cout << (summary.finished ? "finished" : "paused") << " at step " << summary.step << "/" << summary.total_steps
             << " after " << summary.wall_seconds / 60.0 << " min" << std::endl;

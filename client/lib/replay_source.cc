@@ -15,7 +15,6 @@ namespace fisherposer::client {
 ReplayClip MakeReplayClip(const std::string& name, const TrackerSignals& clean,
                           const ReplayOptions& options) {
   TrackerRealism realism = options.realism;
-  realism.device_offsets = false;
   const TrackerSignals s = ApplyTrackerRealism(clean, realism);
   const auto pos = s.positions.to(torch::kDouble).contiguous(),
              rot = s.rotations.to(torch::kDouble).contiguous();

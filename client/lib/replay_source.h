@@ -20,7 +20,7 @@ struct ReplayClip {
 
 struct ReplayOptions {
   double rate_hz = 60.0;
-  TrackerRealism realism;  // device_offsets is ignored: OpenXR conversion adds the offsets
+  TrackerRealism realism;
 };
 
 // Trackers [T,3,3] / [T,3,3,3] in the model convention at 60 fps -> a clip.

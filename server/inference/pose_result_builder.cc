@@ -2,16 +2,17 @@
 
 #include <cmath>
 
+#include "model/device_convention.h"
 #include "model/kinematics_eigen.h"
 #include "model/skeleton.h"
 
 namespace fisherposer::server {
 namespace {
 
-// Eigen twin of HeadingYaw (model/tracker_features.cc): the heading of the head's forward
-// axis with its tilt about the up axis removed.
-float HeadingYaw(const Eigen::Matrix3f& head) {
-  const Eigen::Vector3f f = head.col(2), u = head.col(1);
+// Eigen twin of HeadingYaw (model/tracker_features.cc): the heading of the HMD's forward
+// axis (-Z) with its tilt about the up axis removed.
+float HeadingYaw(const Eigen::Matrix3f& hmd) {
+  const Eigen::Vector3f f = -hmd.col(2), u = hmd.col(1);
   return std::atan2(f.x() - f.y() * u.x(), f.z() - f.y() * u.z());
 }
 
@@ -33,7 +34,11 @@ PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& predic
   for (int j = 0; j < kBodyJoints; ++j) local[j] = prediction.model_rotations[j];
   local[0] = YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])) * local[0];
   const auto pose = ForwardKinematicsEigen(local, Eigen::Vector3f::Zero());
-  const Eigen::Vector3f shift = frame.position[kHeadDevice] - pose.positions[kHead];
+  // The skeleton hangs from the measured HMD: its own view pose (head joint + eye offset)
+  // is put where the HMD is.
+  const Eigen::Vector3f eyes =
+      pose.positions[kHead] + pose.global_rotations[kHead] * DeviceOffsetInJoint(kHeadDevice).cast<float>();
+  const Eigen::Vector3f shift = frame.position[kHeadDevice] - eyes;
   const float inv_scale = static_cast<float>(1.0 / calibration.scale);
 
   PoseResult r;

@@ -78,14 +78,14 @@ LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t rec
 }
 
 void LiveSession::Calibrate() {
-  // Median standing head-joint height of the first samples, before any scaling.
+  // Median standing HMD height of the first samples, before any scaling.
   std::vector<double> heights;
   for (auto s : calibration_buffer_) {
     ConvertXrSampleToModel(s.first, XrCalibration{});
     heights.push_back(s.first.devices[kHeadDevice].position.y());
   }
   std::nth_element(heights.begin(), heights.begin() + heights.size() / 2, heights.end());
-  calibration_ = CalibrationForHeadJointHeight(heights[heights.size() / 2]);
+  calibration_ = CalibrationForHmdHeight(heights[heights.size() / 2]);
   calibrated_ = true;
 }
 

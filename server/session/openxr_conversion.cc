@@ -1,12 +1,13 @@
 #include "server/session/openxr_conversion.h"
 
+#include "model/device_convention.h"
+#include "model/skeleton.h"
+
 namespace fisherposer::server {
 namespace {
-// The canonical skeleton's head joint height (model/skeleton.cc RestHeadHeight) and an
-// assumed ratio of standing head-joint height to stature (not measured here; a session opened
-// without a height has it estimated from the standing head instead, see LiveSession).
-constexpr double kCanonicalHeadHeight = 1.535;
-constexpr double kHeadJointPerStature = 0.90;
+// Assumed ratio of the standing eye height to stature (anthropometric tables give 0.93–0.94;
+// a session opened without a height has it estimated from the standing HMD instead).
+constexpr double kEyeHeightPerStature = 0.935;
 }  // namespace
 
 const Eigen::Matrix3d& XrModelWorldTurn() {
@@ -18,59 +19,35 @@ const Eigen::Matrix3d& XrModelWorldTurn() {
 Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p) { return XrModelWorldTurn() * p; }
 Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p) { return XrModelWorldTurn() * p; }
 
-Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device) {
-  Eigen::Matrix3d M;
-  switch (device) {
-    case kHeadDevice:  // HMD X = -X_head, Y = Y_head, Z = -Z_head
-      M = XrModelWorldTurn();
-      break;
-    case kLeftHandDevice:  // grip X = -Y_wrist, Y = Z_wrist, Z = -X_wrist (columns)
-      M << 0, 0, -1, -1, 0, 0, 0, 1, 0;
-      break;
-    case kRightHandDevice:  // grip X = +Y_wrist, Y = Z_wrist, Z = +X_wrist
-      M << 0, 0, 1, 1, 0, 0, 0, 1, 0;
-      break;
-  }
-  return M;
-}
-
-// Device origin relative to its joint, in the joint's frame.
-static const Eigen::Vector3d kOffsets[3] = {{0.0, 0.09, 0.08}, {0.08, 0.0, 0.0}, {-0.08, 0.0, 0.0}};
-
 void ConvertXrSampleToModel(TrackerSample& s, const XrCalibration& cal) {
-  for (int d = 0; d < kNumDevices; ++d) {
-    auto& dev = s.devices[d];
-    const Eigen::Matrix3d R = XrModelWorldTurn() * dev.orientation.toRotationMatrix() *
-                              DeviceToJointAxes(static_cast<TrackerDevice>(d)).transpose();
-    const Eigen::Vector3d device_pos = XrToModelPosition(dev.position);
-    dev.position = cal.scale * (device_pos - R * kOffsets[d]);
-    dev.orientation = Eigen::Quaterniond(R).normalized();
+  for (auto& dev : s.devices) {
+    dev.position = cal.scale * XrToModelPosition(dev.position);
+    dev.orientation = Eigen::Quaterniond(XrModelWorldTurn() * dev.orientation.toRotationMatrix()).normalized();
   }
 }
 
 void ConvertModelSampleToXr(TrackerSample& s, const XrCalibration& cal) {
-  for (int d = 0; d < kNumDevices; ++d) {
-    auto& dev = s.devices[d];
-    const Eigen::Matrix3d R = dev.orientation.toRotationMatrix();
-    const Eigen::Vector3d device_pos = dev.position / cal.scale + R * kOffsets[d];
-    dev.position = ModelToXrPosition(device_pos);
-    dev.orientation = Eigen::Quaterniond(XrModelWorldTurn().transpose() * R *
-                                         DeviceToJointAxes(static_cast<TrackerDevice>(d)))
-                          .normalized();
+  for (auto& dev : s.devices) {
+    dev.position = ModelToXrPosition(dev.position / cal.scale);
+    dev.orientation = Eigen::Quaterniond(XrModelWorldTurn() * dev.orientation.toRotationMatrix()).normalized();
   }
 }
 
-XrCalibration CalibrationForHeadJointHeight(double head_joint_height_m) {
+double CanonicalHmdHeight() {
+  const double head = RestHeadHeight();  // the T-pose head joint; identity rotation
+  return DeviceFromJoint(0, Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, head, 0)).position.y();
+}
+
+XrCalibration CalibrationForHmdHeight(double hmd_height_m) {
   XrCalibration c;
-  if (head_joint_height_m > 0.5 && head_joint_height_m < 2.6)
-    c.scale = kCanonicalHeadHeight / head_joint_height_m;
+  if (hmd_height_m > 0.5 && hmd_height_m < 2.7) c.scale = CanonicalHmdHeight() / hmd_height_m;
   return c;
 }
 
 XrCalibration CalibrationForUserHeight(double user_height_m) {
   XrCalibration c;
   if (user_height_m > 0.5 && user_height_m < 2.8)
-    c.scale = kCanonicalHeadHeight / (kHeadJointPerStature * user_height_m);
+    c.scale = CanonicalHmdHeight() / (kEyeHeightPerStature * user_height_m);
   return c;
 }
 

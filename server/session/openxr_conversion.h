@@ -1,13 +1,8 @@
 // From OpenXR poses (right-handed, +Y up, -Z forward, metres; the HMD's view pose and the
-// controllers' grip poses) to the model's tracker convention (SMPL world: +Y up, the body
-// faces +Z; trackers at the head and wrist joints with those joints' orientations), and
-// back for outputs.
-//
-// Fixed device offsets (the inverse of ApplyTrackerRealism's): the head joint sits 9 cm below
-// and 8 cm behind the eyes; each wrist 8 cm from the grip toward the elbow. Axes, per the
-// OpenXR spec: HMD +X right, -Z forward; grip -Z along the curled fingers, +X normal to the
-// palm (away from it for the left hand, into it for the right). SMPL wrists: +X toward the
-// fingers of the left hand (-X right), palms face -Y in the T-pose.
+// controllers' grip poses) to the model's world and back. The model consumes device poses in
+// OpenXR's own device convention (model/device_convention.h), so the only change is the
+// world's: the model's world faces +Z (SMPL's), a stage space faces -Z, a half turn about +Y
+// apart; and a scale about the floor origin so the network sees a body of its training size.
 #pragma once
 
 #include <Eigen/Geometry>
@@ -17,8 +12,7 @@
 namespace fisherposer::server {
 
 struct XrCalibration {
-  // Canonical head-joint height / the user's (1 = no scaling); positions are scaled about
-  // the floor origin so the network sees a body of its training size.
+  // Canonical HMD height / the user's (1 = no scaling).
   double scale = 1.0;
 };
 
@@ -27,21 +21,17 @@ const Eigen::Matrix3d& XrModelWorldTurn();
 Eigen::Vector3d XrToModelPosition(const Eigen::Vector3d& p);
 Eigen::Vector3d ModelToXrPosition(const Eigen::Vector3d& p);
 
-// A sample whose device poses are OpenXR HMD/grip poses -> the model convention, in place.
+// A sample whose device poses are OpenXR HMD/grip poses -> the model's world, in place.
 void ConvertXrSampleToModel(TrackerSample& sample, const XrCalibration& calibration);
-
-// The inverse: model-convention joint poses -> the OpenXR device poses that produce them
-// (the replay adapter and the tests build client input with it).
+// The inverse (the replay adapter and the tests build client input with it).
 void ConvertModelSampleToXr(TrackerSample& sample, const XrCalibration& calibration);
 
-// The device-to-joint rotation R_joint = R_device * M^T for each device (M's columns are the
-// device axes in the joint's frame).
-Eigen::Matrix3d DeviceToJointAxes(TrackerDevice device);
-
+// The canonical body's standing HMD height (the view pose of the T-pose, metres).
+double CanonicalHmdHeight();
 // Calibration from the user's height (m): 0 or unknown -> scale 1.
 XrCalibration CalibrationForUserHeight(double user_height_m);
-// Calibration from the measured standing head-joint height (m, unscaled model convention):
-// the estimate used when the user's height is not given. Implausible heights -> scale 1.
-XrCalibration CalibrationForHeadJointHeight(double head_joint_height_m);
+// Calibration from the measured standing HMD height (m, unscaled): the estimate used when
+// the user's height is not given. Implausible heights -> scale 1.
+XrCalibration CalibrationForHmdHeight(double hmd_height_m);
 
 }  // namespace fisherposer::server

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "model/device_convention.h"
 #include "model/asf_amc_loader.h"
 #include "model/bvh_loader.h"
 #include "model/bvh_writer.h"
@@ -230,15 +231,27 @@ TEST(AsfAmcLoader, CmuWalkRetargetsFacingForward) {
   std::filesystem::remove_all(dir);
 }
 
-TEST(TrackerSynthesis, TrackersAreHeadAndWristsFromForwardKinematics) {
+TEST(TrackerSynthesis, TrackersAreTheDevicePosesOfHeadAndWrists) {
   const auto walk = ProceduralWalk(20, 60.0);
   const auto t = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
   const auto pose =
       ForwardKinematics(walk.world_local_rotations, walk.root_positions, RestOffsets());
-  EXPECT_TRUE(torch::allclose(t.positions.select(1, 0), pose.positions.select(1, kHead)));
-  EXPECT_TRUE(torch::allclose(t.positions.select(1, 2), pose.positions.select(1, kRightWrist)));
-  EXPECT_TRUE(
-      torch::allclose(t.rotations.select(1, 1), pose.global_rotations.select(1, kLeftWrist)));
+  for (int f : {0, 7, 19}) {
+    for (int d = 0; d < 3; ++d) {
+      const int joint = kTrackerJoints[d];
+      Eigen::Matrix3d R;
+      Eigen::Vector3d p;
+      for (int r = 0; r < 3; ++r) {
+        p[r] = pose.positions[f][joint][r].item<double>();
+        for (int c = 0; c < 3; ++c) R(r, c) = pose.global_rotations[f][joint][r][c].item<double>();
+      }
+      const auto expected = DeviceFromJoint(d, R, p);
+      for (int r = 0; r < 3; ++r) {
+        EXPECT_NEAR(t.positions[f][d][r].item<double>(), expected.position[r], 1e-5);
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(t.rotations[f][d][r][c].item<double>(), expected.rotation(r, c), 1e-5);
+      }
+    }
+  }
 }
 
 TEST(TrackerSynthesis, RealismOptionsDoWhatTheySay) {
@@ -246,12 +259,6 @@ TEST(TrackerSynthesis, RealismOptionsDoWhatTheySay) {
   const auto clean = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
   TrackerRealism none;
   EXPECT_TRUE(torch::equal(ApplyTrackerRealism(clean, none).positions, clean.positions));
-  TrackerRealism offsets;
-  offsets.device_offsets = true;
-  const auto o = ApplyTrackerRealism(clean, offsets);
-  EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][0].item<float>(),
-              std::hypot(0.09, 0.08), 1e-5);
-  EXPECT_NEAR((o.positions - clean.positions).norm(2, -1)[0][1].item<float>(), 0.08, 1e-5);
   TrackerRealism noise;
   noise.position_noise_m = 0.01;
   noise.seed = 3;

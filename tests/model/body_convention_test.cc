@@ -1,0 +1,169 @@
+// The body convention on every built-in rig (docs/training.md, "Body convention"): walking
+// fixtures of each rig, retargeted with only their own motion for calibration, must give the
+// anatomy any walking person has. Figures are printed so a failure shows how far off it is.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include <Eigen/Eigenvalues>
+
+#include "model/kinematics_eigen.h"
+#include "model/motion_loader.h"
+#include "model/retarget.h"
+#include "model/skeleton.h"
+
+namespace fisherposer {
+namespace {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+std::string Fixture(const std::string& name) { return std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/" + name; }
+
+double Deg(double rad) { return rad * 180.0 / M_PI; }
+double AngleDeg(const Vector3d& a, const Vector3d& b) { return Deg(std::atan2(a.cross(b).norm(), a.dot(b))); }
+Vector3d Rest(int j) { return Vector3d(kRestOffsets[j][0], kRestOffsets[j][1], kRestOffsets[j][2]); }
+
+// Twist angle (deg) of rotation R about unit axis b (swing-twist decomposition).
+double TwistDeg(const Matrix3d& R, const Vector3d& b) {
+  const Eigen::Quaterniond q(R);
+  const double along = Vector3d(q.x(), q.y(), q.z()).dot(b);
+  double t = 2.0 * std::atan2(along, q.w());
+  if (t > M_PI) t -= 2 * M_PI;
+  if (t < -M_PI) t += 2 * M_PI;
+  return Deg(t);
+}
+
+struct Anatomy {
+  double knee_axis_deg[2], elbow_axis_deg[2];  // dominant flexion axis vs SMPL's
+  double hip_twist_deg[2], shoulder_twist_deg[2];
+  double head_pitch_deg;                       // mean, + looks up
+  double palm_to_thigh_deg[2];                 // arms hanging
+  int hanging_frames[2];
+  double foot_heading_deg[2];                  // foot forward vs walking direction
+  double stance_height_error_cm[2];            // mean, foot joint in stance vs its T-pose height
+};
+
+Anatomy Measure(const SmplMotion& m) {
+  Anatomy a{};
+  const int64_t F = m.num_frames();
+  auto rot = m.world_local_rotations.to(torch::kFloat64).contiguous();
+  auto root = m.root_positions.to(torch::kFloat64).contiguous();
+  auto ra = rot.accessor<double, 4>();
+  auto pa = root.accessor<double, 2>();
+  std::vector<EigenSkeletonPose> poses(F);
+  std::vector<std::array<Matrix3d, kNumJoints>> local(F);
+  for (int64_t f = 0; f < F; ++f) {
+    JointRotations L;
+    for (int j = 0; j < kNumJoints; ++j) {
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) local[f][j](r, c) = ra[f][j][r][c];
+      L[j] = local[f][j].cast<float>();
+    }
+    poses[f] = ForwardKinematicsEigen(L, Eigen::Vector3f(pa[f][0], pa[f][1], pa[f][2]));
+  }
+  auto G = [&](int64_t f, int j) { return Matrix3d(poses[f].global_rotations[j].cast<double>()); };
+  auto P = [&](int64_t f, int j) { return Vector3d(poses[f].positions[j].cast<double>()); };
+  // Dominant rotation axis of a joint's local rotations, oriented along the mean rotation.
+  auto axis = [&](int j) {
+    Matrix3d S = Matrix3d::Zero();
+    Vector3d mean = Vector3d::Zero();
+    for (int64_t f = 0; f < F; ++f) {
+      const Eigen::AngleAxisd aa(Eigen::Quaterniond(local[f][j]).normalized());
+      S += aa.angle() * aa.angle() * aa.axis() * aa.axis().transpose();
+      mean += aa.angle() * aa.axis();
+    }
+    Eigen::SelfAdjointEigenSolver<Matrix3d> es(S);
+    Vector3d v = es.eigenvectors().col(2);
+    return v.dot(mean) < 0 ? Vector3d(-v) : v;
+  };
+  a.knee_axis_deg[0] = AngleDeg(axis(kLeftKnee), Vector3d::UnitX());
+  a.knee_axis_deg[1] = AngleDeg(axis(kRightKnee), Vector3d::UnitX());
+  a.elbow_axis_deg[0] = AngleDeg(axis(kLeftElbow), -Vector3d::UnitY());
+  a.elbow_axis_deg[1] = AngleDeg(axis(kRightElbow), Vector3d::UnitY());
+  // Walking direction per frame: the root's horizontal velocity over +-0.25 s.
+  auto walk_dir = [&](int64_t f, Vector3d* dir) {
+    const int64_t w = static_cast<int64_t>(m.fps / 4), f0 = std::max<int64_t>(0, f - w), f1 = std::min(F - 1, f + w);
+    const Vector3d d(pa[f1][0] - pa[f0][0], 0, pa[f1][2] - pa[f0][2]);
+    if (f1 == f0 || d.norm() * m.fps / (f1 - f0) < 0.3) return false;
+    *dir = d.normalized();
+    return true;
+  };
+  double pitch = 0;
+  for (int side = 0; side < 2; ++side) {
+    const int hip = side ? kRightHip : kLeftHip, shoulder = side ? kRightShoulder : kLeftShoulder;
+    const int elbow = side ? kRightElbow : kLeftElbow, wrist = side ? kRightWrist : kLeftWrist;
+    const int foot = side ? kRightFoot : kLeftFoot;
+    double ht = 0, st = 0, palm = 0, heading = 0, stance = 0;
+    int hanging = 0, stance_n = 0, walking = 0;
+    for (int64_t f = 0; f < F; ++f) {
+      ht += TwistDeg(local[f][hip], Rest(side ? kRightKnee : kLeftKnee).normalized());
+      st += TwistDeg(local[f][shoulder], Rest(elbow).normalized());
+      const Vector3d upper = (P(f, elbow) - P(f, shoulder)).normalized();
+      if (AngleDeg(upper, -Vector3d::UnitY()) < 35) {
+        // Palms face -Y in the T-pose; "toward the thigh" is the pelvis's inward lateral axis.
+        const Vector3d palm_normal = -G(f, wrist).col(1);
+        const Vector3d inward = (side ? 1.0 : -1.0) * G(f, kPelvis).col(0);
+        palm += AngleDeg(Vector3d(palm_normal.x(), 0, palm_normal.z()), Vector3d(inward.x(), 0, inward.z()));
+        ++hanging;
+      }
+      const Vector3d fwd = G(f, foot).col(2);
+      Vector3d walk;
+      if (walk_dir(f, &walk)) {
+        heading += AngleDeg(Vector3d(fwd.x(), 0, fwd.z()), walk);
+        ++walking;
+      }
+      const int64_t f0 = std::max<int64_t>(0, f - 1), f1 = std::min<int64_t>(F - 1, f + 1);
+      const double speed = (P(f1, foot) - P(f0, foot)).norm() * m.fps / std::max<int64_t>(1, f1 - f0);
+      if (speed < 0.15) {
+        stance += P(f, foot).y() - RestFootJointHeight();
+        ++stance_n;
+      }
+    }
+    a.hip_twist_deg[side] = ht / F;
+    a.shoulder_twist_deg[side] = st / F;
+    a.hanging_frames[side] = hanging;
+    a.palm_to_thigh_deg[side] = hanging ? palm / hanging : 0;
+    a.foot_heading_deg[side] = walking ? heading / walking : 1e9;
+    a.stance_height_error_cm[side] = stance_n ? 100 * stance / stance_n : 1e9;
+  }
+  for (int64_t f = 0; f < F; ++f) pitch += Deg(std::asin(std::clamp(G(f, kHead).col(2).y(), -1.0, 1.0)));
+  a.head_pitch_deg = pitch / F;
+  return a;
+}
+
+void ExpectWalkingAnatomy(const std::string& file, const std::string& name) {
+  MotionLoadOptions options;
+  const auto loaded = LoadMotionFile(file, options);
+  const Anatomy a = Measure(loaded.motion);
+  std::printf("%-16s knee axis %5.1f %5.1f | elbow axis %5.1f %5.1f | hip twist %6.1f %6.1f | shoulder twist "
+              "%6.1f %6.1f | head pitch %5.1f | palms %5.1f %5.1f (%d/%d frames) | feet %5.1f %5.1f | stance "
+              "%4.1f %4.1f cm | slide %.1f cm/s\n",
+              name.c_str(), a.knee_axis_deg[0], a.knee_axis_deg[1], a.elbow_axis_deg[0], a.elbow_axis_deg[1],
+              a.hip_twist_deg[0], a.hip_twist_deg[1], a.shoulder_twist_deg[0], a.shoulder_twist_deg[1],
+              a.head_pitch_deg, a.palm_to_thigh_deg[0], a.palm_to_thigh_deg[1], a.hanging_frames[0],
+              a.hanging_frames[1], a.foot_heading_deg[0], a.foot_heading_deg[1], a.stance_height_error_cm[0],
+              a.stance_height_error_cm[1], loaded.report.foot_slide_cm_s);
+  for (int side = 0; side < 2; ++side) {
+    SCOPED_TRACE(name + (side ? " right" : " left"));
+    EXPECT_LT(a.knee_axis_deg[side], 20.0);
+    EXPECT_LT(a.elbow_axis_deg[side], 20.0);
+    EXPECT_LT(std::abs(a.hip_twist_deg[side]), 25.0);
+    EXPECT_LT(std::abs(a.shoulder_twist_deg[side]), 25.0);
+    EXPECT_GT(a.hanging_frames[side], 0);
+    EXPECT_LT(a.palm_to_thigh_deg[side], 30.0);
+    EXPECT_LT(a.foot_heading_deg[side], 20.0);
+    EXPECT_LT(std::abs(a.stance_height_error_cm[side]), 2.0);
+  }
+  EXPECT_LT(std::abs(a.head_pitch_deg), 10.0) << name;
+}
+
+TEST(BodyConvention, BandaiWalk) { ExpectWalkingAnatomy(Fixture("bandai_walk_normal_001_90.bvh"), "bandai"); }
+TEST(BodyConvention, CmuAsfWalk) { ExpectWalkingAnatomy(Fixture("cmu_02_01_walk_240.amc"), "cmu-asf"); }
+TEST(BodyConvention, CmuDazBvhWalk) { ExpectWalkingAnatomy(Fixture("cmu_daz_07_01_walk_150.bvh"), "cmu-daz-bvh"); }
+TEST(BodyConvention, CmuCgspeedBvhWalk) { ExpectWalkingAnatomy(Fixture("cmu_131_01_walk_150.bvh"), "cmu-cgspeed-bvh"); }
+
+}  // namespace
+}  // namespace fisherposer
