@@ -110,6 +110,9 @@ Vector3d FlexionAxis(int j) {
   }
 }
 
+// Joints with one bone and no hinge: their twist is read from the mean relative rotation.
+constexpr int kTwistFromMean[] = {kSpine1, kSpine2, kNeck, kLeftCollar, kRightCollar, kLeftFoot, kRightFoot};
+
 struct Alignment {
   Matrix3d W;
   std::array<int, kNumJoints> sidx;
@@ -261,15 +264,16 @@ std::array<Matrix3d, kNumJoints> SolveCalibration(const SourceMotion& src, const
         Q[j] = Eigen::AngleAxisd(phi, b).toRotationMatrix().transpose() * Q[j];
       }
     }
-    // Collars: no mean twist against the chest.
-    if ((j == kLeftCollar || j == kRightCollar) && a.sidx[kSpine3] >= 0) {
-      const Matrix3d& sum = stats->collar[j == kLeftCollar ? 0 : 1];
-      const Vector3d b = RestOffset(j == kLeftCollar ? kLeftShoulder : kRightShoulder).normalized();
-      if (sum.norm() > 0) {
-        const Eigen::Quaterniond q(Matrix3d(Q[kSpine3] * NearestRotation(sum) * Q[j].transpose()));
-        const double twist = 2.0 * std::atan2(Vector3d(q.x(), q.y(), q.z()).dot(b), q.w());
-        Q[j] = Eigen::AngleAxisd(twist, b).toRotationMatrix() * Q[j];
-      }
+    // Spine, neck, collars: no mean twist against the parent.
+    const int parent = a.mapped_ancestor[j];
+    if (std::find(std::begin(kTwistFromMean), std::end(kTwistFromMean), j) != std::end(kTwistFromMean) &&
+        parent >= 0 && stats->relative[j].norm() > 0) {
+      // The bone: to the mapped child, or the toes' own direction (SMPL's feet end there).
+      const Vector3d b = a.descendants[j].empty() ? Vector3d::UnitZ()
+                                                  : Vector3d((tgt_rest(a.descendants[j][0]) - tgt_rest(j)).normalized());
+      const Eigen::Quaterniond q(Matrix3d(Q[parent] * NearestRotation(stats->relative[j]) * Q[j].transpose()));
+      const double twist = 2.0 * std::atan2(Vector3d(q.x(), q.y(), q.z()).dot(b), q.w());
+      Q[j] = Eigen::AngleAxisd(twist, b).toRotationMatrix() * Q[j];
     }
     // The face looks level, the way the pelvis faces, on average.
     if (j == kHead && stats->head.norm() > 0) Q[j] = NearestRotation(stats->head).transpose();
@@ -297,8 +301,7 @@ RigCalibration& RigCalibration::operator+=(const RigCalibration& o) {
   head += o.head;
   hand[0] += o.hand[0];
   hand[1] += o.hand[1];
-  collar[0] += o.collar[0];
-  collar[1] += o.collar[1];
+  for (int j = 0; j < kNumJoints; ++j) relative[j] += o.relative[j];
   frames += o.frames;
   return *this;
 }
@@ -340,10 +343,11 @@ RigCalibration MeasureRigCalibration(const SourceMotion& src, const JointMap& ma
     const Matrix3d heading = YawMatrix(std::atan2(forward.x(), forward.z()));
     if (mapped(kHead)) out.head += A(kHead).transpose() * heading;
     for (int side = 0; side < 2; ++side) {
-      const int wrist = side == 0 ? kLeftWrist : kRightWrist, collar = side == 0 ? kLeftCollar : kRightCollar;
+      const int wrist = side == 0 ? kLeftWrist : kRightWrist;
       if (mapped(wrist) && mapped(kParents[wrist])) out.hand[side] += A(wrist).transpose() * A(kParents[wrist]);
-      if (mapped(collar) && mapped(kSpine3)) out.collar[side] += A(kSpine3).transpose() * A(collar);
     }
+    for (int j : kTwistFromMean)
+      if (mapped(j) && a.mapped_ancestor[j] >= 0) out.relative[j] += A(a.mapped_ancestor[j]).transpose() * A(j);
     ++out.frames;
   }
   return out;

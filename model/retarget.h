@@ -16,8 +16,9 @@
 //     - the head frame so that on average the face looks level, the way the pelvis faces;
 //     - the hand frame so that on average the hand is in line with the forearm (no mean wrist
 //       flexion or twist): palms then face the thighs when the arms hang;
-//     - the collars' twist about their bone so that on average they are not twisted against
-//       the chest (rigs such as Bandai's carry a constant roll between collar and upper arm).
+//     - the twist of the spine, neck, collar and toe joints about their bone so that on average
+//       they are not twisted against their parent (rigs such as Bandai's carry a constant
+//       roll between collar and upper arm; Maya-style rigs roll every joint).
 // The statistics add up over clips, so a whole collection of one rig is calibrated at once
 // (`RigCalibration`, pooled by joint map); one clip alone calibrates itself.
 //
@@ -59,9 +60,12 @@ struct RigCalibration {
   std::array<Eigen::Vector3d, 22> hinge;  // sum of hinge axes (sin-weighted) per SMPL joint
   Eigen::Matrix3d head = Eigen::Matrix3d::Zero();           // sum of A_head^T * heading frame
   std::array<Eigen::Matrix3d, 2> hand = {Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero()};  // A_wrist^T A_elbow
-  std::array<Eigen::Matrix3d, 2> collar = {Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero()};  // A_spine3^T A_collar
+  std::array<Eigen::Matrix3d, 22> relative;  // sum of A_parent^T A_joint (spine, neck, collars)
   int64_t frames = 0;
-  RigCalibration() { hinge.fill(Eigen::Vector3d::Zero()); }
+  RigCalibration() {
+    hinge.fill(Eigen::Vector3d::Zero());
+    relative.fill(Eigen::Matrix3d::Zero());
+  }
   RigCalibration& operator+=(const RigCalibration& other);
 };
 

@@ -6,6 +6,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <functional>
+#include <iomanip>
+#include <random>
+#include <sstream>
+#include <optional>
 
 #include <Eigen/Eigenvalues>
 
@@ -43,6 +49,7 @@ struct Anatomy {
   double palm_to_thigh_deg[2];                 // arms hanging
   int hanging_frames[2];
   double foot_heading_deg[2];                  // foot forward vs walking direction
+  double pelvis_heading_deg;                   // pelvis forward vs walking direction
   double stance_height_error_cm[2];            // mean, foot joint in stance vs its T-pose height
 };
 
@@ -129,33 +136,48 @@ Anatomy Measure(const SmplMotion& m) {
     a.foot_heading_deg[side] = walking ? heading / walking : 1e9;
     a.stance_height_error_cm[side] = stance_n ? 100 * stance / stance_n : 1e9;
   }
+  double pelvis = 0;
+  int walking = 0;
+  for (int64_t f = 0; f < F; ++f) {
+    Vector3d walk;
+    if (!walk_dir(f, &walk)) continue;
+    const Vector3d fwd = G(f, kPelvis).col(2);
+    pelvis += AngleDeg(Vector3d(fwd.x(), 0, fwd.z()), walk);
+    ++walking;
+  }
+  a.pelvis_heading_deg = walking ? pelvis / walking : 1e9;
   for (int64_t f = 0; f < F; ++f) pitch += Deg(std::asin(std::clamp(G(f, kHead).col(2).y(), -1.0, 1.0)));
   a.head_pitch_deg = pitch / F;
   return a;
 }
 
-void ExpectWalkingAnatomy(const std::string& file, const std::string& name) {
+// style_free: the clip is not a plain walk (CMU 131 is "Michael Jackson styled" motion), so
+// only the checks that hold for any motion are made: hinge axes, hip twist, head, stance.
+void ExpectWalkingAnatomy(const std::string& file, const std::string& name, bool style_free = false,
+                          const std::optional<JointMap>& map = std::nullopt) {
   MotionLoadOptions options;
+  options.joint_map = map;
   const auto loaded = LoadMotionFile(file, options);
   const Anatomy a = Measure(loaded.motion);
   std::printf("%-16s knee axis %5.1f %5.1f | elbow axis %5.1f %5.1f | hip twist %6.1f %6.1f | shoulder twist "
               "%6.1f %6.1f | head pitch %5.1f | palms %5.1f %5.1f (%d/%d frames) | feet %5.1f %5.1f | stance "
-              "%4.1f %4.1f cm | slide %.1f cm/s\n",
+              "%4.1f %4.1f cm | slide %.1f cm/s | pelvis %.1f\n",
               name.c_str(), a.knee_axis_deg[0], a.knee_axis_deg[1], a.elbow_axis_deg[0], a.elbow_axis_deg[1],
               a.hip_twist_deg[0], a.hip_twist_deg[1], a.shoulder_twist_deg[0], a.shoulder_twist_deg[1],
               a.head_pitch_deg, a.palm_to_thigh_deg[0], a.palm_to_thigh_deg[1], a.hanging_frames[0],
               a.hanging_frames[1], a.foot_heading_deg[0], a.foot_heading_deg[1], a.stance_height_error_cm[0],
-              a.stance_height_error_cm[1], loaded.report.foot_slide_cm_s);
+              a.stance_height_error_cm[1], loaded.report.foot_slide_cm_s, a.pelvis_heading_deg);
   for (int side = 0; side < 2; ++side) {
     SCOPED_TRACE(name + (side ? " right" : " left"));
     EXPECT_LT(a.knee_axis_deg[side], 20.0);
     EXPECT_LT(a.elbow_axis_deg[side], 20.0);
     EXPECT_LT(std::abs(a.hip_twist_deg[side]), 25.0);
+    EXPECT_LT(std::abs(a.stance_height_error_cm[side]), 2.0);
+    if (style_free) continue;
     EXPECT_LT(std::abs(a.shoulder_twist_deg[side]), 25.0);
     EXPECT_GT(a.hanging_frames[side], 0);
     EXPECT_LT(a.palm_to_thigh_deg[side], 30.0);
     EXPECT_LT(a.foot_heading_deg[side], 20.0);
-    EXPECT_LT(std::abs(a.stance_height_error_cm[side]), 2.0);
   }
   EXPECT_LT(std::abs(a.head_pitch_deg), 10.0) << name;
 }
@@ -163,7 +185,106 @@ void ExpectWalkingAnatomy(const std::string& file, const std::string& name) {
 TEST(BodyConvention, BandaiWalk) { ExpectWalkingAnatomy(Fixture("bandai_walk_normal_001_90.bvh"), "bandai"); }
 TEST(BodyConvention, CmuAsfWalk) { ExpectWalkingAnatomy(Fixture("cmu_02_01_walk_240.amc"), "cmu-asf"); }
 TEST(BodyConvention, CmuDazBvhWalk) { ExpectWalkingAnatomy(Fixture("cmu_daz_07_01_walk_150.bvh"), "cmu-daz-bvh"); }
-TEST(BodyConvention, CmuCgspeedBvhWalk) { ExpectWalkingAnatomy(Fixture("cmu_131_01_walk_150.bvh"), "cmu-cgspeed-bvh"); }
+TEST(BodyConvention, CmuCgspeedBvhWalk) {
+  ExpectWalkingAnatomy(Fixture("cmu_131_02_walk_150.bvh"), "cmu-cgspeed-bvh", /*style_free=*/true);
+}
+
+}  // namespace
+}  // namespace fisherposer
+
+namespace fisherposer {
+namespace {
+
+// A generic 22-joint rig (Mixamo names) whose every joint frame carries its own arbitrary
+// roll, as Maya-style rigs do: built from the CMU walk, so the anatomy is known.
+const char* kGenericNames[kNumJoints] = {
+    "Hips",      "LeftUpLeg",    "RightUpLeg",    "Spine",        "LeftLeg",      "RightLeg",
+    "Spine1",    "LeftFoot",     "RightFoot",     "Spine2",       "LeftToeBase",  "RightToeBase",
+    "Neck",      "LeftShoulder", "RightShoulder", "Head",         "LeftArm",      "RightArm",
+    "LeftForeArm", "RightForeArm", "LeftHand",    "RightHand"};
+
+std::string GenericRigBvh(const SmplMotion& m) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::array<Matrix3d, kNumJoints> K;  // rig frame = SMPL frame * K
+  for (auto& k : K) k = Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized().toRotationMatrix();
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(6) << "HIERARCHY\n";
+  std::function<void(int, int)> joint = [&](int j, int depth) {
+    const std::string pad(depth, '\t');
+    const Vector3d off = kParents[j] < 0 ? Vector3d::Zero() : Vector3d(K[kParents[j]].transpose() * Rest(j) * 100.0);
+    os << pad << (kParents[j] < 0 ? "ROOT " : "JOINT ") << kGenericNames[j] << "\n" << pad << "{\n"
+       << pad << "\tOFFSET " << off.x() << " " << off.y() << " " << off.z() << "\n"
+       << pad << "\tCHANNELS " << (kParents[j] < 0 ? "6 Xposition Yposition Zposition " : "3 ")
+       << "Zrotation Xrotation Yrotation\n";
+    bool child = false;
+    for (int c = 0; c < kNumJoints; ++c)
+      if (kParents[c] == j) {
+        joint(c, depth + 1);
+        child = true;
+      }
+    if (!child) {  // end sites: head top, hand and toe tips
+      const Vector3d tip = j == kHead ? Vector3d(0, 0.1, 0) : j == kLeftWrist ? Vector3d(0.08, 0, 0)
+                         : j == kRightWrist ? Vector3d(-0.08, 0, 0) : Vector3d(0, 0, 0.06);
+      const Vector3d e = K[j].transpose() * tip * 100.0;
+      os << pad << "\tEnd Site\n" << pad << "\t{\n" << pad << "\t\tOFFSET " << e.x() << " " << e.y() << " " << e.z()
+         << "\n" << pad << "\t}\n";
+    }
+    os << pad << "}\n";
+  };
+  joint(kPelvis, 0);
+  std::vector<int> order;  // BVH channel order = depth-first order
+  std::function<void(int)> dfs = [&](int j) {
+    order.push_back(j);
+    for (int c = 0; c < kNumJoints; ++c)
+      if (kParents[c] == j) dfs(c);
+  };
+  dfs(kPelvis);
+  const auto rot = m.world_local_rotations.to(torch::kFloat64).contiguous();
+  const auto root = m.root_positions.to(torch::kFloat64).contiguous();
+  auto ra = rot.accessor<double, 4>();
+  auto pa = root.accessor<double, 2>();
+  os << "MOTION\nFrames: " << m.num_frames() << "\nFrame Time: " << std::setprecision(7) << 1.0 / m.fps << "\n"
+     << std::setprecision(5);
+  for (int64_t f = 0; f < m.num_frames(); ++f) {
+    std::array<Matrix3d, kNumJoints> L;
+    for (int j = 0; j < kNumJoints; ++j)
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) L[j](r, c) = ra[f][j][r][c];
+    os << pa[f][0] * 100 << " " << pa[f][1] * 100 << " " << pa[f][2] * 100;
+    for (int j : order) {
+      const Matrix3d local = kParents[j] < 0 ? Matrix3d(L[j] * K[j]) : Matrix3d(K[kParents[j]].transpose() * L[j] * K[j]);
+      const Vector3d zxy = local.eulerAngles(2, 0, 1) * 180.0 / M_PI;  // R = Rz Rx Ry
+      os << " " << zxy[0] << " " << zxy[1] << " " << zxy[2];
+    }
+    os << "\n";
+  }
+  return os.str();
+}
+
+// Regenerates tests/data/generic_rig_walk.bvh (run with --gtest_also_run_disabled_tests).
+TEST(BodyConvention, DISABLED_WriteGenericRigFixture) {
+  MotionLoadOptions options;
+  const auto walk = LoadMotionFile(Fixture("cmu_02_01_walk_240.amc"), options).motion;
+  std::ofstream(Fixture("generic_rig_walk.bvh")) << GenericRigBvh(walk);
+}
+
+TEST(BodyConvention, GenericRiggedBvhThroughAJointMapFile) {
+  const auto map = JointMap::Load(Fixture("generic_rig.map"));
+  ExpectWalkingAnatomy(Fixture("generic_rig_walk.bvh"), "generic (rolled)", false, map);
+  // Its frames are SMPL's rolled per joint, so calibration must give back the original walk.
+  MotionLoadOptions options;
+  const auto original = LoadMotionFile(Fixture("cmu_02_01_walk_240.amc"), options).motion;
+  options.joint_map = map;
+  const auto again = LoadMotionFile(Fixture("generic_rig_walk.bvh"), options).motion;
+  ASSERT_EQ(again.num_frames(), original.num_frames());
+  const auto diff = torch::matmul(again.world_local_rotations.transpose(-1, -2), original.world_local_rotations);
+  const auto cosine = ((diff.diagonal(0, -2, -1).sum(-1) - 1) / 2).clamp(-1, 1);
+  const auto angle_deg = torch::acos(cosine) * 180.0 / M_PI;  // [F,22]
+  const auto per_joint = angle_deg.mean(0);
+  for (int j = 0; j < kNumJoints; ++j)
+    EXPECT_LT(per_joint[j].item<double>(), 8.0) << kJointNames[j] << ": the rig's roll leaked into the rotations";
+}
 
 }  // namespace
 }  // namespace fisherposer
