@@ -1,9 +1,18 @@
 # model/: everything FisherPoser (kinematics, rotations, Matrix-Fisher, features, network,
 # checkpoints). Depends on LibTorch and Eigen only.
-add_library(fisherposer_model
+# The body without LibTorch: the SMPL-22 skeleton, Eigen forward kinematics and the device
+# convention, shared by the model and the server core (which must not link LibTorch).
+add_library(fisherposer_body
   skeleton.cc
-  kinematics.cc
   kinematics_eigen.cc
+  device_convention.cc
+)
+target_include_directories(fisherposer_body PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fisherposer_body PUBLIC Eigen3::Eigen)
+fisherposer_target_defaults(fisherposer_body)
+
+add_library(fisherposer_model
+  kinematics.cc
   rotations.cc
   special_orthogonalization.cc
   matrix_fisher_normalizer.cc
@@ -22,7 +31,6 @@ add_library(fisherposer_model
   joint_map.cc
   smpl_motion.cc
   retarget.cc
-  device_convention.cc
   data_split.cc
   motion_augmentation.cc
   bvh_writer.cc
@@ -36,5 +44,5 @@ add_library(fisherposer_model
 )
 target_include_directories(fisherposer_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(fisherposer_model PUBLIC ${TORCH_CXX_FLAGS})
-target_link_libraries(fisherposer_model PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB PkgConfig::LIBZIP ${CMAKE_DL_LIBS})
+target_link_libraries(fisherposer_model PUBLIC fisherposer_body ${TORCH_LIBRARIES} Eigen3::Eigen PRIVATE ZLIB::ZLIB PkgConfig::LIBZIP ${CMAKE_DL_LIBS})
 fisherposer_target_defaults(fisherposer_model)

@@ -23,7 +23,7 @@ add_library(fisherposer_server_core
   config/daemon_config.cc
 )
 target_include_directories(fisherposer_server_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fisherposer_server_core PUBLIC Eigen3::Eigen PRIVATE OpenSSL::Crypto yaml-cpp)
+target_link_libraries(fisherposer_server_core PUBLIC fisherposer_body Eigen3::Eigen PRIVATE OpenSSL::Crypto yaml-cpp)
 fisherposer_target_defaults(fisherposer_server_core)
 
 # server/inference: where the server meets the model (LibTorch): solver, workers, the core.

@@ -22,12 +22,12 @@ grep -q "3 clips" "$work/retarget.log"
 test -s "$work/bvh/bandai_walk_active_024_first30.smpl.bvh"
 
 "$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
-  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.9 --validate-every 1 --log-every 1 | tee "$work/train.log"
+  --batch 2 --max-steps 2 --clip-frames 20 --holdout cmu_131_02 --validate-every 1 --log-every 1 | tee "$work/train.log"
 grep -q "finished at step 2/2" "$work/train.log"
 test -s "$work/model.fpck"
 # Resuming a finished run is a no-op that still reports the step.
 "$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
-  --batch 2 --max-steps 2 --clip-frames 20 --val-fraction 0.9 --validate-every 1 > "$work/resume.log"
+  --batch 2 --max-steps 2 --clip-frames 20 --holdout cmu_131_02 --validate-every 1 > "$work/resume.log"
 grep -q "resumed" "$work/resume.log"
 
 "$bin" eval --data "$work/cache.fpmc" --split all --model "$work/model.fpck" --json "$work/m.json" \

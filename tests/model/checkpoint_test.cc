@@ -87,9 +87,15 @@ TEST_F(CheckpointTest, BadFilesGiveClearErrors) {
   Write(Path("flipped.fpck"), flipped);
   ExpectLoadError(Path("flipped.fpck"), "CRC mismatch");
   std::string newer = good;
-  newer.replace(0, std::string("FISHERPOSER-CHECKPOINT 1").size(), "FISHERPOSER-CHECKPOINT 9");
+  newer.replace(0, std::string("FISHERPOSER-CHECKPOINT 2").size(), "FISHERPOSER-CHECKPOINT 9");
   Write(Path("newer.fpck"), newer);
   ExpectLoadError(Path("newer.fpck"), "newer than this program");
+  // Version 1 models were trained on joint frames, not device poses: never run them.
+  std::string v1 = good;
+  v1.replace(0, std::string("FISHERPOSER-CHECKPOINT 2").size(), "FISHERPOSER-CHECKPOINT 1");
+  Write(Path("v1.fpck"), v1);
+  ExpectLoadError(Path("v1.fpck"), "old tracker convention");
+  EXPECT_NO_THROW(LoadCheckpoint(Path("v1.fpck"), /*weights_only_of_old_convention=*/true));
   Write(Path("empty.fpck"), "");
   ExpectLoadError(Path("empty.fpck"), "not a FisherPoser checkpoint");
 }

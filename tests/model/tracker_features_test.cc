@@ -61,8 +61,9 @@ TEST(TrackerFeatures, LayoutVelocityAndCausality) {
 TEST(TrackerFeatures, HeadingDefinedWhenLookingStraightDownOrUp) {
   for (double pitch : {-M_PI / 2, -1.0, 0.0, 1.0, M_PI / 2}) {
     const double yaw = 0.7;
-    // Yaw, then pitch about the head's x axis (positive pitch looks down for +Z forward).
-    const auto R = torch::matmul(YawToMatrix(torch::tensor(yaw, torch::kFloat64)),
+    // An HMD (forward -Z) turned by yaw + pi about +Y, then pitched about its x axis: it faces
+    // along the model's +Z rotated by yaw.
+    const auto R = torch::matmul(YawToMatrix(torch::tensor(yaw + M_PI, torch::kFloat64)),
                                  AxisAngleToMatrix(torch::tensor({pitch, 0.0, 0.0}, torch::kFloat64)));
     EXPECT_NEAR(HeadingYaw(R).item<double>(), yaw, 1e-9) << pitch;
   }

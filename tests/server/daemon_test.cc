@@ -106,7 +106,8 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
 
   TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
-  ASSERT_TRUE(c.Open("", static_cast<float>(1.535 / 0.90), &t).ok());  // user height -> scale 1
+  // The user height whose calibration is scale 1.
+  ASSERT_TRUE(c.Open("", static_cast<float>(server::CanonicalHmdHeight() / 0.935), &t).ok());
   const auto clip = client::MakeReplayClip("walk", trackers, {});
   Collector got;
   auto stream = c.Stream(t, got.callback());

@@ -13,8 +13,8 @@
 namespace fisherposer::server {
 namespace {
 
-// A standing user in the model convention (head joint at `head_height`), as OpenXR poses.
-TrackerSample Standing(uint64_t k, double head_height = 1.535, double rate_hz = 60.0) {
+// A standing user in the model convention (HMD at `head_height`), as OpenXR poses.
+TrackerSample Standing(uint64_t k, double head_height = CanonicalHmdHeight(), double rate_hz = 60.0) {
   TrackerSample s;
   s.sequence = k + 1;
   s.sample_time_ns = 1'000'000'000ull + static_cast<uint64_t>(std::llround(k * 1e9 / rate_hz));
@@ -56,9 +56,9 @@ TEST(LiveSession, EstimatesTheHeightFromTheStandingHead) {
   EXPECT_FALSE(s.calibrated());
   EXPECT_TRUE(s.Ingest(Standing(4, 1.40), 0).submit);
   ASSERT_TRUE(s.calibrated());
-  EXPECT_NEAR(s.calibration().scale, 1.535 / 1.40, 1e-6);
-  // The scaled head sits at the canonical height.
-  EXPECT_NEAR(s.solving().position[kHeadDevice].y(), 1.535, 1e-4);
+  EXPECT_NEAR(s.calibration().scale, CanonicalHmdHeight() / 1.40, 1e-6);
+  // The scaled HMD sits at the canonical height.
+  EXPECT_NEAR(s.solving().position[kHeadDevice].y(), CanonicalHmdHeight(), 1e-4);
 }
 
 TEST(LiveSession, GivenHeightSkipsEstimationAndRateLimitCounts) {

@@ -8,6 +8,7 @@
 #include "server/net/anti_replay_window.h"
 #include "server/net/udp_datagram.h"
 #include "server/session/model_clock.h"
+#include "model/skeleton.h"
 #include "server/session/openxr_conversion.h"
 #include "server/session/sample_validation.h"
 #include "server/session/session_registry.h"
@@ -237,38 +238,28 @@ TEST(UdpDatagram, RoundTripAndEveryDropReason) {
   EXPECT_EQ(DecodeUdpDatagram(std::string(100, 'x'), lookup).reason, DropReason::kUdpBadMagic);
 }
 
-TEST(OpenXrConversion, AxesAndOffsetsLandOnTheJoints) {
-  // A user standing at the origin looking along OpenXR's -Z, arms forward, controllers
-  // pointing forward, palms facing each other.
+TEST(OpenXrConversion, OnlyTheWorldTurnsAndScales) {
+  // A user standing at the stage origin looking along OpenXR's -Z, controllers held with the
+  // arms hanging: every device pose is identity in a stage facing the user's front.
   TrackerSample s;
   s.devices[kHeadDevice].position = Eigen::Vector3d(0, 1.62, 0);
-  s.devices[kHeadDevice].orientation = Eigen::Quaterniond::Identity();
-  s.devices[kLeftHandDevice].position = Eigen::Vector3d(-0.2, 1.2, -0.4);
-  s.devices[kRightHandDevice].position = Eigen::Vector3d(0.2, 1.2, -0.4);
-  // Grip +X: away from the left palm = toward -X (palms facing each other); -Z forward.
-  s.devices[kLeftHandDevice].orientation =
-      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
-  s.devices[kRightHandDevice].orientation =
-      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
-  ConvertXrSampleToModel(s, {});
-  const Eigen::Matrix3d head = s.devices[kHeadDevice].orientation.toRotationMatrix();
-  EXPECT_TRUE(head.isApprox(Eigen::Matrix3d::Identity(), 1e-9));  // looks along SMPL +Z
-  EXPECT_TRUE(s.devices[kHeadDevice].position.isApprox(Eigen::Vector3d(0, 1.53, -0.08), 1e-9));
-  // In the model world the user faces +Z; the left hand is on +X.
-  EXPECT_GT(s.devices[kLeftHandDevice].position.x(), 0.1);
-  EXPECT_GT(s.devices[kLeftHandDevice].position.z(), 0.3);
-  // The left wrist's finger axis (+X) points forward (+Z), the right's (-X) too.
-  const Eigen::Matrix3d L = s.devices[kLeftHandDevice].orientation.toRotationMatrix();
-  const Eigen::Matrix3d R = s.devices[kRightHandDevice].orientation.toRotationMatrix();
-  EXPECT_GT(L.col(0).z(), 0.99);
-  EXPECT_GT((-R.col(0)).z(), 0.99);
-  // Wrist = grip moved 8 cm back along the fingers.
-  EXPECT_NEAR(s.devices[kLeftHandDevice].position.z(), 0.4 - 0.08, 1e-9);
-  EXPECT_TRUE(ModelToXrPosition(XrToModelPosition(Eigen::Vector3d(1, 2, 3)))
-                  .isApprox(Eigen::Vector3d(1, 2, 3)));
+  s.devices[kLeftHandDevice].position = Eigen::Vector3d(-0.2, 0.8, -0.05);
+  s.devices[kRightHandDevice].position = Eigen::Vector3d(0.2, 0.8, -0.05);
+  XrCalibration cal;
+  cal.scale = 1.1;
+  ConvertXrSampleToModel(s, cal);
+  // In the model world the user faces +Z; the left hand is on +X; device axes turn with the
+  // world (the HMD's -Z now points along the model's +Z) and nothing else changes.
+  const Eigen::Matrix3d turn = XrModelWorldTurn();
+  for (int d = 0; d < kNumDevices; ++d)
+    EXPECT_TRUE(s.devices[d].orientation.toRotationMatrix().isApprox(turn, 1e-12)) << d;
+  EXPECT_TRUE(s.devices[kHeadDevice].position.isApprox(Eigen::Vector3d(0, 1.62 * 1.1, 0), 1e-12));
+  EXPECT_TRUE(s.devices[kLeftHandDevice].position.isApprox(Eigen::Vector3d(0.22, 0.88, 0.055), 1e-12));
+  EXPECT_TRUE(ModelToXrPosition(XrToModelPosition(Eigen::Vector3d(1, 2, 3))).isApprox(Eigen::Vector3d(1, 2, 3)));
   EXPECT_DOUBLE_EQ(CalibrationForUserHeight(0).scale, 1.0);
-  EXPECT_NEAR(CalibrationForUserHeight(1.535 / 0.9).scale, 1.0, 1e-12);
+  EXPECT_NEAR(CalibrationForUserHeight(CanonicalHmdHeight() / 0.935).scale, 1.0, 1e-12);
   EXPECT_GT(CalibrationForUserHeight(1.5).scale, 1.0);
+  EXPECT_NEAR(CanonicalHmdHeight(), RestHeadHeight() + 0.09, 1e-9);
 }
 
 }  // namespace
