@@ -30,6 +30,15 @@ SourceMotion LoadSource(const std::string& path, const std::string& ext, const M
   return source;
 }
 
+// The joint map to use: the given one, a map file beside the motion file (same name, .map),
+// or a detected built-in one.
+JointMap MapFor(const std::string& path, const SourceMotion& source, const MotionLoadOptions& options) {
+  if (options.joint_map) return *options.joint_map;
+  const auto beside = fs::path(path).replace_extension(".map");
+  if (fs::exists(beside)) return JointMap::Load(beside.string());
+  return DetectJointMap(source);
+}
+
 }  // namespace
 
 LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& options) {
@@ -44,7 +53,7 @@ LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& op
     return out;
   }
   const SourceMotion source = LoadSource(path, ext, options);
-  const JointMap& map = options.joint_map ? *options.joint_map : DetectJointMap(source);
+  const JointMap map = MapFor(path, source, options);
   const RigCalibration* pooled = nullptr;
   if (options.calibrations) {
     const auto it = options.calibrations->find(map.name);
@@ -61,7 +70,7 @@ bool MeasureMotionFile(const std::string& path, const MotionLoadOptions& options
   const auto ext = Extension(path);
   if (ext == ".npz") return false;
   const SourceMotion source = LoadSource(path, ext, options);
-  const JointMap& map = options.joint_map ? *options.joint_map : DetectJointMap(source);
+  const JointMap map = MapFor(path, source, options);
   *map_name = map.name;
   *calibration = MeasureRigCalibration(source, map);
   return true;

@@ -14,7 +14,7 @@
 namespace fisherposer {
 
 struct MotionLoadOptions {
-  std::optional<JointMap> joint_map;  // default: detect a built-in map
+  std::optional<JointMap> joint_map;  // default: FILE.map beside FILE.bvh/.amc, else detect a built-in map
   double fps_override = 0.0;          // > 0 replaces the file's frame rate
   double target_fps = 60.0;
   // Rig calibrations pooled over many clips, by joint map name (retarget measures each rig's

@@ -270,12 +270,12 @@ TEST(BodyConvention, DISABLED_WriteGenericRigFixture) {
 }
 
 TEST(BodyConvention, GenericRiggedBvhThroughAJointMapFile) {
-  const auto map = JointMap::Load(Fixture("generic_rig.map"));
+  const auto map = JointMap::Load(Fixture("generic_rig_walk.map"));
   ExpectWalkingAnatomy(Fixture("generic_rig_walk.bvh"), "generic (rolled)", false, map);
   // Its frames are SMPL's rolled per joint, so calibration must give back the original walk.
   MotionLoadOptions options;
   const auto original = LoadMotionFile(Fixture("cmu_02_01_walk_240.amc"), options).motion;
-  options.joint_map = map;
+  // The map file beside the motion file is found without being named.
   const auto again = LoadMotionFile(Fixture("generic_rig_walk.bvh"), options).motion;
   ASSERT_EQ(again.num_frames(), original.num_frames());
   const auto diff = torch::matmul(again.world_local_rotations.transpose(-1, -2), original.world_local_rotations);

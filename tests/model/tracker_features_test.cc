@@ -39,7 +39,8 @@ TEST(TrackerFeatures, InvariantToHeadingAndHorizontalPosition) {
 TEST(TrackerFeatures, LayoutVelocityAndCausality) {
   torch::manual_seed(2);
   auto t = RandomTrackers(5);
-  t.rot.select(1, 0).copy_(torch::eye(3, torch::kFloat64));  // head faces +Z: canonical == world
+  // The HMD looks along the model's +Z (its own -Z): canonical == world.
+  t.rot.select(1, 0).copy_(torch::diag(torch::tensor({-1.0, 1.0, -1.0}, torch::kFloat64)));
   const auto f = ComputeTrackerFeatures(t.pos, t.rot);
   ASSERT_EQ(f.x.sizes(), (std::vector<int64_t>{5, kTrackerFeatureDim}));
   // Head position in canonical frame = (0, height, 0).

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "model/device_convention.h"
+#include "model/skeleton.h"
 #include "server/edge/wire/proto_conversion.h"
 #include "server/session/openxr_conversion.h"
 #include "tests/support/test_daemon.h"
@@ -49,7 +50,7 @@ void HeadAt(Devices& d, const Vector3d& pivot, double yaw_deg, double pitch_deg)
 }
 
 constexpr double kPivot = 1.53;  // neck pivot of a body of the canonical size
-const Vector3d kLeftHip(-0.19, 0.86, -0.03), kRightHip(0.19, 0.86, -0.03);
+const Vector3d kLeftGripAtHip(-0.19, 0.86, -0.03), kRightGripAtHip(0.19, 0.86, -0.03);
 
 struct Action {
   std::string name;
@@ -72,8 +73,8 @@ std::vector<Action> Actions() {
   a.push_back({"arms hanging", true, false, [](double) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, 0);
-                 d.grip_position[0] = kLeftHip;
-                 d.grip_position[1] = kRightHip;
+                 d.grip_position[0] = kLeftGripAtHip;
+                 d.grip_position[1] = kRightGripAtHip;
                  return d;
                }});
   a.push_back({"T-pose", true, false, [](double) {
@@ -99,15 +100,15 @@ std::vector<Action> Actions() {
   a.push_back({"looking down", true, false, [](double t) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, -50 * std::min(1.0, t));
-                 d.grip_position[0] = kLeftHip;
-                 d.grip_position[1] = kRightHip;
+                 d.grip_position[0] = kLeftGripAtHip;
+                 d.grip_position[1] = kRightGripAtHip;
                  return d;
                }});
   a.push_back({"turning the head", true, false, [](double t) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 60 * std::sin(2 * M_PI * t / 2.5), 0);
-                 d.grip_position[0] = kLeftHip;
-                 d.grip_position[1] = kRightHip;
+                 d.grip_position[0] = kLeftGripAtHip;
+                 d.grip_position[1] = kRightGripAtHip;
                  return d;
                }});
   a.push_back({"crouching", false, true, [](double t) {
@@ -124,16 +125,16 @@ std::vector<Action> Actions() {
                  Devices d;
                  const double w = 2 * M_PI * 0.9 * t;
                  HeadAt(d, {0, kPivot + 0.02 * std::cos(2 * w), 0}, 0, 0);
-                 d.grip_position[0] = kLeftHip + Vector3d(0, 0, -0.12 * std::sin(w));
-                 d.grip_position[1] = kRightHip + Vector3d(0, 0, 0.12 * std::sin(w));
+                 d.grip_position[0] = kLeftGripAtHip + Vector3d(0, 0, -0.12 * std::sin(w));
+                 d.grip_position[1] = kRightGripAtHip + Vector3d(0, 0, 0.12 * std::sin(w));
                  return d;
                }});
   a.push_back({"walking forward", false, false, [](double t) {
                  Devices d;
                  const double w = 2 * M_PI * 0.9 * t, z = -1.1 * t;
                  HeadAt(d, {0, kPivot + 0.02 * std::cos(2 * w), z}, 0, -5);
-                 d.grip_position[0] = kLeftHip + Vector3d(0, 0, z - 0.15 * std::sin(w));
-                 d.grip_position[1] = kRightHip + Vector3d(0, 0, z + 0.15 * std::sin(w));
+                 d.grip_position[0] = kLeftGripAtHip + Vector3d(0, 0, z - 0.15 * std::sin(w));
+                 d.grip_position[1] = kRightGripAtHip + Vector3d(0, 0, z + 0.15 * std::sin(w));
                  return d;
                }});
   return a;
@@ -231,8 +232,12 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
                   fig.foot_height_cm, fig.wrist_to_grip_cm, fig.head_to_hmd_cm);
     table << row;
     SCOPED_TRACE(action.name);
-    if (action.upright) EXPECT_LT(fig.knee_flexion_deg, 25.0) << "knees should be straight when standing tall";
-    if (action.crouch) EXPECT_GT(fig.knee_flexion_deg, 45.0) << "knees should bend when crouching";
+    if (action.upright) {
+      EXPECT_LT(fig.knee_flexion_deg, 25.0) << "knees should be straight when standing tall";
+    }
+    if (action.crouch) {
+      EXPECT_GT(fig.knee_flexion_deg, 45.0) << "knees should bend when crouching";
+    }
     // Feet on the floor: the foot joints sit 2.4 cm above the soles.
     EXPECT_GT(fig.foot_height_cm, -6.0) << "feet below the floor";
     EXPECT_LT(fig.foot_height_cm, 12.0) << "feet off the floor";
