@@ -7,7 +7,6 @@
 #include "model/skeleton.h"
 
 namespace fisherposer {
-namespace {
 
 int MirrorJoint(int j) {
   const std::string_view n = kJointNames[j];
@@ -18,8 +17,6 @@ int MirrorJoint(int j) {
     if (kJointNames[k] == want) return k;
   return j;
 }
-
-}  // namespace
 
 SmplMotion MirrorMotion(const SmplMotion& m) {
   std::vector<int64_t> order(kNumJoints);

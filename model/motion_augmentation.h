@@ -6,6 +6,9 @@
 
 namespace fisherposer {
 
+// The left/right counterpart of an SMPL joint (the joint itself for torso joints).
+int MirrorJoint(int joint);
+
 // Mirror about the body's sagittal plane (x -> -x): left and right joints swap, every local
 // rotation R becomes S R S with S = diag(-1, 1, 1). Exact on the symmetric canonical skeleton.
 SmplMotion MirrorMotion(const SmplMotion& motion);

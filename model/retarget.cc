@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "model/kinematics_eigen.h"
+#include "model/motion_augmentation.h"
 #include "model/skeleton.h"
 
 namespace fisherposer {
@@ -69,12 +70,8 @@ Matrix3d YawMatrix(double yaw) { return Eigen::AngleAxisd(yaw, Vector3d::UnitY()
 
 // The left/right counterpart of an SMPL joint (-1 for torso joints).
 int Mirror(int j) {
-  const std::string_view n = kJointNames[j];
-  for (int k = 0; k < kNumJoints; ++k) {
-    const std::string_view m = kJointNames[k];
-    if (n.rfind("left_", 0) == 0 && m == std::string("right_") + std::string(n.substr(5))) return k;
-  }
-  return -1;
+  const int m = MirrorJoint(j);
+  return m == j ? -1 : m;
 }
 
 bool IsAncestor(const SourceMotion& m, int ancestor, int joint) {

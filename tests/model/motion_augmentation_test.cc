@@ -1,0 +1,62 @@
+// Mirror and time-warp augmentation, and the held-out split.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "model/data_split.h"
+#include "model/kinematics.h"
+#include "model/motion_augmentation.h"
+#include "model/skeleton.h"
+#include "model/tracker_synthesis.h"
+
+namespace fisherposer {
+namespace {
+
+SmplMotion Walk(int64_t frames) {
+  const auto w = ProceduralWalk(frames, 60.0, 0.3);
+  SmplMotion m;
+  m.name = "walk";
+  m.fps = 60.0;
+  m.world_local_rotations = w.world_local_rotations;
+  m.root_positions = w.root_positions;
+  return m;
+}
+
+TEST(MotionAugmentation, MirrorSwapsSidesAndReflectsPositions) {
+  const auto m = Walk(30);
+  const auto mirrored = MirrorMotion(m);
+  const auto a = ForwardKinematics(m.world_local_rotations, m.root_positions, RestOffsets()).positions;
+  const auto b = ForwardKinematics(mirrored.world_local_rotations, mirrored.root_positions, RestOffsets()).positions;
+  const auto flip = torch::tensor({-1.0f, 1.0f, 1.0f});
+  for (int j = 0; j < kNumJoints; ++j)
+    EXPECT_TRUE(torch::allclose(b.select(1, MirrorJoint(j)), a.select(1, j) * flip, 1e-4, 1e-5)) << kJointNames[j];
+  const auto twice = MirrorMotion(mirrored);
+  EXPECT_TRUE(torch::allclose(twice.world_local_rotations, m.world_local_rotations, 1e-6, 1e-6));
+  EXPECT_EQ(MirrorJoint(kLeftWrist), kRightWrist);
+  EXPECT_EQ(MirrorJoint(kHead), kHead);
+}
+
+TEST(MotionAugmentation, TimeWarpPlaysFasterOrSlower) {
+  const auto m = Walk(121);
+  const auto fast = TimeWarpMotion(m, 1.25), slow = TimeWarpMotion(m, 0.8);
+  EXPECT_NEAR(fast.num_frames(), 97, 1);
+  EXPECT_NEAR(slow.num_frames(), 151, 1);
+  EXPECT_EQ(fast.fps, 60.0);
+  // The same path, covered in fewer frames.
+  EXPECT_TRUE(torch::allclose(fast.root_positions[fast.num_frames() - 1], m.root_positions[120], 1e-3, 2e-2));
+  EXPECT_THROW(TimeWarpMotion(m, 0.0), std::invalid_argument);
+}
+
+TEST(DataSplit, EveryCollectionHasAHeldOutSubjectOrStyle) {
+  const auto& p = DefaultHoldoutPatterns();
+  for (const char* name : {"Bandai-Namco-Research-Motiondataset-2/data/dataset-2_walk_masculine_003.bvh",
+                           "02/02_02.amc", "hdm05/dg/HDM_dg_squat1Reps_001_120.amc",
+                           "cmu-daz-bvh-extra/09/09_01.bvh", "salsa/27.bvh", "indian/15.bvh", "131_03.bvh"})
+    EXPECT_TRUE(IsHeldOut(name, p)) << name;
+  for (const char* name : {"Bandai-Namco-Research-Motiondataset-2/data/dataset-2_walk_normal_003.bvh",
+                           "02/02_01.amc", "hdm05/bd/HDM_bd_squat1Reps_001_120.amc", "salsa/02.bvh"})
+    EXPECT_FALSE(IsHeldOut(name, p)) << name;
+  EXPECT_EQ(CollectionName("build/data/hdm05.fpmc"), "hdm05");
+}
+
+}  // namespace
+}  // namespace fisherposer
