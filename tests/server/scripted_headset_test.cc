@@ -64,10 +64,12 @@ std::vector<Action> Actions() {
   a.push_back({"standing relaxed", true, false, [](double) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, -5);
-                 // Hands in front at the waist, controllers pitched a little down.
+                 // Hands in front at the waist, forearms forward, thumbs up: in our grip
+                 // convention the tube (little finger -> thumb) then points up, here tilted
+                 // 20 degrees forward (model/device_convention.h).
                  d.grip_position[0] = {-0.17, 1.0, -0.28};
                  d.grip_position[1] = {0.17, 1.0, -0.28};
-                 d.grip_rotation[0] = d.grip_rotation[1] = Pitch(-20);
+                 d.grip_rotation[0] = d.grip_rotation[1] = Pitch(70);
                  return d;
                }});
   a.push_back({"arms hanging", true, false, [](double) {
