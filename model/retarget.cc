@@ -93,6 +93,21 @@ constexpr Hinge kHinges[] = {
     {kLeftShoulder, kLeftElbow, kLeftWrist},   {kRightShoulder, kRightElbow, kRightWrist},
     {kLeftElbow, kLeftWrist, kLeftWrist},      {kRightElbow, kRightWrist, kRightWrist},
 };
+// The bone a hinge joint is twisted about (its child's rest offset), zero for other joints:
+// knees and elbows, the hips and shoulders above them, and the ankles (about the foot).
+Vector3d HingeBone(int j) {
+  if (j == kLeftAnkle || j == kRightAnkle) return RestOffset(j == kLeftAnkle ? kLeftFoot : kRightFoot).normalized();
+  for (const auto& h : kHinges)
+    if (h.joint == j) return RestOffset(h.child).normalized();
+  return Vector3d::Zero();
+}
+
+// Twist angle of rotation R about unit axis b (R = swing * twist(b)).
+double TwistAngle(const Matrix3d& R, const Vector3d& b) {
+  const Eigen::Quaterniond q(R);
+  return 2.0 * std::atan2(Vector3d(q.x(), q.y(), q.z()).dot(b), q.w());
+}
+
 // Flexion axis (bone_in x bone_out direction when bending) in the joint's SMPL frame.
 Vector3d FlexionAxis(int j) {
   switch (j) {
@@ -241,35 +256,22 @@ std::array<Matrix3d, kNumJoints> SolveCalibration(const SourceMotion& src, const
     }
     if (!stats || stats->frames == 0) continue;
     // Step 2. Twist about the bone so the measured hinge axis becomes SMPL's flexion axis.
-    for (const auto& h : kHinges) {
-      if (h.joint != j) continue;
-      const Vector3d b = RestOffset(h.child).normalized();
-      Vector3d m = Q[j] * stats->hinge[j];  // hinge in the (bone-aligned) SMPL joint frame
-      if (m.norm() < 0.02 * static_cast<double>(stats->frames)) break;  // too little bending to tell
-      const Vector3d t = FlexionAxis(j);
+    const Vector3d hinge_bone = HingeBone(j);
+    const Vector3d m = Q[j] * stats->hinge[j];  // hinge in the (bone-aligned) SMPL joint frame
+    if (hinge_bone.norm() > 0 && m.norm() >= 0.02 * static_cast<double>(stats->frames)) {  // else too little bending
+      const Vector3d t = FlexionAxis(j), b = hinge_bone;
       const Vector3d mp = m - m.dot(b) * b, tp = t - t.dot(b) * b;
       const double phi = std::atan2(b.dot(tp.cross(mp)), tp.dot(mp));
       Q[j] = Eigen::AngleAxisd(phi, b).toRotationMatrix().transpose() * Q[j];
     }
-    if (j == kLeftAnkle || j == kRightAnkle) {
-      const Vector3d m = Q[j] * stats->hinge[j];
-      const Vector3d b = RestOffset(j == kLeftAnkle ? kLeftFoot : kRightFoot).normalized();
-      const Vector3d t = FlexionAxis(j);
-      const Vector3d mp = m - m.dot(b) * b, tp = t - t.dot(b) * b;
-      if (m.norm() >= 0.02 * static_cast<double>(stats->frames)) {
-        const double phi = std::atan2(b.dot(tp.cross(mp)), tp.dot(mp));
-        Q[j] = Eigen::AngleAxisd(phi, b).toRotationMatrix().transpose() * Q[j];
-      }
-    }
-    // Spine, neck, collars: no mean twist against the parent.
+    // Spine, neck, collars, toes: no mean twist against the parent.
     const int parent = a.mapped_ancestor[j];
     if (std::find(std::begin(kTwistFromMean), std::end(kTwistFromMean), j) != std::end(kTwistFromMean) &&
         parent >= 0 && stats->relative[j].norm() > 0) {
       // The bone: to the mapped child, or the toes' own direction (SMPL's feet end there).
       const Vector3d b = a.descendants[j].empty() ? Vector3d::UnitZ()
                                                   : Vector3d((tgt_rest(a.descendants[j][0]) - tgt_rest(j)).normalized());
-      const Eigen::Quaterniond q(Matrix3d(Q[parent] * NearestRotation(stats->relative[j]) * Q[j].transpose()));
-      const double twist = 2.0 * std::atan2(Vector3d(q.x(), q.y(), q.z()).dot(b), q.w());
+      const double twist = TwistAngle(Q[parent] * NearestRotation(stats->relative[j]) * Q[j].transpose(), b);
       Q[j] = Eigen::AngleAxisd(twist, b).toRotationMatrix() * Q[j];
     }
     // The face looks level, the way the pelvis faces, on average.
@@ -303,8 +305,9 @@ RigCalibration& RigCalibration::operator+=(const RigCalibration& o) {
   return *this;
 }
 
-RigCalibration MeasureRigCalibration(const SourceMotion& src, const JointMap& map) {
-  const Alignment a = Align(src, map);
+namespace {
+
+RigCalibration Measure(const SourceMotion& src, const Alignment& a) {
   const auto C = SolveCalibration(src, a, nullptr);  // the pelvis frame is geometric already
   RigCalibration out;
   auto mapped = [&](int j) { return a.sidx[j] >= 0; };
@@ -350,15 +353,8 @@ RigCalibration MeasureRigCalibration(const SourceMotion& src, const JointMap& ma
   return out;
 }
 
-SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport* report,
-                    const RigCalibration* calibration) {
-  const Alignment a = Align(src, map);
-  RigCalibration own;
-  if (!calibration) {
-    own = MeasureRigCalibration(src, map);
-    calibration = &own;
-  }
-  const auto C = SolveCalibration(src, a, calibration);
+SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& a,
+                 const std::array<Matrix3d, kNumJoints>& C, RetargetReport* report) {
   const Matrix3d& W = a.W;
   const double scale = a.scale;
 
@@ -465,6 +461,24 @@ SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport
   out.world_local_rotations = rot;
   out.root_positions = root;
   return out;
+}
+
+}  // namespace
+
+RigCalibration MeasureRigCalibration(const SourceMotion& src, const JointMap& map) {
+  return Measure(src, Align(src, map));
+}
+
+SmplMotion Retarget(const SourceMotion& src, const JointMap& map, RetargetReport* report,
+                    const RigCalibration* calibration) {
+  const Alignment a = Align(src, map);
+  RigCalibration own;
+  if (!calibration) {
+    own = Measure(src, a);
+    calibration = &own;
+  }
+  const auto C = SolveCalibration(src, a, calibration);
+  return Apply(src, map, a, C, report);
 }
 
 }  // namespace fisherposer

@@ -104,8 +104,9 @@ int RunTrain(int argc, char** argv) {
       if (mirror) add(MirrorMotion(clip));
       if (speed_max > 1.0 || speed_min < 1.0) {
         const double speed = std::uniform_real_distribution<double>(speed_min, speed_max)(warp_rng);
-        add(TimeWarpMotion(clip, speed));
-        if (mirror) add(MirrorMotion(TimeWarpMotion(clip, speed)));
+        auto warped = TimeWarpMotion(clip, speed);
+        if (mirror) add(MirrorMotion(warped));
+        add(std::move(warped));
       }
       add(std::move(clip));
     }

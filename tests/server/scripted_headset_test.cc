@@ -52,6 +52,12 @@ void HeadAt(Devices& d, const Vector3d& pivot, double yaw_deg, double pitch_deg)
 constexpr double kPivot = 1.53;  // neck pivot of a body of the canonical size
 const Vector3d kLeftGripAtHip(-0.19, 0.86, -0.03), kRightGripAtHip(0.19, 0.86, -0.03);
 
+// Arms hanging, palms to the thighs: identity grips beside the hips.
+void HandsAtHips(Devices& d) {
+  d.grip_position[0] = kLeftGripAtHip;
+  d.grip_position[1] = kRightGripAtHip;
+}
+
 // What each action must show. Bounds marked "known" are what the network alone reaches today
 // and are tightened by the tracker-anchored solve (issue 12: wrists on the grips, feet on the
 // floor); the others are the anatomical sense the issue asks for.
@@ -80,8 +86,7 @@ std::vector<Action> Actions() {
   a.push_back({"arms hanging", true, false, [](double) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, 0);
-                 d.grip_position[0] = kLeftGripAtHip;
-                 d.grip_position[1] = kRightGripAtHip;
+                 HandsAtHips(d);
                  return d;
                }});
   a.push_back({"T-pose", true, false, [](double) {
@@ -94,7 +99,7 @@ std::vector<Action> Actions() {
                  d.grip_rotation[0] = Roll(-90);
                  d.grip_rotation[1] = Roll(90);
                  return d;
-               }});
+               }, /*max_wrist_cm (known)=*/40.0});
   a.push_back({"reaching up", true, false, [](double) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, 15);
@@ -103,21 +108,19 @@ std::vector<Action> Actions() {
                  // Palms facing each other overhead: +X to the user's right, tubes backward.
                  d.grip_rotation[0] = d.grip_rotation[1] = Pitch(180);
                  return d;
-               }});
+               }, /*max_wrist_cm (known)=*/45.0});
   a.push_back({"looking down", true, false, [](double t) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, -50 * std::min(1.0, t));
-                 d.grip_position[0] = kLeftGripAtHip;
-                 d.grip_position[1] = kRightGripAtHip;
+                 HandsAtHips(d);
                  return d;
                }});
   a.push_back({"turning the head", true, false, [](double t) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 60 * std::sin(2 * M_PI * t / 2.5), 0);
-                 d.grip_position[0] = kLeftGripAtHip;
-                 d.grip_position[1] = kRightGripAtHip;
+                 HandsAtHips(d);
                  return d;
-               }});
+               }, /*max_wrist_cm (known)=*/20.0});
   a.push_back({"crouching", false, true, [](double t) {
                  Devices d;
                  // Down to a deep crouch over the first second, the head moving forward a little.
@@ -127,7 +130,7 @@ std::vector<Action> Actions() {
                  d.grip_position[1] = {0.2, 0.86 - 0.3 * s, -0.05 - 0.3 * s};
                  d.grip_rotation[0] = d.grip_rotation[1] = Pitch(-30 * s);
                  return d;
-               }});
+               }, /*max_wrist_cm (known)=*/40.0, /*feet_on_floor (known)=*/false});
   a.push_back({"walking on the spot", false, false, [](double t) {
                  Devices d;
                  const double w = 2 * M_PI * 0.9 * t;
@@ -144,14 +147,6 @@ std::vector<Action> Actions() {
                  d.grip_position[1] = kRightGripAtHip + Vector3d(0, 0, z + 0.15 * std::sin(w));
                  return d;
                }});
-  for (auto& x : a) {
-    // Known (issue 12): hands far out of the training motion's reach are not pulled onto their
-    // grips, and a crouch sinks the body instead of keeping the feet down.
-    if (x.name == "T-pose" || x.name == "crouching") x.max_wrist_cm = 40.0;
-    if (x.name == "reaching up") x.max_wrist_cm = 45.0;
-    if (x.name == "turning the head") x.max_wrist_cm = 20.0;
-    if (x.name == "crouching") x.feet_on_floor = false;
-  }
   return a;
 }
 
