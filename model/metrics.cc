@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "model/anchored_solve.h"
 #include "model/rotations.h"
 #include "model/skeleton.h"
 
@@ -57,6 +58,29 @@ SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torc
     const auto vp = (pp.narrow(0, 1, F - 1) - pp.narrow(0, 0, F - 1)) * fps;
     m.mpjve_cm_s = (vg - vp).norm(2, -1).mean().item<double>() * 100.0;
   }
+  {
+    std::vector<int64_t> floor_joints(kFloorJoints.begin(), kFloorJoints.end());
+    std::vector<double> rest;
+    for (int j : kFloorJoints) rest.push_back(RestJointHeight(j));
+    const auto index = torch::tensor(floor_joints);
+    const auto rest_h = torch::tensor(rest, torch::kFloat64);
+    const auto pf = pp.index_select(1, index), gf = gp.index_select(1, index);  // [F,4,3]
+    const auto p_height = pf.select(-1, 1) - rest_h, g_height = gf.select(-1, 1) - rest_h;
+    m.foot_penetration_pct = (p_height < -0.01).any(-1).to(torch::kFloat64).mean().item<double>() * 100.0;
+    if (F > 1) {
+      auto horizontal_speed = [&](const torch::Tensor& x) {
+        const auto d = (x.narrow(0, 1, F - 1) - x.narrow(0, 0, F - 1)) * fps;
+        return torch::stack({d.select(-1, 0), d.select(-1, 2)}, -1).norm(2, -1);  // [F-1,4]
+      };
+      const auto gs = horizontal_speed(gf), ps = horizontal_speed(pf);
+      const auto planted = ((g_height.narrow(0, 1, F - 1) < 0.03) & (gs < 0.3)).to(torch::kFloat64);
+      const double n = planted.sum().item<double>();
+      if (n > 0) {
+        m.foot_skate_cm_s = (ps * planted).sum().item<double>() / n * 100.0;
+        m.gt_foot_skate_cm_s = (gs * planted).sum().item<double>() / n * 100.0;
+      }
+    }
+  }
   if (F > 3) {
     auto jerk = [&](const torch::Tensor& x) {
       return (x.narrow(0, 3, F - 3) - 3 * x.narrow(0, 2, F - 3) + 3 * x.narrow(0, 1, F - 3) - x.narrow(0, 0, F - 3)) *
@@ -82,11 +106,15 @@ SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& s) {
     a.upper_pe_cm += m.upper_pe_cm;
     a.lower_pe_cm += m.lower_pe_cm;
     a.root_pe_cm += m.root_pe_cm;
+    a.foot_penetration_pct += m.foot_penetration_pct;
+    a.foot_skate_cm_s += m.foot_skate_cm_s;
+    a.gt_foot_skate_cm_s += m.gt_foot_skate_cm_s;
     a.frames += m.frames;
   }
   const double n = static_cast<double>(s.size());
   for (double* v : {&a.mpjre_deg, &a.mpjre_geodesic_deg, &a.mpjpe_cm, &a.mpjve_cm_s, &a.jitter, &a.gt_jitter,
-                    &a.hand_pe_cm, &a.upper_pe_cm, &a.lower_pe_cm, &a.root_pe_cm})
+                    &a.hand_pe_cm, &a.upper_pe_cm, &a.lower_pe_cm, &a.root_pe_cm, &a.foot_penetration_pct,
+                    &a.foot_skate_cm_s, &a.gt_foot_skate_cm_s})
     *v /= n;
   return a;
 }

@@ -17,6 +17,11 @@ struct SequenceMetrics {
   double jitter = 0;     // 10^2 m/s^3, of the prediction
   double gt_jitter = 0;  // same for the ground truth
   double hand_pe_cm = 0, upper_pe_cm = 0, lower_pe_cm = 0, root_pe_cm = 0;
+  // Floor (y = 0): % of frames with an ankle or foot joint more than 1 cm below its floor
+  // height (its height standing flat), and the horizontal speed (cm/s) of predicted ankle
+  // and foot joints while the ground truth's are planted (within 3 cm of their floor height,
+  // slower than 30 cm/s); gt_foot_skate for the ground truth itself.
+  double foot_penetration_pct = 0, foot_skate_cm_s = 0, gt_foot_skate_cm_s = 0;
   int64_t frames = 0;
 };
 

@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <optional>
 
 #include "model/kinematics.h"
 #include "model/losses.h"
@@ -10,11 +11,47 @@
 #include "model/tracker_features.h"
 
 namespace fisherposer {
+namespace {
+
+// One frame of a sequence handed to the anchored solve: the network's output for it (model
+// frame, root turned into the world by the frame's heading) and the measured devices.
+AnchoredSolveInput SolveInputOf(const float* rotation, const float* concentration, double yaw,
+                                const float* tracker_positions, const float* tracker_rotations) {
+  AnchoredSolveInput in;
+  for (int j = 0; j < kNumJoints; ++j)
+    in.rotations[j] = Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(rotation + 9 * j);
+  in.rotations[0] = Eigen::AngleAxisf(static_cast<float>(yaw), Eigen::Vector3f::UnitY()).toRotationMatrix() *
+                    in.rotations[0];
+  in.has_concentration = concentration != nullptr;
+  if (concentration)
+    for (int j = 0; j < kNumJoints; ++j) in.concentration[j] = Eigen::Map<const Eigen::Vector3f>(concentration + 3 * j);
+  for (int d = 0; d < kNumDevicePoses; ++d) {
+    in.devices[d].position = Eigen::Map<const Eigen::Vector3f>(tracker_positions + 3 * d).cast<double>();
+    in.devices[d].rotation =
+        Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(tracker_rotations + 9 * d).cast<double>();
+  }
+  return in;
+}
+
+// The refined frames of one sequence, gathered for tensors at the end.
+struct RefinedFrames {
+  std::vector<float> rotations, positions, error_scale;
+  void Add(const AnchoredPose& p) {
+    for (int j = 0; j < kNumJoints; ++j) {
+      const Eigen::Matrix<float, 3, 3, Eigen::RowMajor> R = p.rotations[j];
+      rotations.insert(rotations.end(), R.data(), R.data() + 9);
+      positions.insert(positions.end(), p.positions[j].data(), p.positions[j].data() + 3);
+      error_scale.push_back(p.error_scale[j]);
+    }
+  }
+};
+
+}  // namespace
 
 std::vector<StreamedSequence> StreamSequences(
     FisherPoserNetwork& net, const std::vector<TrackerSignals>& trackers, int64_t max_batch,
     const std::vector<torch::Tensor>* ground_truth_history,
-    const std::function<void(int64_t, int64_t)>& progress) {
+    const std::function<void(int64_t, int64_t)>& progress, const AnchoredSolveSettings* refine) {
   torch::NoGradGuard no_grad;
   int64_t total_frames = 0, done_frames = 0;
   for (const auto& tr : trackers) total_frames += tr.positions.size(0);
@@ -34,11 +71,19 @@ std::vector<StreamedSequence> StreamSequences(
     std::vector<TrackerFeatures> feats;
     std::vector<StreamingWindow> windows(B, StreamingWindow(W));
     std::vector<std::vector<torch::Tensor>> rot(B), conc(B);
+    std::vector<AnchoredSolver> solvers;
+    std::vector<RefinedFrames> refined(B);
+    std::vector<torch::Tensor> tracker_pos, tracker_rot;  // float32, contiguous, for the solve
     int64_t max_frames = 0;
     for (size_t i = first; i < last; ++i) {
       const auto& tr = trackers[order[i]];
       feats.push_back(ComputeTrackerFeatures(tr.positions, tr.rotations));
       max_frames = std::max(max_frames, tr.positions.size(0));
+      if (refine) {
+        solvers.emplace_back(*refine);
+        tracker_pos.push_back(tr.positions.to(torch::kFloat32).contiguous());
+        tracker_rot.push_back(tr.rotations.to(torch::kFloat32).contiguous());
+      }
     }
     for (int64_t t = 0; t < max_frames; ++t) {
       std::vector<int64_t> active;
@@ -56,11 +101,27 @@ std::vector<StreamedSequence> StreamSequences(
       const auto step = net->Step(x, p, lengths);
       done_frames += n;
       if (progress && t % 250 == 0) progress(done_frames, total_frames);
+      const auto step_rot = step.rotation.to(torch::kFloat32).contiguous();
+      const auto step_conc =
+          step.concentration.defined() ? step.concentration.to(torch::kFloat32).contiguous() : torch::Tensor();
       for (int64_t k = 0; k < n; ++k) {
         const int64_t b = active[k];
+        std::optional<AnchoredPose> solved;
+        if (refine) {
+          const double yaw = feats[b].yaw[t].item<double>();
+          solved = solvers[b].Solve(SolveInputOf(
+              step_rot.data_ptr<float>() + k * kNumJoints * 9,
+              step_conc.defined() ? step_conc.data_ptr<float>() + k * kNumJoints * 3 : nullptr, yaw,
+              tracker_pos[b].data_ptr<float>() + t * 9, tracker_rot[b].data_ptr<float>() + t * 27));
+          refined[b].Add(*solved);
+        }
         if (ground_truth_history) {
           windows[b].SetPrediction(
               WorldToModelRotations((*ground_truth_history)[order[first + b]][t], feats[b].yaw[t]));
+        } else if (solved && refine->feed_refined_history) {
+          const auto world = torch::from_blob(refined[b].rotations.data() + t * kNumJoints * 9,
+                                              {kNumJoints, 3, 3}).clone();
+          windows[b].SetPrediction(WorldToModelRotations(world, feats[b].yaw[t]).to(step.rotation.dtype()));
         } else {
           windows[b].SetPrediction(step.rotation[k]);
         }
@@ -72,6 +133,14 @@ std::vector<StreamedSequence> StreamSequences(
       auto& s = out[order[first + b]];
       s.model_rotations = torch::stack(rot[b]);
       if (!conc[b].empty()) s.concentration = torch::stack(conc[b]);
+      if (refine) {
+        const int64_t F = s.model_rotations.size(0);
+        const auto dtype = s.model_rotations.dtype();
+        s.world_rotations = torch::from_blob(refined[b].rotations.data(), {F, kNumJoints, 3, 3}).clone().to(dtype);
+        s.positions = torch::from_blob(refined[b].positions.data(), {F, kNumJoints, 3}).clone().to(dtype);
+        s.error_scale = torch::from_blob(refined[b].error_scale.data(), {F, kNumJoints}).clone();
+        continue;
+      }
       s.world_rotations = ModelToWorldRotations(s.model_rotations, feats[b].yaw);
       s.positions = AlignedWorldPositions(s.model_rotations, feats[b].yaw,
                                           trackers[order[first + b]].positions.select(1, 0));

@@ -13,7 +13,9 @@
 
 #include "client/cli/command.h"
 #include "client/cli/options.h"
+#include "model/anchored_solve.h"
 #include "model/checkpoint.h"
+#include "model/losses.h"
 #include "model/data_split.h"
 #include "model/matrix_fisher.h"
 #include "model/metrics.h"
@@ -101,7 +103,9 @@ std::string Json(const ModelResult& r, int64_t sequences) {
      << ", \"mpjre_geodesic_deg\": " << m.mpjre_geodesic_deg << ", \"mpjpe_cm\": " << m.mpjpe_cm
      << ", \"mpjve_cm_s\": " << m.mpjve_cm_s << ", \"jitter\": " << m.jitter << ", \"gt_jitter\": " << m.gt_jitter
      << ", \"hand_pe_cm\": " << m.hand_pe_cm << ", \"upper_pe_cm\": " << m.upper_pe_cm
-     << ", \"lower_pe_cm\": " << m.lower_pe_cm << ", \"root_pe_cm\": " << m.root_pe_cm << ", \"sequences\": " << sequences
+     << ", \"lower_pe_cm\": " << m.lower_pe_cm << ", \"root_pe_cm\": " << m.root_pe_cm
+     << ", \"foot_penetration_pct\": " << m.foot_penetration_pct << ", \"foot_skate_cm_s\": " << m.foot_skate_cm_s
+     << ", \"gt_foot_skate_cm_s\": " << m.gt_foot_skate_cm_s << ", \"sequences\": " << sequences
      << ", \"frames\": " << m.frames;
   if (!r.spearman.empty()) {
     os << ", \"spearman_per_joint\": {";
@@ -119,10 +123,11 @@ std::string Json(const ModelResult& r, int64_t sequences) {
 
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
-  std::string json_path, markdown_path, plot_path, map_arg, split, history;
+  std::string json_path, markdown_path, plot_path, map_arg, split, history, refine, refine_history;
   double fps_override = 0;
   std::vector<std::string> holdout = DefaultHoldoutPatterns();
   int threads = 0, max_sequences = 0;
+  std::vector<std::string> solve_settings;
   TrackerRealism realism;
   po::options_description opts("fisherposer eval --data PATH... [options]");
   opts.add_options()("help,h", "show this help")(
@@ -134,6 +139,13 @@ int RunEval(int argc, char** argv) {
       "holdout", po::value(&holdout)->multitoken(),
       "validation clips: names containing any of these (default: the training default, model/data_split.h)")(
       "max-sequences", po::value(&max_sequences)->default_value(0), "evaluate at most this many sequences (0 = all)")(
+      "refine", po::value(&refine)->default_value("off"),
+      "tracker-anchored solve after the network: off, on, or both (one row each)")(
+      "refine-history", po::value(&refine_history)->default_value(""),
+      "with --refine: pose history from the network's mode (network) or the refined pose (refined); "
+      "default: what the daemon does")(
+      "solve", po::value(&solve_settings)->multitoken(),
+      "with --refine: solve settings NAME=VALUE (model/anchored_solve.h), e.g. grip_position_m=0.01")(
       "history", po::value(&history)->default_value("own"),
       "pose history: own (the model's predictions, as live) or ground-truth (teacher forcing)")(
       "tracker-noise-m", po::value(&realism.position_noise_m)->default_value(0.0), "realism: position noise (m)")(
@@ -149,6 +161,9 @@ int RunEval(int argc, char** argv) {
   ConfigureTorchThreads(threads);
   if (models.empty()) models.push_back(DefaultModelPath());
   if (history != "own" && history != "ground-truth") throw std::invalid_argument("--history must be own or ground-truth");
+  if (refine != "off" && refine != "on" && refine != "both") throw std::invalid_argument("--refine must be off, on or both");
+  if (!refine_history.empty() && refine_history != "network" && refine_history != "refined")
+    throw std::invalid_argument("--refine-history must be network or refined");
   MotionLoadOptions lo;
   lo.fps_override = fps_override;
   if (!map_arg.empty()) lo.joint_map = fs::exists(map_arg) ? JointMap::Load(map_arg) : BuiltInJointMap(map_arg);
@@ -168,41 +183,27 @@ int RunEval(int argc, char** argv) {
             << total_frames / 3600.0 << " min at 60 fps)" << std::endl;
 
   std::vector<ModelResult> results;
-  for (const auto& path : models) {
-    auto loaded = LoadCheckpoint(path);
+  // One row: the published pose of each sequence scored against the ground truth; the
+  // predicted expected error per joint and frame (undefined without concentrations) ranked
+  // against the actual geodesic error of the published rotations.
+  auto score = [&](const std::string& name, const std::vector<torch::Tensor>& rotations,
+                   const std::vector<torch::Tensor>& positions, const std::vector<torch::Tensor>& predicted_error) {
     ModelResult r;
-    r.name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) +
-             (history == "own" ? ")" : ", ground-truth history)");
-    const auto t0 = std::chrono::steady_clock::now();
-    std::vector<torch::Tensor> gt_history;
-    for (const auto& c : clips) gt_history.push_back(c.world_local_rotations);
-    auto report = [&](int64_t done, int64_t total) {
-      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::cerr << "eval: " << r.name << ": " << done << "/" << total << " frames"
-                << (done > 0 && done < total ? ", ETA " + std::to_string(static_cast<int>(el * (total - done) / done)) + " s"
-                                             : std::string())
-                << std::endl;
-    };
-    const auto streamed =
-        StreamSequences(loaded.network, trackers, 64, history == "ground-truth" ? &gt_history : nullptr, report);
-    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.name = name;
     std::vector<SequenceMetrics> per_seq;
-    std::vector<torch::Tensor> pred_err, actual_err;
+    std::vector<torch::Tensor> actual_err;
     for (size_t i = 0; i < clips.size(); ++i) {
-      per_seq.push_back(ComputeSequenceMetrics(clips[i].world_local_rotations, streamed[i].world_rotations,
-                                               gt_positions[i], streamed[i].positions));
-      const auto e = (gt_positions[i] - streamed[i].positions).norm(2, -1).mean(-1) * 100;
+      per_seq.push_back(
+          ComputeSequenceMetrics(clips[i].world_local_rotations, rotations[i], gt_positions[i], positions[i]));
+      const auto e = (gt_positions[i] - positions[i]).norm(2, -1).mean(-1) * 100;
       for (int64_t f = 0; f < e.size(0); ++f) r.frame_mpjpe_cm.push_back(e[f].item<double>());
-      if (streamed[i].concentration.defined()) {
-        pred_err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg);
-        actual_err.push_back(GeodesicDistance(WorldToModelRotations(clips[i].world_local_rotations,
-                                                                    ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations).yaw),
-                                              streamed[i].model_rotations) * (180.0 / M_PI));
-      }
+      if (!predicted_error.empty())
+        actual_err.push_back(GeodesicDistance(clips[i].world_local_rotations.to(rotations[i].dtype()), rotations[i]) *
+                             (180.0 / M_PI));
     }
     r.mean = AverageMetrics(per_seq);
-    if (!pred_err.empty()) {
-      const auto P = torch::cat(pred_err).to(torch::kFloat64), A = torch::cat(actual_err).to(torch::kFloat64);  // [N,22]
+    if (!predicted_error.empty()) {
+      const auto P = torch::cat(predicted_error).to(torch::kFloat64), A = torch::cat(actual_err).to(torch::kFloat64);
       for (int j = 0; j < kNumJoints; ++j) r.spearman.push_back(SpearmanCorrelation(P.select(1, j), A.select(1, j)));
       const auto order = P.flatten().argsort();
       const auto Ps = P.flatten().index_select(0, order), As = A.flatten().index_select(0, order);
@@ -213,21 +214,83 @@ int RunEval(int argc, char** argv) {
           r.calibration.emplace_back(Ps.slice(0, lo_i, hi_i).mean().item<double>(), As.slice(0, lo_i, hi_i).mean().item<double>());
       }
     }
-    std::cout << r.name << ": streamed " << total_frames << " frames in " << std::setprecision(1) << secs << " s" << std::endl;
     results.push_back(std::move(r));
+  };
+  AnchoredSolveSettings solve;
+  for (const auto& kv : solve_settings) {
+    const auto eq = kv.find('=');
+    if (eq == std::string::npos) throw std::invalid_argument("--solve expects NAME=VALUE, got '" + kv + "'");
+    SetAnchoredSolveSetting(solve, kv.substr(0, eq), std::stod(kv.substr(eq + 1)));
+  }
+  if (!refine_history.empty()) solve.feed_refined_history = refine_history == "refined";
+  for (const auto& path : models) {
+    auto loaded = LoadCheckpoint(path);
+    const std::string name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) +
+                             (history == "own" ? "" : ", ground-truth history");
+    std::vector<torch::Tensor> gt_history;
+    for (const auto& c : clips) gt_history.push_back(c.world_local_rotations);
+    // Refined rows need their own streaming pass only when the refined pose is fed back.
+    const bool with_off = refine != "on", with_on = refine != "off";
+    const bool shared_pass = with_on && (!solve.feed_refined_history || history == "ground-truth");
+    auto stream = [&](const std::string& label, bool refined) {
+      const auto t0 = std::chrono::steady_clock::now();
+      auto report = [&](int64_t done, int64_t total) {
+        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::cerr << "eval: " << label << ": " << done << "/" << total << " frames"
+                  << (done > 0 && done < total ? ", ETA " + std::to_string(static_cast<int>(el * (total - done) / done)) + " s"
+                                               : std::string())
+                  << std::endl;
+      };
+      auto out = StreamSequences(loaded.network, trackers, 64, history == "ground-truth" ? &gt_history : nullptr, report,
+                                 refined ? &solve : nullptr);
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::cout << label << ": streamed " << total_frames << " frames in " << std::setprecision(1) << secs << " s" << std::endl;
+      return out;
+    };
+    auto off_row = [&](const std::vector<StreamedSequence>& streamed) {
+      std::vector<torch::Tensor> rot, pos, err;
+      for (size_t i = 0; i < clips.size(); ++i) {
+        const auto yaw = ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations).yaw;
+        rot.push_back(ModelToWorldRotations(streamed[i].model_rotations, yaw));
+        pos.push_back(AlignedWorldPositions(streamed[i].model_rotations, yaw, trackers[i].positions.select(1, 0)));
+        if (streamed[i].concentration.defined())
+          err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg);
+      }
+      score(name + (with_on ? ", refine off)" : ")"), rot, pos, err);
+    };
+    auto on_row = [&](const std::vector<StreamedSequence>& streamed) {
+      std::vector<torch::Tensor> rot, pos, err;
+      for (size_t i = 0; i < clips.size(); ++i) {
+        rot.push_back(streamed[i].world_rotations);
+        pos.push_back(streamed[i].positions);
+        if (streamed[i].concentration.defined())
+          err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg * streamed[i].error_scale);
+      }
+      score(name + ", refine on" + (solve.feed_refined_history && history == "own" ? ", refined history)" : ")"), rot,
+            pos, err);
+    };
+    if (shared_pass) {
+      const auto streamed = stream(name + ")", true);
+      if (with_off) off_row(streamed);
+      on_row(streamed);
+    } else {
+      if (with_off) off_row(stream(name + ", refine off)", false));
+      if (with_on) on_row(stream(name + ", refine on)", true));
+    }
   }
 
   std::ostringstream md;
-  md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) |\n"
-     << "|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) | Foot penetration (% frames) | Foot skate (cm/s) |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : results) {
     const auto& m = r.mean;
     md << std::fixed << std::setprecision(2) << "| " << r.name << " | " << m.mpjre_deg << " | " << m.mpjre_geodesic_deg << " | "
        << m.mpjpe_cm << " | " << m.mpjve_cm_s << " | " << m.jitter << " | " << m.hand_pe_cm << " | " << m.upper_pe_cm << " | "
-       << m.lower_pe_cm << " | " << m.root_pe_cm << " |\n";
+       << m.lower_pe_cm << " | " << m.root_pe_cm << " | " << m.foot_penetration_pct << " | " << m.foot_skate_cm_s << " |\n";
   }
   md << "\n" << clips.size() << " sequences, " << total_frames << " frames; ground-truth jitter "
-     << std::setprecision(2) << results[0].mean.gt_jitter << ".\n";
+     << std::setprecision(2) << results[0].mean.gt_jitter << ", ground-truth foot skate "
+     << results[0].mean.gt_foot_skate_cm_s << " cm/s.\n";
   for (const auto& r : results) {
     if (r.spearman.empty()) continue;
     md << "\nConcentration vs. actual rotation error, " << r.name << " (Spearman per joint):";

@@ -1,0 +1,457 @@
+#include "model/anchored_solve.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace fisherposer {
+namespace {
+
+constexpr int kVars = 3 * kNumJoints + 3;                  // rotations, then the root position
+constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 3 * 4;  // targets, floor, planted joints
+constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
+constexpr double kRootPositionSigma = 1.0;  // weak pull to the head-aligned root position
+constexpr int kHmd = 0;                     // device order: HMD, left grip, right grip
+constexpr double kGripHuber = 3.0;          // grip position residuals beyond 3 sigma: linear
+
+using Mat3 = Eigen::Matrix3d;
+using Vec3 = Eigen::Vector3d;
+using Rows = Eigen::Matrix<double, Eigen::Dynamic, kVars, Eigen::RowMajor, kMaxRows, kVars>;
+using RowVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxRows, 1>;
+using VarVector = Eigen::Matrix<double, kVars, 1>;
+
+Mat3 Hat(const Vec3& v) {
+  Mat3 m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+Vec3 Log(const Mat3& R) {
+  const Eigen::AngleAxisd aa(R);  // through a quaternion: stable near 0 and pi
+  return aa.angle() * aa.axis();
+}
+
+Mat3 Exp(const Vec3& w) {
+  const double a = w.norm();
+  if (a < 1e-12) return Mat3::Identity() + Hat(w);
+  return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
+}
+
+bool Finite(const Mat3& m) { return m.allFinite(); }
+bool Finite(const Vec3& v) { return v.allFinite(); }
+
+// ancestor_or_self[k][j]: rotating joint j moves joint k.
+const std::array<std::array<bool, kNumJoints>, kNumJoints>& AncestorOrSelf() {
+  static const auto table = [] {
+    std::array<std::array<bool, kNumJoints>, kNumJoints> t{};
+    for (int k = 0; k < kNumJoints; ++k)
+      for (int j = k; j >= 0; j = kParents[j]) t[k][j] = true;
+    return t;
+  }();
+  return table;
+}
+
+struct Body {
+  std::array<Mat3, kNumJoints> R;  // local, root global
+  Vec3 t;                          // root position
+  std::array<Mat3, kNumJoints> G;
+  std::array<Vec3, kNumJoints> p;
+
+  void Update() {
+    for (int j = 0; j < kNumJoints; ++j) {
+      const Vec3 offset(kRestOffsets[j][0], kRestOffsets[j][1], kRestOffsets[j][2]);
+      const int parent = kParents[j];
+      if (parent < 0) {
+        G[j] = R[j];
+        p[j] = t + offset;
+      } else {
+        G[j] = G[parent] * R[j];
+        p[j] = p[parent] + G[parent] * offset;
+      }
+    }
+  }
+};
+
+// The eyes (head joint + the HMD's offset in the head frame) at the measured HMD.
+Vec3 HeadAlignedRoot(Body& body, const Vec3& hmd_position) {
+  body.t.setZero();
+  body.Update();
+  return hmd_position - (body.p[kHead] + body.G[kHead] * DeviceOffsetInJoint(kHmd));
+}
+
+struct Problem {
+  std::array<Mat3, kNumJoints> mode;
+  // Prior: 1/2 sum_i D_i (x_i - c_i)^2 over x = (log(M_j^T R_j) per joint, root - root0):
+  // the MF term (c = 0, kappa) and the smoothing term (c = last correction) combined.
+  VarVector D;
+  VarVector c = VarVector::Zero();
+  Vec3 root0;
+  std::array<bool, kNumDevicePoses> has_target{};
+  std::array<Mat3, kNumDevicePoses> target_R;
+  std::array<Vec3, kNumDevicePoses> target_p;
+  std::array<double, kNumDevicePoses> w_pos{}, w_rot{};
+  std::array<double, 4> floor_y{};
+  double w_floor = 0, w_contact = 0;
+  std::array<bool, 4> planted{};
+  std::array<Vec3, 4> anchor;
+};
+
+// Prior residual vector x (so that the prior's cost is 1/2 sum D_i x_i^2).
+VarVector PriorOffsets(const Problem& pr, const Body& b) {
+  VarVector x;
+  for (int j = 0; j < kNumJoints; ++j) x.segment<3>(3 * j) = Log(pr.mode[j].transpose() * b.R[j]);
+  x.tail<3>() = b.t - pr.root0;
+  return x - pr.c;
+}
+
+// Constraint residuals and (if J is given) their Jacobian at b, ready for Gauss-Newton
+// (robust terms reweighted); returns the constraints' cost.
+double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
+  const auto& chain = AncestorOrSelf();
+  int m = 0;
+  double cost = 0;
+  r.resize(kMaxRows);
+  if (J) {
+    J->resize(kMaxRows, kVars);
+    J->setZero();
+  }
+  // Rows of d(position of k)/d(vars), scaled by w, for the components in `axes`.
+  auto position_rows = [&](int k, double w, int first_axis, int n_axes) {
+    if (!J) return;
+    for (int j = 0; j <= k; ++j) {
+      if (!chain[k][j] || j == k) continue;
+      const Mat3 d = -w * Hat(b.p[k] - b.p[j]) * b.G[j];
+      J->block(m, 3 * j, n_axes, 3) = d.middleRows(first_axis, n_axes);
+    }
+    J->block(m, 3 * kNumJoints, n_axes, 3) = w * Mat3::Identity().middleRows(first_axis, n_axes);
+  };
+  for (int d = 0; d < kNumDevicePoses; ++d) {
+    if (!pr.has_target[d]) continue;
+    const int k = kTrackerJoints[d];
+    position_rows(k, pr.w_pos[d], 0, 3);
+    r.segment<3>(m) = pr.w_pos[d] * (b.p[k] - pr.target_p[d]);
+    // A grip out of reach (or a wrong calibration) pulls with a bounded force (Huber), so it
+    // straightens the arm toward it instead of dragging the body off the HMD.
+    const double e = r.segment<3>(m).norm();
+    if (d != kHmd && e > kGripHuber) {
+      const double irls = std::sqrt(kGripHuber / e);
+      r.segment<3>(m) *= irls;
+      if (J) J->middleRows(m, 3) *= irls;
+      cost += kGripHuber * e - 0.5 * kGripHuber * kGripHuber;
+    } else {
+      cost += 0.5 * e * e;
+    }
+    m += 3;
+    if (J) {
+      for (int j = 0; j <= k; ++j)
+        if (chain[k][j]) J->block<3, 3>(m, 3 * j) = pr.w_rot[d] * b.G[k].transpose() * b.G[j];
+    }
+    r.segment<3>(m) = pr.w_rot[d] * Log(pr.target_R[d].transpose() * b.G[k]);
+    cost += 0.5 * r.segment<3>(m).squaredNorm();
+    m += 3;
+  }
+  for (int f = 0; f < 4; ++f) {
+    const int k = kFloorJoints[f];
+    const double h = b.p[k].y() - pr.floor_y[f];
+    if (h < 0) {
+      position_rows(k, pr.w_floor, 1, 1);
+      r(m) = pr.w_floor * h;
+      cost += 0.5 * r(m) * r(m);
+      m += 1;
+    }
+    if (pr.planted[f]) {
+      position_rows(k, pr.w_contact, 0, 3);
+      r.segment<3>(m) = pr.w_contact * (b.p[k] - pr.anchor[f]);
+      cost += 0.5 * r.segment<3>(m).squaredNorm();
+      m += 3;
+    }
+  }
+  r.conservativeResize(m);
+  if (J) J->conservativeResize(m, kVars);
+  return cost;
+}
+
+double Cost(const Problem& pr, const Body& b) {
+  RowVector r;
+  const double constraints = Constraints(pr, b, r, nullptr);
+  const VarVector x = PriorOffsets(pr, b);
+  return 0.5 * x.cwiseProduct(x).dot(pr.D) + constraints;
+}
+
+// One Gauss-Newton linearisation solved through Woodbury's identity: H = D + J^T J with D
+// diagonal, so only an m x m system (m <= kMaxRows constraint rows) is factored.
+struct Linearization {
+  Rows JD;  // J D^-1
+  Eigen::LLT<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows>> S;
+  VarVector Dinv;
+};
+
+Linearization Factor(const Problem& pr, const Rows& J) {
+  Linearization L;
+  L.Dinv = pr.D.cwiseInverse();
+  L.JD = J * L.Dinv.asDiagonal();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows> S =
+      L.JD * J.transpose();
+  S.diagonal().array() += 1.0;
+  L.S.compute(S);
+  return L;
+}
+
+VarVector Step(const Linearization& L, const Rows& J, const RowVector& r, const VarVector& x,
+               const VarVector& D) {
+  const VarVector g = D.cwiseProduct(x) + J.transpose() * r;
+  const VarVector a = L.Dinv.cwiseProduct(g);
+  if (J.rows() == 0) return -a;
+  const RowVector c = L.S.solve(J * a);
+  return -(a - L.JD.transpose() * c);
+}
+
+// diag(H^-1).
+VarVector PosteriorVariance(const Linearization& L) {
+  if (L.JD.rows() == 0) return L.Dinv;
+  const Rows B = L.S.solve(L.JD);
+  return L.Dinv - L.JD.cwiseProduct(B).colwise().sum().transpose();
+}
+
+void Apply(Body& b, const VarVector& delta, double alpha) {
+  for (int j = 0; j < kNumJoints; ++j) b.R[j] = b.R[j] * Exp(alpha * delta.segment<3>(3 * j));
+  b.t += alpha * delta.tail<3>();
+  b.Update();
+}
+
+AnchoredPose ToPose(const Body& b) {
+  AnchoredPose out;
+  for (int j = 0; j < kNumJoints; ++j) {
+    out.rotations[j] = b.R[j].cast<float>();
+    out.positions[j] = b.p[j].cast<float>();
+  }
+  out.root_position = b.t.cast<float>();
+  return out;
+}
+
+Vec3 AxisKappa(const Eigen::Vector3f& s) {
+  return Vec3(s[1] + s[2], s[0] + s[2], s[0] + s[1]).cast<double>();
+}
+
+}  // namespace
+
+void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, double v) {
+  struct Field {
+    const char* name;
+    double AnchoredSolveSettings::*member;
+  };
+  static const Field fields[] = {
+      {"hmd_position_m", &AnchoredSolveSettings::hmd_position_m},
+      {"hmd_rotation_deg", &AnchoredSolveSettings::hmd_rotation_deg},
+      {"grip_position_m", &AnchoredSolveSettings::grip_position_m},
+      {"grip_rotation_deg", &AnchoredSolveSettings::grip_rotation_deg},
+      {"floor_height_m", &AnchoredSolveSettings::floor_height_m},
+      {"floor_m", &AnchoredSolveSettings::floor_m},
+      {"contact_m", &AnchoredSolveSettings::contact_m},
+      {"contact_height_m", &AnchoredSolveSettings::contact_height_m},
+      {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
+      {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
+      {"smoothing", &AnchoredSolveSettings::smoothing},
+      {"default_concentration", &AnchoredSolveSettings::default_concentration},
+  };
+  if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
+  if (name == "iterations") {
+    if (v < 0 || v > 50 || v != std::floor(v))
+      throw std::invalid_argument("solve.iterations must be 0..50");
+    s.iterations = static_cast<int>(v);
+    return;
+  }
+  if (name == "feed_refined_history" || name == "plant_feet") {
+    if (v != 0 && v != 1) throw std::invalid_argument("solve." + name + " must be 0 or 1");
+    (name == "plant_feet" ? s.plant_feet : s.feed_refined_history) = v != 0;
+    return;
+  }
+  for (const auto& f : fields) {
+    if (name != f.name) continue;
+    if (v < 0 || (v == 0 && name != "floor_height_m" && name != "smoothing"))
+      throw std::invalid_argument("solve." + name + " must be positive");
+    s.*f.member = v;
+    return;
+  }
+  throw std::invalid_argument("unknown solve setting '" + name + "'");
+}
+
+double RestJointHeight(int joint) {
+  double y = kRestPelvisHeight;
+  for (int j = joint; j > 0; j = kParents[j]) y += kRestOffsets[j][1];
+  return y;
+}
+
+AnchoredPose HeadAlignedPose(const AnchoredSolveInput& input) {
+  Body b;
+  for (int j = 0; j < kNumJoints; ++j) b.R[j] = input.rotations[j].cast<double>();
+  const Vec3 hmd = input.devices[kHmd].position;
+  b.t = Finite(hmd) ? HeadAlignedRoot(b, hmd) : Vec3(0, kRestPelvisHeight, 0);
+  b.Update();
+  AnchoredPose out = ToPose(b);
+  out.concentration = input.concentration;
+  out.error_scale.fill(1.0f);
+  return out;
+}
+
+AnchoredSolver::AnchoredSolver(const AnchoredSolveSettings& settings) : settings_(settings) {
+  Reset();
+}
+
+void AnchoredSolver::Reset() {
+  has_previous_ = false;
+  for (auto& c : previous_correction_) c.setZero();
+  planted_.fill(false);
+}
+
+AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
+  const auto& s = settings_;
+  const DevicePose& hmd = input.devices[kHmd];
+  if (!Finite(hmd.position) || !Finite(hmd.rotation)) {
+    Reset();
+    return HeadAlignedPose(input);
+  }
+  Problem pr;
+  std::array<Vec3, kNumJoints> prior_kappa;
+  for (int j = 0; j < kNumJoints; ++j) {
+    Mat3 M = input.rotations[j].cast<double>();
+    Vec3 kappa = input.has_concentration ? AxisKappa(input.concentration[j])
+                                         : Vec3::Constant(s.default_concentration);
+    if (!Finite(M) || !M.isUnitary(1e-3)) {  // an unusable network output: a free joint
+      M.setIdentity();
+      kappa.setConstant(kMinKappa);
+    }
+    for (int i = 0; i < 3; ++i)
+      kappa[i] = std::isfinite(kappa[i]) ? std::clamp(kappa[i], kMinKappa, kMaxKappa) : kMinKappa;
+    pr.mode[j] = M;
+    prior_kappa[j] = kappa;
+    pr.D.segment<3>(3 * j) = kappa;
+  }
+  pr.D.tail<3>().setConstant(1.0 / (kRootPositionSigma * kRootPositionSigma));
+  if (has_previous_ && s.smoothing > 0) {
+    // kappa x^2 + smoothing kappa (x - last)^2 = (1 + smoothing) kappa (x - last')^2 + const.
+    for (int j = 0; j < kNumJoints; ++j)
+      pr.c.segment<3>(3 * j) = previous_correction_[j] * (s.smoothing / (1.0 + s.smoothing));
+    pr.D.head<3 * kNumJoints>() *= 1.0 + s.smoothing;
+  }
+  for (int d = 0; d < kNumDevicePoses; ++d) {
+    const DevicePose& dev = input.devices[d];
+    if (!Finite(dev.position) || !Finite(dev.rotation) || !dev.rotation.isUnitary(1e-3)) continue;
+    const DevicePose joint = JointFromDevice(d, dev);
+    pr.has_target[d] = true;
+    pr.target_R[d] = joint.rotation;
+    pr.target_p[d] = joint.position;
+    const bool head = d == kHmd;
+    pr.w_pos[d] = 1.0 / (head ? s.hmd_position_m : s.grip_position_m);
+    pr.w_rot[d] = 180.0 / M_PI / (head ? s.hmd_rotation_deg : s.grip_rotation_deg);
+  }
+  pr.w_floor = 1.0 / s.floor_m;
+  pr.w_contact = 1.0 / s.contact_m;
+  for (int f = 0; f < 4; ++f) pr.floor_y[f] = s.floor_height_m + RestJointHeight(kFloorJoints[f]);
+
+  // The network's pose, head-aligned: where contact is judged and the cold start.
+  Body cold;
+  cold.R = pr.mode;
+  pr.root0 = HeadAlignedRoot(cold, hmd.position);
+  cold.t = pr.root0;
+  cold.Update();
+
+  // Planted joints: low and slow in the network's pose; anchored where they were planted.
+  for (int f = 0; f < 4; ++f) {
+    const Vec3 p = cold.p[kFloorJoints[f]];
+    const double height = p.y() - pr.floor_y[f];
+    Vec3 step = has_previous_ ? Vec3(p - previous_network_[f]) : Vec3::Zero();
+    step.y() = 0;
+    const bool low_and_slow =
+        s.plant_feet && height < s.contact_height_m && step.norm() * s.fps < s.contact_speed_m_s;
+    Vec3 drift = planted_[f] ? Vec3(p - anchor_[f]) : Vec3::Zero();
+    drift.y() = 0;
+    if (!low_and_slow) {
+      planted_[f] = false;
+    } else if (!planted_[f]) {
+      planted_[f] = true;
+      anchor_[f] = Vec3(p.x(), pr.floor_y[f], p.z());
+    } else if (drift.norm() > s.contact_release_m) {
+      // The network insists the foot is elsewhere: the anchor is dragged along (no jump).
+      anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
+    }
+    previous_network_[f] = p;
+    pr.planted[f] = planted_[f];
+    pr.anchor[f] = anchor_[f];
+  }
+
+  Body b = cold;
+  double cost = Cost(pr, cold);
+  const double initial_cost = cost;
+  if (has_previous_) {  // warm start: last frame's correction on this frame's mode
+    Body warm;
+    for (int j = 0; j < kNumJoints; ++j) warm.R[j] = pr.mode[j] * Exp(previous_correction_[j]);
+    warm.t = HeadAlignedRoot(warm, hmd.position);
+    warm.Update();
+    const double warm_cost = Cost(pr, warm);
+    if (warm_cost < cost) {
+      b = warm;
+      cost = warm_cost;
+    }
+  }
+
+  RowVector r;
+  Rows J;
+  int iterations = 0;
+  for (; iterations < s.iterations; ++iterations) {
+    Constraints(pr, b, r, &J);
+    const VarVector x = PriorOffsets(pr, b);
+    const Linearization L = Factor(pr, J);
+    const VarVector delta = Step(L, J, r, x, pr.D);
+    if (!delta.allFinite()) break;
+    bool improved = false;
+    for (double alpha = 1.0; alpha > 0.1; alpha *= 0.5) {  // backtracking
+      Body trial = b;
+      Apply(trial, delta, alpha);
+      const double c = Cost(pr, trial);
+      if (c < cost) {
+        b = trial;
+        cost = c;
+        improved = true;
+        break;
+      }
+    }
+    if (!improved || delta.squaredNorm() < 1e-12) break;
+  }
+
+  // Posterior at the solution: marginal variance per rotation axis.
+  Constraints(pr, b, r, &J);
+  const VarVector var = PosteriorVariance(Factor(pr, J));
+
+  AnchoredPose out = ToPose(b);
+  out.refined = true;
+  out.iterations = iterations;
+  out.initial_cost = initial_cost;
+  out.final_cost = cost;
+  out.planted = planted_;
+  for (int j = 0; j < kNumJoints; ++j) {
+    const Vec3 v = var.segment<3>(3 * j);
+    const Vec3 kappa = v.cwiseMax(1.0 / kMaxKappa).cwiseInverse();
+    const double half = 0.5 * kappa.sum();
+    out.concentration[j] = (Vec3::Constant(half) - kappa).cwiseMax(0.0).cast<float>();
+    const double prior_var = prior_kappa[j].cwiseInverse().sum();
+    out.error_scale[j] = static_cast<float>(std::sqrt(std::min(1.0, v.sum() / prior_var)));
+  }
+  bool finite = out.root_position.allFinite();
+  for (int j = 0; j < kNumJoints && finite; ++j)
+    finite = out.rotations[j].allFinite() && out.positions[j].allFinite() &&
+             out.concentration[j].allFinite() && std::isfinite(out.error_scale[j]);
+  if (!finite) {  // never publish NaN: fall back to the network's pose, start afresh
+    Reset();
+    return HeadAlignedPose(input);
+  }
+  for (int j = 0; j < kNumJoints; ++j)
+    previous_correction_[j] = Log(pr.mode[j].transpose() * b.R[j]);
+  has_previous_ = true;
+  return out;
+}
+
+}  // namespace fisherposer

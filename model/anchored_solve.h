@@ -1,0 +1,119 @@
+// The tracker-anchored MAP refinement after the network (issue 12): per session and frame,
+// the local rotations that maximise the joints' Matrix-Fisher log-likelihoods (the network's
+// F = mode * diag(s) per joint) plus soft constraints from what is observed:
+//   - the head joint at the pose the HMD implies, the wrists at the poses the grips imply
+//     (position and orientation, weighted by a tracker-noise model);
+//   - no ankle or foot joint below its floor height (the height it has in the rest pose,
+//     standing flat);
+//   - an ankle or foot joint the motion says is planted stays where it was planted.
+// Only rotations (and the root's position) change, so bones keep their lengths; a target out
+// of reach is approached as far as the skeleton and the priors allow. A joint the network is
+// sure about (large concentration) moves little; uncertain ones absorb the correction.
+//
+// Gauss-Newton on right perturbations R_j <- R_j exp([d_j]): near the mode the MF
+// log-likelihood is -1/2 sum_i kappa_i w_i^2 with w = log(M^T R) and kappa_i = s_j + s_k.
+// The Hessian is that diagonal plus J^T J of at most 34 constraint rows, so each step is
+// solved in the constraints' dimension (Woodbury). Posterior concentrations come from the
+// same factorisation: a joint pinned by a tracker becomes more certain.
+//
+// Plain Eigen, no LibTorch: one implementation for `eval`, `replay` and the daemon. The
+// solver object holds a session's state across frames (the previous correction for the
+// warm start, planted-foot anchors); it is part of the session, never of the model.
+#pragma once
+
+#include <array>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "model/device_convention.h"
+#include "model/kinematics_eigen.h"
+#include "model/skeleton.h"
+
+namespace fisherposer {
+
+// Height of a joint above the floor in the canonical rest pose (metres).
+double RestJointHeight(int joint);
+
+struct AnchoredSolveSettings {
+  // Tracker noise: one standard deviation of a device pose after calibration.
+  double hmd_position_m = 0.003, hmd_rotation_deg = 1.5;
+  double grip_position_m = 0.004, grip_rotation_deg = 3.0;
+  // The floor (model world, +Y up) and how hard it is.
+  double floor_height_m = 0.0;
+  double floor_m = 0.002;
+  // Planted joints (plant_feet): a joint is planted while the network's joint is within
+  // contact_height_m of its floor height and moves slower than contact_speed_m_s; while
+  // planted it is held to its anchor with standard deviation contact_m, and the anchor is
+  // dragged along when the network's joint is more than contact_release_m from it. Off by
+  // default: on the held-out collections it raised jitter and foot skate
+  // (docs/results/anchored-solve.md).
+  bool plant_feet = false;
+  double contact_m = 0.02;
+  double contact_height_m = 0.03;
+  double contact_speed_m_s = 0.3;
+  double contact_release_m = 0.08;
+  // The correction (refined rotation against the mode) changes smoothly: its change from the
+  // previous frame costs `smoothing` times the joint's own concentration. Keeps the solve
+  // from switching between near-equal solutions frame to frame (jitter) without holding the
+  // network's own motion back.
+  double smoothing = 20.0;
+  int iterations = 3;
+  // Per-axis concentration assumed for models that predict none.
+  double default_concentration = 200.0;
+  double fps = 60.0;
+  // Which pose the next frame gets as pose history: the refined one or the network's mode.
+  // The daemon and `eval` both read this one setting (docs/results/anchored-solve.md).
+  bool feed_refined_history = false;
+};
+
+// Sets a setting by name ("grip_position_m", "iterations", "plant_feet", ...; flags 0 or 1);
+// throws std::invalid_argument for an unknown name or a value out of range.
+void SetAnchoredSolveSetting(AnchoredSolveSettings& settings, const std::string& name,
+                             double value);
+
+struct AnchoredSolveInput {
+  JointRotations rotations;  // the network's mode: local rotations, joint 0 in the world
+  std::array<Eigen::Vector3f, kNumJoints> concentration;  // MF diag s; used if has_concentration
+  bool has_concentration = false;
+  std::array<DevicePose, kNumDevicePoses> devices;  // measured, model world
+};
+
+// The four joints that touch the floor, in this order.
+inline constexpr std::array<int, 4> kFloorJoints = {kLeftAnkle, kRightAnkle, kLeftFoot, kRightFoot};
+
+struct AnchoredPose {
+  JointRotations rotations;  // local, joint 0 in the world
+  Eigen::Vector3f root_position;
+  JointPositions positions;
+  // Posterior concentration (MF diag s about the refined rotation) and, per joint, the
+  // ratio of the posterior to the prior angular standard deviation (<= 1).
+  std::array<Eigen::Vector3f, kNumJoints> concentration;
+  std::array<float, kNumJoints> error_scale;
+  std::array<bool, 4> planted{};  // kFloorJoints
+  int iterations = 0;
+  double initial_cost = 0, final_cost = 0;
+  bool refined = false;  // false: the head-aligned network pose (inputs unusable)
+};
+
+// The network pose with the head joint put where the HMD says (no refinement).
+AnchoredPose HeadAlignedPose(const AnchoredSolveInput& input);
+
+class AnchoredSolver {
+ public:
+  explicit AnchoredSolver(const AnchoredSolveSettings& settings = {});
+  // Refines one frame; the session's next frame follows this one.
+  AnchoredPose Solve(const AnchoredSolveInput& input);
+  // Forgets the session's past (after a tracking gap).
+  void Reset();
+  const AnchoredSolveSettings& settings() const { return settings_; }
+
+ private:
+  AnchoredSolveSettings settings_;
+  bool has_previous_ = false;
+  std::array<Eigen::Vector3d, kNumJoints> previous_correction_;
+  std::array<Eigen::Vector3d, 4> previous_network_, anchor_;
+  std::array<bool, 4> planted_{};
+};
+
+}  // namespace fisherposer

@@ -1,0 +1,255 @@
+// The tracker-anchored refinement (model/anchored_solve.h): reachable targets are reached,
+// bones keep their lengths, unreachable targets are approached without stretching, joints the
+// network is sure of stay, the floor holds, planted feet stay put, the posterior is more
+// certain where a tracker pins a joint, and degenerate inputs never give NaN.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "model/anchored_solve.h"
+#include "model/device_convention.h"
+#include "model/kinematics_eigen.h"
+#include "model/skeleton.h"
+
+namespace fisherposer {
+namespace {
+
+using Eigen::Matrix3f;
+using Eigen::Vector3d;
+using Eigen::Vector3f;
+
+Matrix3f Rot(float deg, const Vector3f& axis) {
+  return Eigen::AngleAxisf(deg * static_cast<float>(M_PI) / 180.0f, axis.normalized())
+      .toRotationMatrix();
+}
+
+// Standing relaxed: arms down by the sides, elbows a little bent, facing +Z.
+JointRotations Standing() {
+  JointRotations r;
+  r.fill(Matrix3f::Identity());
+  r[kLeftShoulder] = Rot(-75, Vector3f::UnitZ());
+  r[kRightShoulder] = Rot(75, Vector3f::UnitZ());
+  r[kLeftElbow] = Rot(-20, Vector3f::UnitY());
+  r[kRightElbow] = Rot(20, Vector3f::UnitY());
+  return r;
+}
+
+std::array<DevicePose, kNumDevicePoses> DevicesOf(const JointRotations& local,
+                                                  const Vector3f& root) {
+  const auto pose = ForwardKinematicsEigen(local, root);
+  std::array<DevicePose, kNumDevicePoses> d;
+  for (int i = 0; i < kNumDevicePoses; ++i) {
+    const int j = kTrackerJoints[i];
+    d[i] = DeviceFromJoint(i, pose.global_rotations[j].cast<double>(),
+                           pose.positions[j].cast<double>());
+  }
+  return d;
+}
+
+AnchoredSolveInput InputOf(const JointRotations& network,
+                           const std::array<DevicePose, kNumDevicePoses>& devices,
+                           float concentration = 100.0f) {
+  AnchoredSolveInput in;
+  in.rotations = network;
+  in.devices = devices;
+  in.has_concentration = true;
+  in.concentration.fill(Vector3f::Constant(concentration));
+  return in;
+}
+
+double AngleDeg(const Matrix3f& a, const Matrix3f& b) {
+  return Eigen::AngleAxisd((a.transpose() * b).cast<double>()).angle() * 180.0 / M_PI;
+}
+
+void ExpectBonesKept(const AnchoredPose& p) {
+  for (int j = 1; j < kNumJoints; ++j) {
+    const float rest = Vector3f(kRestOffsets[j][0], kRestOffsets[j][1], kRestOffsets[j][2]).norm();
+    EXPECT_NEAR((p.positions[j] - p.positions[kParents[j]]).norm(), rest, 1e-5f) << kJointNames[j];
+  }
+}
+
+void ExpectFinite(const AnchoredPose& p) {
+  EXPECT_TRUE(p.root_position.allFinite());
+  for (int j = 0; j < kNumJoints; ++j) {
+    EXPECT_TRUE(p.rotations[j].allFinite()) << kJointNames[j];
+    EXPECT_TRUE(p.positions[j].allFinite()) << kJointNames[j];
+    EXPECT_TRUE(p.concentration[j].allFinite()) << kJointNames[j];
+    EXPECT_TRUE(std::isfinite(p.error_scale[j])) << kJointNames[j];
+  }
+}
+
+double TargetDistance(const AnchoredPose& p, const std::array<DevicePose, kNumDevicePoses>& devices,
+                      int d) {
+  return (p.positions[kTrackerJoints[d]].cast<double>() - JointFromDevice(d, devices[d]).position)
+      .norm();
+}
+
+const Vector3f kRoot(0, kRestPelvisHeight, 0);
+
+TEST(AnchoredSolve, ReachesReachableTargetsWithTheUncertainJoints) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  for (int trial = 0; trial < 10; ++trial) {
+    // The truth: standing with random arm and spine poses; the network is off by up to ~20 deg
+    // at the arms (where it is unsure) and exact elsewhere (where it is sure).
+    JointRotations truth = Standing();
+    for (int j :
+         {kSpine2, kLeftShoulder, kRightShoulder, kLeftElbow, kRightElbow, kLeftWrist, kRightWrist})
+      truth[j] = truth[j] * Rot(20.0f * std::abs(n(rng)), Vector3f(n(rng), n(rng), n(rng)));
+    JointRotations network = truth;
+    for (int j : {kLeftShoulder, kRightShoulder, kLeftElbow, kRightElbow})
+      network[j] = network[j] * Rot(12.0f, Vector3f(n(rng), n(rng), n(rng)));
+    const auto devices = DevicesOf(truth, kRoot);
+    auto in = InputOf(network, devices, 3000.0f);
+    for (int j : {kLeftShoulder, kRightShoulder, kLeftElbow, kRightElbow})
+      in.concentration[j].setConstant(30.0f);
+    for (int j : {kLeftWrist, kRightWrist}) in.concentration[j].setConstant(100.0f);
+    const auto before = HeadAlignedPose(in);
+    AnchoredSolver solver;
+    const auto out = solver.Solve(in);
+    ASSERT_TRUE(out.refined);
+    ExpectBonesKept(out);
+    EXPECT_LT(TargetDistance(out, devices, 0), 0.005);
+    for (int d = 1; d < 3; ++d) {
+      EXPECT_LT(TargetDistance(out, devices, d), 0.01) << "trial " << trial << " device " << d;
+      EXPECT_LT(TargetDistance(out, devices, d), TargetDistance(before, devices, d));
+    }
+    // Joints the network was sure about barely move.
+    for (int j : {kPelvis, kSpine1, kSpine3, kNeck, kLeftHip, kRightKnee})
+      EXPECT_LT(AngleDeg(out.rotations[j], network[j]), 2.0) << kJointNames[j];
+    // Wrists pinned by their trackers: more certain than the network said; the feet, far
+    // from every tracker, hardly.
+    EXPECT_LT(out.error_scale[kLeftWrist], 0.85f);
+    EXPECT_LT(out.error_scale[kRightElbow], 0.9f);
+    EXPECT_GT(out.error_scale[kLeftFoot], 0.95f);
+    EXPECT_LE(out.final_cost, out.initial_cost);
+  }
+}
+
+TEST(AnchoredSolve, UnreachableTargetIsApproachedWithoutStretchingBones) {
+  const JointRotations network = Standing();
+  auto devices = DevicesOf(network, kRoot);
+  devices[1].position += Vector3d(1.5, 0.3, 1.0);  // far beyond the left arm's reach
+  AnchoredSolver solver;
+  const auto in = InputOf(network, devices, 20.0f);
+  const auto before = HeadAlignedPose(in);
+  const auto out = solver.Solve(in);
+  ExpectFinite(out);
+  ExpectBonesKept(out);
+  EXPECT_LT(TargetDistance(out, devices, 1), TargetDistance(before, devices, 1) - 0.3);
+  // The grip's pull is bounded: the head stays near the HMD, the right hand at its grip.
+  EXPECT_LT(TargetDistance(out, devices, 0), 0.02);
+  EXPECT_LT(TargetDistance(out, devices, 2), 0.01);
+  // The left arm points at the target: shoulder -> wrist nearly along shoulder -> target.
+  const Vector3d target = JointFromDevice(1, devices[1]).position;
+  const Vector3d sw = (out.positions[kLeftWrist] - out.positions[kLeftShoulder]).cast<double>();
+  const Vector3d st = target - out.positions[kLeftShoulder].cast<double>();
+  EXPECT_GT(sw.normalized().dot(st.normalized()), std::cos(20.0 * M_PI / 180.0));
+}
+
+TEST(AnchoredSolve, FeetDoNotSinkBelowTheFloor) {
+  // The HMD is 40 cm lower than a standing body's (a crouch); the network stands straight,
+  // so its head-aligned feet are 40 cm under the floor. The refined body bends its legs.
+  const JointRotations network = Standing();
+  auto devices = DevicesOf(network, kRoot - Vector3f(0, 0.4f, 0));
+  // The network is unsure of its legs, sure of its torso.
+  auto in = InputOf(network, devices, 1000.0f);
+  for (int j : {kLeftHip, kRightHip, kLeftKnee, kRightKnee, kLeftAnkle, kRightAnkle})
+    in.concentration[j].setConstant(30.0f);
+  const auto before = HeadAlignedPose(in);
+  ASSERT_LT(before.positions[kLeftFoot].y(), -0.3f);
+  AnchoredSolveSettings settings;
+  settings.iterations = 8;
+  AnchoredSolver solver(settings);
+  AnchoredPose out;
+  for (int frame = 0; frame < 20; ++frame) out = solver.Solve(in);  // warm-started frames
+  ExpectFinite(out);
+  ExpectBonesKept(out);
+  for (int f = 0; f < 4; ++f) {
+    const int j = kFloorJoints[f];
+    EXPECT_GT(out.positions[j].y(), RestJointHeight(j) - 0.01) << kJointNames[j];
+  }
+  EXPECT_LT(TargetDistance(out, devices, 0), 0.02);
+  // The legs did the work.
+  EXPECT_GT(AngleDeg(out.rotations[kLeftKnee], Matrix3f::Identity()), 30.0);
+  EXPECT_GT(AngleDeg(out.rotations[kRightKnee], Matrix3f::Identity()), 30.0);
+}
+
+TEST(AnchoredSolve, PlantedFootStaysPutWhileTheNetworkSlides) {
+  const JointRotations network = Standing();
+  AnchoredSolveSettings settings;
+  settings.plant_feet = true;
+  AnchoredSolver solver(settings);
+  std::array<Vector3f, 4> first;
+  for (int frame = 0; frame < 30; ++frame) {
+    // The whole body slides 3 mm per frame (18 cm/s, below the contact speed) with the
+    // trackers; a planted foot must not follow more than the contact's softness allows.
+    const Vector3f root = kRoot + Vector3f(0.003f * frame, 0, 0);
+    auto in = InputOf(network, DevicesOf(network, root), 100.0f);
+    const auto out = solver.Solve(in);
+    ExpectFinite(out);
+    for (int f = 0; f < 4; ++f) {
+      EXPECT_TRUE(out.planted[f]) << "frame " << frame;
+      if (frame == 0) first[f] = out.positions[kFloorJoints[f]];
+    }
+    if (frame == 20) {
+      const float network_drift = 0.003f * 20;
+      for (int f = 0; f < 4; ++f) {
+        const float drift = (out.positions[kFloorJoints[f]] - first[f]).head<1>().norm();
+        EXPECT_LT(drift, 0.5f * network_drift) << kJointNames[kFloorJoints[f]];
+      }
+    }
+  }
+}
+
+TEST(AnchoredSolve, DegenerateInputsGiveNoNaN) {
+  const JointRotations network = Standing();
+  const auto good = DevicesOf(network, kRoot);
+  AnchoredSolver solver;
+  {  // both grips at the HMD's position
+    auto devices = good;
+    devices[1].position = devices[2].position = devices[0].position;
+    ExpectFinite(solver.Solve(InputOf(network, devices)));
+  }
+  {  // a grip with NaN: ignored, the other constraints still hold
+    AnchoredSolver fresh;
+    auto devices = good;
+    devices[2].position.x() = std::nan("");
+    const auto out = fresh.Solve(InputOf(network, devices));
+    ExpectFinite(out);
+    EXPECT_TRUE(out.refined);
+    EXPECT_LT(TargetDistance(out, good, 1), 0.01);
+  }
+  {  // zero and NaN concentrations, a NaN rotation from the network
+    auto in = InputOf(network, good, 0.0f);
+    in.concentration[kSpine2] = Vector3f::Constant(std::nanf(""));
+    in.rotations[kLeftElbow](0, 0) = std::nanf("");
+    ExpectFinite(solver.Solve(in));
+  }
+  {  // HMD lost: the network's pose, unrefined, no NaN
+    auto devices = good;
+    devices[0].rotation(1, 1) = std::nan("");
+    const auto out = solver.Solve(InputOf(network, devices));
+    ExpectFinite(out);
+    EXPECT_FALSE(out.refined);
+  }
+  {  // all trackers at one point and without concentrations
+    std::array<DevicePose, kNumDevicePoses> devices;
+    for (auto& d : devices) d = {Eigen::Matrix3d::Identity(), Vector3d(0, 1, 0)};
+    AnchoredSolveInput in;
+    in.rotations = network;
+    in.devices = devices;
+    ExpectFinite(solver.Solve(in));
+  }
+}
+
+TEST(AnchoredSolve, RestHeights) {
+  EXPECT_NEAR(RestJointHeight(kPelvis), kRestPelvisHeight, 1e-6);
+  EXPECT_NEAR(RestJointHeight(kHead), RestHeadHeight(), 1e-5);
+  EXPECT_GT(RestJointHeight(kLeftAnkle), RestJointHeight(kLeftFoot));
+  EXPECT_GT(RestJointHeight(kLeftFoot), 0.0);
+}
+
+}  // namespace
+}  // namespace fisherposer
