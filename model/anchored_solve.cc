@@ -285,6 +285,18 @@ double RestJointHeight(int joint) {
   return y;
 }
 
+AnchoredSolveInput SolveInputFromModelFrame(const JointRotations& model_rotations, float heading_yaw,
+                                            const std::array<Eigen::Vector3f, kNumJoints>* concentration,
+                                            const std::array<DevicePose, kNumDevicePoses>& devices) {
+  AnchoredSolveInput in;
+  in.rotations = model_rotations;
+  in.rotations[0] = Eigen::AngleAxisf(heading_yaw, Eigen::Vector3f::UnitY()).toRotationMatrix() * model_rotations[0];
+  in.has_concentration = concentration != nullptr;
+  if (concentration) in.concentration = *concentration;
+  in.devices = devices;
+  return in;
+}
+
 AnchoredPose HeadAlignedPose(const AnchoredSolveInput& input) {
   Body b;
   for (int j = 0; j < kNumJoints; ++j) b.R[j] = input.rotations[j].cast<double>();

@@ -13,24 +13,23 @@
 namespace fisherposer {
 namespace {
 
-// One frame of a sequence handed to the anchored solve: the network's output for it (model
-// frame, root turned into the world by the frame's heading) and the measured devices.
+// One frame of a sequence handed to the anchored solve: the network's output for it and the
+// measured devices, from row-major float buffers.
 AnchoredSolveInput SolveInputOf(const float* rotation, const float* concentration, double yaw,
                                 const float* tracker_positions, const float* tracker_rotations) {
-  AnchoredSolveInput in;
-  for (int j = 0; j < kNumJoints; ++j)
-    in.rotations[j] = Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(rotation + 9 * j);
-  in.rotations[0] = Eigen::AngleAxisf(static_cast<float>(yaw), Eigen::Vector3f::UnitY()).toRotationMatrix() *
-                    in.rotations[0];
-  in.has_concentration = concentration != nullptr;
-  if (concentration)
-    for (int j = 0; j < kNumJoints; ++j) in.concentration[j] = Eigen::Map<const Eigen::Vector3f>(concentration + 3 * j);
+  JointRotations model;
+  std::array<Eigen::Vector3f, kNumJoints> conc;
+  for (int j = 0; j < kNumJoints; ++j) {
+    model[j] = Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(rotation + 9 * j);
+    if (concentration) conc[j] = Eigen::Map<const Eigen::Vector3f>(concentration + 3 * j);
+  }
+  std::array<DevicePose, kNumDevicePoses> devices;
   for (int d = 0; d < kNumDevicePoses; ++d) {
-    in.devices[d].position = Eigen::Map<const Eigen::Vector3f>(tracker_positions + 3 * d).cast<double>();
-    in.devices[d].rotation =
+    devices[d].position = Eigen::Map<const Eigen::Vector3f>(tracker_positions + 3 * d).cast<double>();
+    devices[d].rotation =
         Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(tracker_rotations + 9 * d).cast<double>();
   }
-  return in;
+  return SolveInputFromModelFrame(model, static_cast<float>(yaw), concentration ? &conc : nullptr, devices);
 }
 
 // The refined frames of one sequence, gathered for tensors at the end.

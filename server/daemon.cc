@@ -134,6 +134,8 @@ void Daemon::Start() {
   o.session.rate_burst = config_.sessions_rate_burst;
   o.session.max_pending_frames = static_cast<size_t>(config_.sessions_max_pending_frames);
   o.session.calibration_samples = static_cast<int>(config_.sessions_calibration_samples);
+  o.session.refine = config_.solve_refine;
+  o.session.solve = config_.solve;
   o.workers.workers = static_cast<int>(config_.model_workers);
   o.workers.device = config_.model_device;
   o.workers.batcher.max_batch = static_cast<size_t>(config_.batch_max);

@@ -139,8 +139,8 @@ int RunEval(int argc, char** argv) {
       "holdout", po::value(&holdout)->multitoken(),
       "validation clips: names containing any of these (default: the training default, model/data_split.h)")(
       "max-sequences", po::value(&max_sequences)->default_value(0), "evaluate at most this many sequences (0 = all)")(
-      "refine", po::value(&refine)->default_value("off"),
-      "tracker-anchored solve after the network: off, on, or both (one row each)")(
+      "refine", po::value(&refine)->default_value("on"),
+      "tracker-anchored solve after the network: on (as the daemon by default), off, or both (one row each)")(
       "refine-history", po::value(&refine_history)->default_value(""),
       "with --refine: pose history from the network's mode (network) or the refined pose (refined); "
       "default: what the daemon does")(

@@ -82,6 +82,25 @@ std::string Num(double v) {
         [](const DaemonConfig& c) { return std::string(c.F ? "true" : "false"); } \
   }
 
+// solve.NAME: a setting of the anchored solve, range-checked by the solve itself.
+#define FP_SOLVE_NUM(K, F, D)                                                        \
+  Option {                                                                           \
+    "solve." K, D,                                                                   \
+        [](DaemonConfig& c, const std::string& v) {                                  \
+          try {                                                                      \
+            SetAnchoredSolveSetting(c.solve, K, ParseDouble("solve." K, v));         \
+          } catch (const std::invalid_argument& e) {                                 \
+            throw ConfigError(e.what());                                             \
+          }                                                                          \
+        },                                                                           \
+        [](const DaemonConfig& c) { return Num(c.solve.F); }                         \
+  }
+#define FP_SOLVE_BOOL(K, F, D)                                                            \
+  Option {                                                                                \
+    "solve." K, D, [](DaemonConfig& c, const std::string& v) { c.solve.F = ParseBool("solve." K, v); }, \
+        [](const DaemonConfig& c) { return std::string(c.solve.F ? "true" : "false"); }  \
+  }
+
 const std::vector<Option>& Options() {
   static const std::vector<Option> options = {
       FP_STR("grpc.listen", grpc_listen, "gRPC address (host:port; port 0 picks a free one)"),
@@ -184,6 +203,21 @@ const std::vector<Option>& Options() {
       FP_NUM("health.stall_timeout_s", health_stall_timeout_s,
              "a thread busy on one unit of work (datagram, ingest, batch) for longer makes "
              "/healthz and gRPC health NOT_SERVING, and the watchdog logs it"),
+      FP_BOOL("solve.refine", solve_refine,
+              "tracker-anchored solve after the network: hands on the grips, head at the HMD, "
+              "feet above the floor (false: the network's pose, head-aligned)"),
+      FP_SOLVE_NUM("hmd_position_m", hmd_position_m, "HMD position noise, one sigma (m)"),
+      FP_SOLVE_NUM("hmd_rotation_deg", hmd_rotation_deg, "HMD orientation noise, one sigma (deg)"),
+      FP_SOLVE_NUM("grip_position_m", grip_position_m, "grip position noise, one sigma (m)"),
+      FP_SOLVE_NUM("grip_rotation_deg", grip_rotation_deg, "grip orientation noise, one sigma (deg)"),
+      FP_SOLVE_NUM("floor_height_m", floor_height_m,
+                   "floor height in the model world (stage space: 0 = the stage floor)"),
+      FP_SOLVE_NUM("smoothing", smoothing,
+                   "cost of a change of the correction from the previous frame, in concentrations"),
+      FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
+      FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
+      FP_SOLVE_BOOL("feed_refined_history", feed_refined_history,
+                    "pose history from the refined pose instead of the network's mode"),
       FP_NUM("confidence.tracked_deg", confidence_tracked_deg,
              "expected error up to which a joint is flagged VALID|TRACKED"),
       FP_NUM("confidence.valid_deg", confidence_valid_deg,

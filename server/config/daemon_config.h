@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "model/anchored_solve.h"
+
 namespace fisherposer::server {
 
 class ConfigError : public std::runtime_error {
@@ -64,6 +66,8 @@ struct DaemonConfig {
   int64_t subscribers_max_per_connection = 256;
   int64_t subscribers_max_filter_ids = 64;
   double health_stall_timeout_s = 5;
+  bool solve_refine = true;    // the tracker-anchored solve after the network
+  AnchoredSolveSettings solve;  // its settings (model/anchored_solve.h)
   double confidence_tracked_deg = 15;
   double confidence_valid_deg = 45;
   std::string log_level = "info";

@@ -3,7 +3,6 @@
 #include <cmath>
 
 #include "model/device_convention.h"
-#include "model/kinematics_eigen.h"
 #include "model/skeleton.h"
 
 namespace fisherposer::server {
@@ -27,28 +26,41 @@ const Eigen::Matrix3f& XrFromModel() {
 
 }  // namespace
 
-PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction,
-                           const XrCalibration& calibration,
-                           const ConfidenceThresholds& thresholds) {
-  JointRotations local;
-  for (int j = 0; j < kBodyJoints; ++j) local[j] = prediction.model_rotations[j];
-  local[0] = YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])) * local[0];
-  const auto pose = ForwardKinematicsEigen(local, Eigen::Vector3f::Zero());
-  // The skeleton hangs from the measured HMD: its own view pose (head joint + eye offset)
-  // is put where the HMD is.
-  const Eigen::Vector3f eyes =
-      pose.positions[kHead] + pose.global_rotations[kHead] * DeviceOffsetInJoint(kHeadDevice).cast<float>();
-  const Eigen::Vector3f shift = frame.position[kHeadDevice] - eyes;
-  const float inv_scale = static_cast<float>(1.0 / calibration.scale);
+AnchoredSolveInput SolveInputFor(const ModelFrame& frame, const PosePrediction& prediction) {
+  JointRotations model;
+  for (int j = 0; j < kBodyJoints; ++j) model[j] = prediction.model_rotations[j];
+  std::array<fisherposer::DevicePose, kNumDevicePoses> devices;
+  for (int d = 0; d < kNumDevicePoses; ++d)
+    devices[d] = {frame.rotation[d].cast<double>(), frame.position[d].cast<double>()};
+  return SolveInputFromModelFrame(model, HeadingYaw(frame.rotation[kHeadDevice]),
+                                  prediction.has_concentration ? &prediction.concentration : nullptr, devices);
+}
 
+AnchoredPose SolveBody(const ModelFrame& frame, const PosePrediction& prediction, AnchoredSolver* solver) {
+  const auto input = SolveInputFor(frame, prediction);
+  return solver ? solver->Solve(input) : HeadAlignedPose(input);
+}
+
+PosePrediction HistoryFor(const ModelFrame& frame, const PosePrediction& prediction, const AnchoredPose& body,
+                          const AnchoredSolveSettings& settings) {
+  if (!settings.feed_refined_history || !body.refined) return prediction;
+  PosePrediction h = prediction;
+  for (int j = 0; j < kBodyJoints; ++j) h.model_rotations[j] = body.rotations[j];
+  h.model_rotations[0] = YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])).transpose() * body.rotations[0];
+  return h;
+}
+
+PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction, const AnchoredPose& body,
+                           const XrCalibration& calibration, const ConfidenceThresholds& thresholds) {
+  const float inv_scale = static_cast<float>(1.0 / calibration.scale);
   PoseResult r;
   r.model_frame = frame.index;
   r.sample_time_ns = frame.sample_time_ns;
   r.received_ns = frame.received_ns;
-  local[0] = XrFromModel() * local[0];
   for (int j = 0; j < kBodyJoints; ++j) {
-    r.local_rotations[j] = Eigen::Quaternionf(local[j]).normalized();
-    r.joint_positions[j] = XrFromModel() * ((pose.positions[j] + shift) * inv_scale);
+    const Eigen::Matrix3f local = j == 0 ? Eigen::Matrix3f(XrFromModel() * body.rotations[0]) : body.rotations[j];
+    r.local_rotations[j] = Eigen::Quaternionf(local).normalized();
+    r.joint_positions[j] = XrFromModel() * (body.positions[j] * inv_scale);
   }
   r.root_translation = r.joint_positions[0];
   r.head_position = XrFromModel() * (frame.position[kHeadDevice] * inv_scale);
@@ -57,8 +69,9 @@ PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& predic
   if (r.has_confidence) {
     for (int j = 0; j < kBodyJoints; ++j) {
       auto& c = r.confidence[j];
-      const auto& s = prediction.concentration[j];
-      c.expected_error_deg = prediction.expected_error_deg[j];
+      // The posterior's: a joint pinned by a tracker is more certain than the network said.
+      const auto& s = body.refined ? body.concentration[j] : prediction.concentration[j];
+      c.expected_error_deg = prediction.expected_error_deg[j] * (body.refined ? body.error_scale[j] : 1.0f);
       c.axis_concentration = Eigen::Vector3f(s[1] + s[2], s[0] + s[2], s[0] + s[1]);
       c.flags = ConfidenceFlags(c.expected_error_deg, thresholds);
     }

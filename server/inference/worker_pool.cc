@@ -27,7 +27,10 @@ WorkerPool::WorkerPool(const WorkerPoolOptions& options,
                                         MetricsRegistry::LatencyBuckets())),
       inference_time_(metrics.GetHistogram("fisherposer_inference_seconds",
                                            "Network step wall time",
-                                           MetricsRegistry::LatencyBuckets())) {
+                                           MetricsRegistry::LatencyBuckets())),
+      refine_time_(metrics.GetHistogram("fisherposer_refine_seconds",
+                                        "Tracker-anchored solve wall time per session-frame",
+                                        {25e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 5e-3})) {
   const torch::Device device(options.device);
   for (int w = 0; w < std::max(1, options.workers); ++w)
     replicas_.push_back(std::make_unique<PoseSolver>(make_replica(), device));
@@ -90,12 +93,13 @@ void WorkerPool::SolveBatch(size_t worker,
     LiveSessionHandle session;
     ModelWindow window{1};
     XrCalibration calibration;
+    std::optional<AnchoredSolver> solver;  // the session's, refined with outside its lock
   };
   std::vector<Item> items;
   items.reserve(batch.size());
   for (auto& [id, h] : batch) {
     h->WithState([&](std::unique_ptr<LiveSession>& s) {
-      if (s && s->in_flight()) items.push_back({h, s->window(), s->calibration()});
+      if (s && s->in_flight()) items.push_back({h, s->window(), s->calibration(), s->SolverForFrame()});
     });
   }
   if (items.empty()) return;
@@ -122,9 +126,15 @@ void WorkerPool::SolveBatch(size_t worker,
     queue_delay_.Observe(start > frame.received_ns ? (start - frame.received_ns) * 1e-9 : 0.0);
     bool resubmit;
     std::shared_ptr<PoseResult> result;
+    PosePrediction history;
     if (!predictions.empty()) {
+      auto& solver = items[i].solver;
+      const uint64_t solve_start = clock_.NowNs();
+      const AnchoredPose body = SolveBody(frame, predictions[i], solver ? &*solver : nullptr);
+      if (solver) refine_time_.Observe((clock_.NowNs() - solve_start) * 1e-9);
+      history = solver ? HistoryFor(frame, predictions[i], body, solver->settings()) : predictions[i];
       result = std::make_shared<PoseResult>(
-          BuildPoseResult(frame, predictions[i], items[i].calibration, options_.thresholds));
+          BuildPoseResult(frame, predictions[i], body, items[i].calibration, options_.thresholds));
       result->session_id = h->info.id;
       result->room = h->info.room;
       result->inference_start_ns = start;
@@ -132,7 +142,7 @@ void WorkerPool::SolveBatch(size_t worker,
     }
     uint64_t skipped = 0;
     h->WithState([&](std::unique_ptr<LiveSession>& s) {
-      resubmit = result ? s->Complete(predictions[i]) : s->Abandon();
+      resubmit = result ? s->Complete(history, items[i].solver) : s->Abandon();
       skipped = s->TakeSkipped();
     });
     drops_.Count(DropReason::kOverload, skipped);

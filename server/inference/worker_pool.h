@@ -64,7 +64,7 @@ class WorkerPool {
   StallMonitor* monitor_;
   DropCounters drops_;
   Counter &batches_, &failures_;
-  Histogram &batch_size_, &queue_delay_, &inference_time_;
+  Histogram &batch_size_, &queue_delay_, &inference_time_, &refine_time_;
 };
 
 }  // namespace fisherposer::server

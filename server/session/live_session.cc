@@ -129,10 +129,24 @@ bool LiveSession::StartNext() {
   return true;
 }
 
+std::optional<AnchoredSolver> LiveSession::SolverForFrame() const {
+  if (!options_.refine) return std::nullopt;
+  if (!solver_ || solver_restarts_ != window_.restarts()) return AnchoredSolver(options_.solve);
+  return solver_;
+}
+
 bool LiveSession::Complete(const PosePrediction& prediction) {
   window_.SetPrediction(prediction);
   in_flight_ = false;
   return StartNext();
+}
+
+bool LiveSession::Complete(const PosePrediction& prediction, const std::optional<AnchoredSolver>& solver) {
+  if (solver) {
+    solver_ = solver;
+    solver_restarts_ = window_.restarts();
+  }
+  return Complete(prediction);
 }
 
 bool LiveSession::Abandon() {

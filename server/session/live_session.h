@@ -21,6 +21,7 @@
 #include <utility>
 #include <vector>
 
+#include "model/anchored_solve.h"
 #include "server/net/anti_replay_window.h"
 #include "server/session/model_clock.h"
 #include "server/session/model_window.h"
@@ -39,6 +40,10 @@ struct LiveSessionOptions {
   double rate_burst = 60.0;
   size_t max_pending_frames = 2;  // frames behind before older ones are skipped
   int calibration_samples = 15;   // standing head samples averaged (median) for the height
+  // The tracker-anchored solve after the network (model/anchored_solve.h); off: the
+  // network's pose is published head-aligned.
+  bool refine = true;
+  AnchoredSolveSettings solve;
 };
 
 class LiveSession {
@@ -60,9 +65,14 @@ class LiveSession {
   // The window to solve (its newest frame has no prediction yet) while a solve is in flight.
   const ModelWindow& window() const { return window_; }
   const ModelFrame& solving() const { return window_.entries().back().frame; }
-  // The prediction for the frame in flight is back; true when the next pending frame entered
-  // the window and must be submitted.
+  // The session's anchored-solve state for the frame in flight (null when refinement is off):
+  // a copy for the worker to refine with, handed back through Complete. Afresh after a
+  // tracking gap restarted the window.
+  std::optional<AnchoredSolver> SolverForFrame() const;
+  // The prediction for the frame in flight is back (as pose history, see HistoryFor); true
+  // when the next pending frame entered the window and must be submitted.
   bool Complete(const PosePrediction& prediction);
+  bool Complete(const PosePrediction& prediction, const std::optional<AnchoredSolver>& solver);
   // The solve failed (an exception in the worker): the frame is given up; same return.
   bool Abandon();
   // The batcher refused the frame in flight (queue full): it stays unsolved and the next
@@ -103,6 +113,8 @@ class LiveSession {
   uint64_t skipped_ = 0;
   size_t catch_up_ = 0;  // pending frames of the calibration backlog, solved without skipping
   AntiReplayWindow anti_replay_;
+  std::optional<AnchoredSolver> solver_;
+  uint64_t solver_restarts_ = 0;  // window restarts the solver's state has seen
 };
 
 }  // namespace fisherposer::server

@@ -95,14 +95,17 @@ TEST(Daemon, LifecycleOpenStreamResumeClose) {
   EXPECT_EQ(d->core().released(), 1u);
 }
 
-TEST(Daemon, StreamedPosesEqualEvalStreaming) {
+// The daemon's published poses are `eval`'s streaming, with the anchored solve on (the
+// default) and off.
+void ExpectStreamedPosesEqualEval(bool refine) {
   auto cfg = TestDaemonConfig();
+  cfg.solve_refine = refine;
   auto d = StartTestDaemon(cfg);
   const auto walk = ProceduralWalk(50, 60.0, 0.4);
   const auto trackers = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
   auto net = LoadCheckpoint(cfg.model_path).network;
   net->eval();
-  const auto reference = StreamSequences(net, {trackers})[0];
+  const auto reference = StreamSequences(net, {trackers}, 64, nullptr, {}, refine ? &cfg.solve : nullptr)[0];
 
   TrackingClient c(testing::LocalClient(*d));
   SessionTicket t;
@@ -128,7 +131,7 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
       for (int a = 0; a < 3; ++a)
         for (int b = 0; b < 3; ++b)
           ASSERT_NEAR(R(a, b), reference.world_rotations[f][j][a][b].item<float>(), 2e-3)
-              << "frame " << f << " joint " << j;
+              << "frame " << f << " joint " << j << (refine ? " refined" : "");
       const auto& p = pose.joint_positions(j);
       const Eigen::Vector3f model_p =
           xr_from_model.transpose() * Eigen::Vector3f(p.x(), p.y(), p.z());
@@ -137,6 +140,9 @@ TEST(Daemon, StreamedPosesEqualEvalStreaming) {
     }
   }
 }
+
+TEST(Daemon, StreamedPosesEqualEvalStreaming) { ExpectStreamedPosesEqualEval(true); }
+TEST(Daemon, StreamedPosesEqualEvalStreamingUnrefined) { ExpectStreamedPosesEqualEval(false); }
 
 TEST(Daemon, UdpPathAuthenticatesAndCountsGarbage) {
   auto d = StartTestDaemon(TestDaemonConfig());
