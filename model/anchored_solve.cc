@@ -11,11 +11,10 @@ namespace fisherposer {
 namespace {
 
 constexpr int kVars = 3 * kNumJoints + 3;                  // rotations, then the root position
-constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 3 * 4;  // targets, floor, planted joints
+constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 4 + 3 * 4;  // targets, floor, grounded, planted
 constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
 constexpr double kRootPositionSigma = 1.0;  // weak pull to the head-aligned root position
 constexpr int kHmd = 0;                     // device order: HMD, left grip, right grip
-constexpr double kGripHuber = 3.0;          // grip position residuals beyond 3 sigma: linear
 
 using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
@@ -95,8 +94,10 @@ struct Problem {
   std::array<double, kNumDevicePoses> w_pos{}, w_rot{};
   std::array<double, 4> floor_y{};
   double w_floor = 0, w_contact = 0;
-  std::array<bool, 4> planted{};
+  double grip_huber = 0;  // in grip sigmas
+  std::array<bool, 4> planted{}, grounded{};
   std::array<Vec3, 4> anchor;
+  double w_ground = 0;
 };
 
 // Prior residual vector x (so that the prior's cost is 1/2 sum D_i x_i^2).
@@ -133,14 +134,14 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
     const int k = kTrackerJoints[d];
     position_rows(k, pr.w_pos[d], 0, 3);
     r.segment<3>(m) = pr.w_pos[d] * (b.p[k] - pr.target_p[d]);
-    // A grip out of reach (or a wrong calibration) pulls with a bounded force (Huber), so it
-    // straightens the arm toward it instead of dragging the body off the HMD.
+    // Huber beyond grip_huber_m (AnchoredSolveSettings).
     const double e = r.segment<3>(m).norm();
-    if (d != kHmd && e > kGripHuber) {
-      const double irls = std::sqrt(kGripHuber / e);
+    const double huber = pr.grip_huber;
+    if (d != kHmd && e > huber) {
+      const double irls = std::sqrt(huber / e);
       r.segment<3>(m) *= irls;
       if (J) J->middleRows(m, 3) *= irls;
-      cost += kGripHuber * e - 0.5 * kGripHuber * kGripHuber;
+      cost += huber * e - 0.5 * huber * huber;
     } else {
       cost += 0.5 * e * e;
     }
@@ -159,6 +160,12 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
     if (h < 0) {
       position_rows(k, pr.w_floor, 1, 1);
       r(m) = pr.w_floor * h;
+      cost += 0.5 * r(m) * r(m);
+      m += 1;
+    }
+    if (pr.grounded[f]) {
+      position_rows(k, pr.w_ground, 1, 1);
+      r(m) = pr.w_ground * h;
       cost += 0.5 * r(m) * r(m);
       m += 1;
     }
@@ -248,8 +255,10 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"hmd_rotation_deg", &AnchoredSolveSettings::hmd_rotation_deg},
       {"grip_position_m", &AnchoredSolveSettings::grip_position_m},
       {"grip_rotation_deg", &AnchoredSolveSettings::grip_rotation_deg},
+      {"grip_huber_m", &AnchoredSolveSettings::grip_huber_m},
       {"floor_height_m", &AnchoredSolveSettings::floor_height_m},
       {"floor_m", &AnchoredSolveSettings::floor_m},
+      {"ground_m", &AnchoredSolveSettings::ground_m},
       {"contact_m", &AnchoredSolveSettings::contact_m},
       {"contact_height_m", &AnchoredSolveSettings::contact_height_m},
       {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
@@ -264,9 +273,12 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
     s.iterations = static_cast<int>(v);
     return;
   }
-  if (name == "feed_refined_history" || name == "plant_feet") {
+  for (auto [flag, member] : {std::pair{"feed_refined_history", &AnchoredSolveSettings::feed_refined_history},
+                               std::pair{"plant_feet", &AnchoredSolveSettings::plant_feet},
+                               std::pair{"ground_feet", &AnchoredSolveSettings::ground_feet}}) {
+    if (name != flag) continue;
     if (v != 0 && v != 1) throw std::invalid_argument("solve." + name + " must be 0 or 1");
-    (name == "plant_feet" ? s.plant_feet : s.feed_refined_history) = v != 0;
+    s.*member = v != 0;
     return;
   }
   for (const auto& f : fields) {
@@ -360,8 +372,10 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     pr.w_pos[d] = 1.0 / (head ? s.hmd_position_m : s.grip_position_m);
     pr.w_rot[d] = 180.0 / M_PI / (head ? s.hmd_rotation_deg : s.grip_rotation_deg);
   }
+  pr.grip_huber = s.grip_huber_m / s.grip_position_m;
   pr.w_floor = 1.0 / s.floor_m;
   pr.w_contact = 1.0 / s.contact_m;
+  pr.w_ground = 1.0 / s.ground_m;
   for (int f = 0; f < 4; ++f) pr.floor_y[f] = s.floor_height_m + RestJointHeight(kFloorJoints[f]);
 
   // The network's pose, head-aligned: where contact is judged and the cold start.
@@ -391,6 +405,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
     }
     previous_network_[f] = p;
+    pr.grounded[f] = s.ground_feet && height < s.contact_height_m;
     pr.planted[f] = planted_[f];
     pr.anchor[f] = anchor_[f];
   }
@@ -444,6 +459,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   out.initial_cost = initial_cost;
   out.final_cost = cost;
   out.planted = planted_;
+  out.grounded = pr.grounded;
   for (int j = 0; j < kNumJoints; ++j) {
     const Vec3 v = var.segment<3>(3 * j);
     const Vec3 kappa = v.cwiseMax(1.0 / kMaxKappa).cwiseInverse();

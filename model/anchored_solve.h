@@ -37,11 +37,21 @@ double RestJointHeight(int joint);
 
 struct AnchoredSolveSettings {
   // Tracker noise: one standard deviation of a device pose after calibration.
-  double hmd_position_m = 0.003, hmd_rotation_deg = 1.5;
+  double hmd_position_m = 0.001, hmd_rotation_deg = 1.5;
   double grip_position_m = 0.004, grip_rotation_deg = 3.0;
+  // A grip farther than this from its wrist pulls with a bounded force (Huber): a grip out of
+  // reach (or a wrong calibration) straightens the arm toward it instead of dragging the body
+  // off the HMD.
+  double grip_huber_m = 0.05;
   // The floor (model world, +Y up) and how hard it is.
   double floor_height_m = 0.0;
   double floor_m = 0.002;
+  // Grounded joints: an ankle or foot joint the network puts within contact_height_m of its
+  // floor height, or below it, is held at its floor height (vertically only) with standard
+  // deviation ground_m: a crouch bends the legs instead of sinking, and grips out of reach
+  // do not lift the body off the floor.
+  bool ground_feet = true;
+  double ground_m = 0.01;
   // Planted joints (plant_feet): a joint is planted while the network's joint is within
   // contact_height_m of its floor height and moves slower than contact_speed_m_s; while
   // planted it is held to its anchor with standard deviation contact_m, and the anchor is
@@ -97,7 +107,7 @@ struct AnchoredPose {
   // ratio of the posterior to the prior angular standard deviation (<= 1).
   std::array<Eigen::Vector3f, kNumJoints> concentration;
   std::array<float, kNumJoints> error_scale;
-  std::array<bool, 4> planted{};  // kFloorJoints
+  std::array<bool, 4> planted{}, grounded{};  // kFloorJoints
   int iterations = 0;
   double initial_cost = 0, final_cost = 0;
   bool refined = false;  // false: the head-aligned network pose (inputs unusable)

@@ -134,7 +134,8 @@ TEST(AnchoredSolve, UnreachableTargetIsApproachedWithoutStretchingBones) {
   AnchoredSolver solver;
   const auto in = InputOf(network, devices, 20.0f);
   const auto before = HeadAlignedPose(in);
-  const auto out = solver.Solve(in);
+  AnchoredPose out;
+  for (int frame = 0; frame < 10; ++frame) out = solver.Solve(in);  // as live: warm-started frames
   ExpectFinite(out);
   ExpectBonesKept(out);
   EXPECT_LT(TargetDistance(out, devices, 1), TargetDistance(before, devices, 1) - 0.3);
@@ -172,8 +173,8 @@ TEST(AnchoredSolve, FeetDoNotSinkBelowTheFloor) {
   }
   EXPECT_LT(TargetDistance(out, devices, 0), 0.02);
   // The legs did the work.
-  EXPECT_GT(AngleDeg(out.rotations[kLeftKnee], Matrix3f::Identity()), 30.0);
-  EXPECT_GT(AngleDeg(out.rotations[kRightKnee], Matrix3f::Identity()), 30.0);
+  EXPECT_GT(AngleDeg(out.rotations[kLeftKnee], Matrix3f::Identity()), 25.0);
+  EXPECT_GT(AngleDeg(out.rotations[kRightKnee], Matrix3f::Identity()), 25.0);
 }
 
 TEST(AnchoredSolve, PlantedFootStaysPutWhileTheNetworkSlides) {

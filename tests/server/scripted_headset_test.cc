@@ -58,15 +58,16 @@ void HandsAtHips(Devices& d) {
   d.grip_position[1] = kRightGripAtHip;
 }
 
-// What each action must show. Bounds marked "known" are what the network alone reaches today
-// and are tightened by the tracker-anchored solve (issue 12: wrists on the grips, feet on the
-// floor); the others are the anatomical sense the issue asks for.
+// What each action must show, with the tracker-anchored solve on (the daemon's default):
+// wrists on the grips, feet on the floor, the head under the HMD. A bound marked "known" is
+// looser than the rest, and why is said there; the others are the anatomical sense issue 11
+// asks for.
 struct Action {
   std::string name;
   bool upright;  // standing tall: knees (nearly) straight
   bool crouch;   // knees bent
   std::function<Devices(double)> at;
-  double max_wrist_cm = 15.0;
+  double max_wrist_cm = 8.0;
   bool feet_on_floor = true;
 };
 
@@ -99,7 +100,7 @@ std::vector<Action> Actions() {
                  d.grip_rotation[0] = Roll(-90);
                  d.grip_rotation[1] = Roll(90);
                  return d;
-               }, /*max_wrist_cm (known)=*/40.0});
+               }});
   a.push_back({"reaching up", true, false, [](double) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, 15);
@@ -108,7 +109,7 @@ std::vector<Action> Actions() {
                  // Palms facing each other overhead: +X to the user's right, tubes backward.
                  d.grip_rotation[0] = d.grip_rotation[1] = Pitch(180);
                  return d;
-               }, /*max_wrist_cm (known)=*/45.0});
+               }, /*max_wrist_cm (known: grips 2.05 m up, at the canonical arm's reach)=*/12.0});
   a.push_back({"looking down", true, false, [](double t) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, -50 * std::min(1.0, t));
@@ -120,7 +121,7 @@ std::vector<Action> Actions() {
                  HeadAt(d, {0, kPivot, 0}, 60 * std::sin(2 * M_PI * t / 2.5), 0);
                  HandsAtHips(d);
                  return d;
-               }, /*max_wrist_cm (known)=*/20.0});
+               }});
   a.push_back({"crouching", false, true, [](double t) {
                  Devices d;
                  // Down to a deep crouch over the first second, the head moving forward a little.
@@ -130,7 +131,7 @@ std::vector<Action> Actions() {
                  d.grip_position[1] = {0.2, 0.86 - 0.3 * s, -0.05 - 0.3 * s};
                  d.grip_rotation[0] = d.grip_rotation[1] = Pitch(-30 * s);
                  return d;
-               }, /*max_wrist_cm (known)=*/40.0, /*feet_on_floor (known)=*/false});
+               }});
   a.push_back({"walking on the spot", false, false, [](double t) {
                  Devices d;
                  const double w = 2 * M_PI * 0.9 * t;
@@ -202,7 +203,7 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
   client::TrackingClient c(testing::LocalClient(*daemon));
   std::ostringstream table;
   table << "| action | knee flexion (deg) | lowest foot joint (cm above floor) | wrist to grip (cm) | "
-           "head joint to HMD's (cm) | asserted (head < 5 cm always) |\n|---|---|---|---|---|---|\n";
+           "head joint to HMD's (cm) | asserted (head < 2 cm always) |\n|---|---|---|---|---|---|\n";
   for (const auto& action : Actions()) {
     client::SessionTicket ticket;
     // The user height whose calibration is scale 1: the scripts are for the canonical body.
@@ -241,8 +242,8 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
     std::snprintf(row, sizeof row, "| %s | %.0f | %.1f | %.1f | %.1f | %s%s, wrist < %.0f%s |\n",
                   action.name.c_str(), fig.knee_flexion_deg, fig.foot_height_cm, fig.wrist_to_grip_cm,
                   fig.head_to_hmd_cm, action.upright ? "knee < 40, " : action.crouch ? "knee > 45, " : "",
-                  action.feet_on_floor ? "feet -6..12" : "feet not checked (known)", action.max_wrist_cm,
-                  action.max_wrist_cm > 15 ? " (known)" : "");
+                  action.feet_on_floor ? "feet -2..8" : "feet not checked (known)", action.max_wrist_cm,
+                  action.max_wrist_cm > 8 ? " (known)" : "");
     table << row;
     SCOPED_TRACE(action.name);
     if (action.upright) {
@@ -255,10 +256,10 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
     }
     // Feet on the floor: the foot joints sit 2.4 cm above the soles.
     if (action.feet_on_floor) {
-      EXPECT_GT(fig.foot_height_cm, -6.0) << "feet below the floor";
-      EXPECT_LT(fig.foot_height_cm, 12.0) << "feet off the floor";
+      EXPECT_GT(fig.foot_height_cm, -2.0) << "feet below the floor";
+      EXPECT_LT(fig.foot_height_cm, 8.0) << "feet off the floor";
     }
-    EXPECT_LT(fig.head_to_hmd_cm, 5.0) << "head not under the HMD";
+    EXPECT_LT(fig.head_to_hmd_cm, 2.0) << "head not under the HMD";
     EXPECT_LT(fig.wrist_to_grip_cm, action.max_wrist_cm) << "wrists far from the grips";
   }
   std::printf("%s", table.str().c_str());
