@@ -18,6 +18,7 @@ add_library(fisherposer_model
   special_orthogonalization.cc
   matrix_fisher_normalizer.cc
   matrix_fisher.cc
+  confidence_calibration.cc
   tracker_features.cc
   model_config.cc
   causal_transformer.cc

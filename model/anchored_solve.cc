@@ -10,7 +10,7 @@
 namespace fisherposer {
 namespace {
 
-constexpr int kVars = 3 * kNumJoints + 3;                  // rotations, then the root position
+constexpr int kVars = 3 * kNumJoints + 3;                      // rotations, then the root position
 constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 4 + 3 * 4;  // targets, floor, grounded, planted
 constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
 constexpr double kRootPositionSigma = 1.0;  // weak pull to the head-aligned root position
@@ -273,9 +273,10 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
     s.iterations = static_cast<int>(v);
     return;
   }
-  for (auto [flag, member] : {std::pair{"feed_refined_history", &AnchoredSolveSettings::feed_refined_history},
-                               std::pair{"plant_feet", &AnchoredSolveSettings::plant_feet},
-                               std::pair{"ground_feet", &AnchoredSolveSettings::ground_feet}}) {
+  for (auto [flag, member] :
+       {std::pair{"feed_refined_history", &AnchoredSolveSettings::feed_refined_history},
+        std::pair{"plant_feet", &AnchoredSolveSettings::plant_feet},
+        std::pair{"ground_feet", &AnchoredSolveSettings::ground_feet}}) {
     if (name != flag) continue;
     if (v != 0 && v != 1) throw std::invalid_argument("solve." + name + " must be 0 or 1");
     s.*member = v != 0;
@@ -297,12 +298,14 @@ double RestJointHeight(int joint) {
   return y;
 }
 
-AnchoredSolveInput SolveInputFromModelFrame(const JointRotations& model_rotations, float heading_yaw,
-                                            const std::array<Eigen::Vector3f, kNumJoints>* concentration,
-                                            const std::array<DevicePose, kNumDevicePoses>& devices) {
+AnchoredSolveInput SolveInputFromModelFrame(
+    const JointRotations& model_rotations, float heading_yaw,
+    const std::array<Eigen::Vector3f, kNumJoints>* concentration,
+    const std::array<DevicePose, kNumDevicePoses>& devices) {
   AnchoredSolveInput in;
   in.rotations = model_rotations;
-  in.rotations[0] = Eigen::AngleAxisf(heading_yaw, Eigen::Vector3f::UnitY()).toRotationMatrix() * model_rotations[0];
+  in.rotations[0] = Eigen::AngleAxisf(heading_yaw, Eigen::Vector3f::UnitY()).toRotationMatrix() *
+                    model_rotations[0];
   in.has_concentration = concentration != nullptr;
   if (concentration) in.concentration = *concentration;
   in.devices = devices;

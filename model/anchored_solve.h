@@ -92,9 +92,10 @@ struct AnchoredSolveInput {
 // The network's output for one frame as the solve's input: model-frame local rotations
 // (joint 0 relative to the frame's heading, `heading_yaw` about +Y), the MF concentrations
 // (null for models without), the measured devices.
-AnchoredSolveInput SolveInputFromModelFrame(const JointRotations& model_rotations, float heading_yaw,
-                                            const std::array<Eigen::Vector3f, kNumJoints>* concentration,
-                                            const std::array<DevicePose, kNumDevicePoses>& devices);
+AnchoredSolveInput SolveInputFromModelFrame(
+    const JointRotations& model_rotations, float heading_yaw,
+    const std::array<Eigen::Vector3f, kNumJoints>* concentration,
+    const std::array<DevicePose, kNumDevicePoses>& devices);
 
 // The four joints that touch the floor, in this order.
 inline constexpr std::array<int, 4> kFloorJoints = {kLeftAnkle, kRightAnkle, kLeftFoot, kRightFoot};

@@ -4,8 +4,10 @@
 // Layout (all text lines end in '\n'):
 //   FISHERPOSER-CHECKPOINT <format version>
 //   config-bytes <n>
-//   payload-bytes <m> crc32 <hex of CRC-32 over config + payload>
+//   calibration-bytes <k>                    (format 3 and later)
+//   payload-bytes <m> crc32 <hex of CRC-32 over config + calibration + payload>
 //   <n bytes of ModelConfig::ToText()>
+//   <k bytes of ConfidenceCalibration::ToText(); 0 bytes: none>
 //   <m bytes of a LibTorch serialized archive of the module's parameters and buffers>
 #pragma once
 
@@ -19,7 +21,9 @@ namespace fisherposer {
 // 2: inputs are device poses (HMD view pose, grip poses; model/device_convention.h) of
 //    anatomically calibrated bodies (model/retarget.h). Version 1 models were trained on
 //    head/wrist joint frames and would be fed the wrong signals, so they are refused.
-inline constexpr int kCheckpointFormatVersion = 2;
+// 3: adds the confidence recalibration (model/confidence_calibration.h). Version 2 files
+//    load as before, without one.
+inline constexpr int kCheckpointFormatVersion = 3;
 
 class CheckpointError : public std::runtime_error {
  public:

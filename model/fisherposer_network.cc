@@ -1,5 +1,7 @@
 #include "model/fisherposer_network.h"
 
+#include "model/confidence_calibration.h"
+
 #include <cmath>
 
 #include "model/rotations.h"
@@ -133,7 +135,9 @@ PoseOutput FisherPoserNetworkImpl::Step(const torch::Tensor& x, const torch::Ten
   auto newest = [&](const torch::Tensor& t) {
     return t.gather(1, (len - 1).view({B, 1, 1}).expand({B, 1, t.size(2)})).squeeze(1);
   };
-  return Heads(z, newest(x), newest(p));
+  auto out = Heads(z, newest(x), newest(p));
+  if (calibration_ && out.concentration.defined()) out.concentration = calibration_->Apply(out.concentration);
+  return out;
 }
 
 PoseOutput FisherPoserNetworkImpl::FisherFromRaw(const torch::Tensor& raw_matrix,

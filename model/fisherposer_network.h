@@ -4,10 +4,14 @@
 
 #include <torch/nn.h>
 
+#include <memory>
+
 #include "model/causal_transformer.h"
 #include "model/model_config.h"
 
 namespace fisherposer {
+
+struct ConfidenceCalibration;
 
 // Per-joint prediction, in the model (canonical) frame of the frame it solves.
 struct PoseOutput {
@@ -27,8 +31,14 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   PoseOutput forward(const torch::Tensor& x, const torch::Tensor& p);
   // Live path over a batch of session windows: x [B,W,45], p [B,W,198], left-aligned, each
   // window lengths[b] frames long (1..W, rest is padding). Computes the heads for the newest
-  // frame of each window only -> [B,...]. Equals forward()'s output at frame lengths[b]-1.
+  // frame of each window only -> [B,...]. Equals forward()'s output at frame lengths[b]-1,
+  // except that the concentrations are recalibrated when a calibration is set.
   PoseOutput Step(const torch::Tensor& x, const torch::Tensor& p, const torch::Tensor& lengths);
+
+  // The live path's confidence recalibration (model/confidence_calibration.h), loaded from and
+  // saved with the checkpoint; null: the concentrations as trained.
+  void SetConfidenceCalibration(std::shared_ptr<const ConfidenceCalibration> c) { calibration_ = std::move(c); }
+  const std::shared_ptr<const ConfidenceCalibration>& confidence_calibration() const { return calibration_; }
 
   const ModelConfig& config() const { return config_; }
   // Facts saved with the checkpoint (training steps, data, metrics); not architecture.
@@ -55,6 +65,7 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   torch::nn::ModuleList region_rotation_heads{nullptr}, region_concentration_heads{nullptr};
   torch::nn::ModuleList refine_mlps{nullptr};  // one per limb-chain child, chain order
   torch::Tensor region_mask_;                   // [5,22] bool, not a parameter
+  std::shared_ptr<const ConfidenceCalibration> calibration_;
 };
 TORCH_MODULE(FisherPoserNetwork);
 

@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iomanip>
 #include <chrono>
@@ -15,6 +16,7 @@
 #include "client/cli/options.h"
 #include "model/anchored_solve.h"
 #include "model/checkpoint.h"
+#include "model/confidence_calibration.h"
 #include "model/losses.h"
 #include "model/data_split.h"
 #include "model/matrix_fisher.h"
@@ -96,6 +98,34 @@ void WriteBoxPlot(const std::string& path, const std::vector<ModelResult>& resul
   os << "</svg>\n";
 }
 
+// Deciles of the predicted expected error (pooled over joints and frames): (mean predicted,
+// mean actual geodesic error) per decile, degrees. P, A [N,22].
+std::vector<std::pair<double, double>> Deciles(const torch::Tensor& P, const torch::Tensor& A) {
+  std::vector<std::pair<double, double>> out;
+  const auto order = P.flatten().argsort();
+  const auto Ps = P.flatten().index_select(0, order), As = A.flatten().index_select(0, order);
+  const int64_t n = Ps.size(0);
+  for (int b = 0; b < 10; ++b) {
+    const int64_t lo_i = n * b / 10, hi_i = n * (b + 1) / 10;
+    if (hi_i > lo_i)
+      out.emplace_back(Ps.slice(0, lo_i, hi_i).mean().item<double>(), As.slice(0, lo_i, hi_i).mean().item<double>());
+  }
+  return out;
+}
+
+double MeanSpearman(const torch::Tensor& P, const torch::Tensor& A) {
+  double s = 0;
+  for (int j = 0; j < kNumJoints; ++j) s += SpearmanCorrelation(P.select(1, j), A.select(1, j)) / kNumJoints;
+  return s;
+}
+
+// Worst |predicted - actual| / actual over the deciles.
+double WorstDecileDeviation(const std::vector<std::pair<double, double>>& d) {
+  double worst = 0;
+  for (const auto& [p, a] : d) worst = std::max(worst, std::abs(p - a) / std::max(1e-9, a));
+  return worst;
+}
+
 std::string Json(const ModelResult& r, int64_t sequences) {
   const auto& m = r.mean;
   std::ostringstream os;
@@ -119,11 +149,71 @@ std::string Json(const ModelResult& r, int64_t sequences) {
   return os.str();
 }
 
+// --fit-confidence: per-joint recalibration (model/confidence_calibration.h) fit on all the
+// sequences, written with the model; the deciles before, after (in sample) and after a
+// two-fold cross-fit (even sequences fit the odd ones' map and back), which is what a
+// collection the fit never saw can expect.
+void FitConfidence(LoadedModel& loaded, const std::vector<StreamedSequence>& streamed,
+                   const std::vector<SmplMotion>& clips, const std::vector<TrackerSignals>& trackers,
+                   const std::string& out_path) {
+  if (!streamed.empty() && !streamed[0].concentration.defined())
+    throw std::invalid_argument("--fit-confidence: this model predicts no concentrations");
+  std::vector<torch::Tensor> conc, actual;
+  for (size_t i = 0; i < clips.size(); ++i) {
+    const auto yaw = ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations).yaw;
+    const auto world = ModelToWorldRotations(streamed[i].model_rotations, yaw);
+    conc.push_back(streamed[i].concentration.to(torch::kFloat64));
+    actual.push_back(GeodesicDistance(clips[i].world_local_rotations.to(torch::kFloat64), world.to(torch::kFloat64)) *
+                     (180.0 / M_PI));
+  }
+  auto predicted = [&](const ConfidenceCalibration* cal, size_t i) {
+    return SummarizeConcentration(cal ? cal->Apply(conc[i]) : conc[i]).expected_error_deg;
+  };
+  auto gather = [&](const std::function<torch::Tensor(size_t)>& f, int parity) {
+    std::vector<torch::Tensor> v;
+    for (size_t i = 0; i < clips.size(); ++i)
+      if (parity < 0 || static_cast<int>(i % 2) == parity) v.push_back(f(i));
+    return torch::cat(v);
+  };
+  auto actual_of = [&](size_t i) { return actual[i]; };
+  const auto A = gather(actual_of, -1);
+  const auto before = gather([&](size_t i) { return predicted(nullptr, i); }, -1);
+  const auto cal = ConfidenceCalibration::Fit(before, A);
+  const auto after = gather([&](size_t i) { return predicted(&cal, i); }, -1);
+  std::vector<torch::Tensor> cross_p, cross_a;
+  if (clips.size() >= 2) {
+    ConfidenceCalibration half[2];
+    for (int h = 0; h < 2; ++h)
+      half[h] = ConfidenceCalibration::Fit(gather([&](size_t i) { return predicted(nullptr, i); }, h), gather(actual_of, h));
+    for (size_t i = 0; i < clips.size(); ++i) {
+      cross_p.push_back(predicted(&half[1 - i % 2], i));
+      cross_a.push_back(actual[i]);
+    }
+  }
+  const auto d_before = Deciles(before, A), d_after = Deciles(after, A);
+  const auto d_cross = cross_p.empty() ? d_after : Deciles(torch::cat(cross_p), torch::cat(cross_a));
+  std::cout << "\nConfidence recalibration, " << clips.size() << " sequences, " << A.size(0)
+            << " frames: deciles of the predicted expected error, predicted -> actual mean geodesic error (deg)\n"
+            << "| decile | before | after (in sample) | after (two-fold cross-fit) |\n|---|---|---|---|\n";
+  for (size_t b = 0; b < d_before.size(); ++b)
+    std::cout << std::fixed << std::setprecision(1) << "| " << b + 1 << " | " << d_before[b].first << " -> "
+              << d_before[b].second << " | " << d_after[b].first << " -> " << d_after[b].second << " | "
+              << d_cross[b].first << " -> " << d_cross[b].second << " |\n";
+  std::cout << std::setprecision(2) << "| worst decile |predicted - actual| / actual | " << WorstDecileDeviation(d_before)
+            << " | " << WorstDecileDeviation(d_after) << " | " << WorstDecileDeviation(d_cross) << " |\n"
+            << "| mean per-joint Spearman | " << MeanSpearman(before, A) << " | " << MeanSpearman(after, A) << " | "
+            << (cross_p.empty() ? MeanSpearman(after, A) : MeanSpearman(torch::cat(cross_p), torch::cat(cross_a)))
+            << " |\n";
+  loaded.network->SetConfidenceCalibration(std::make_shared<const ConfidenceCalibration>(cal));
+  SaveCheckpoint(out_path, loaded.network);
+  std::cout << "wrote " << out_path << " (the model with its confidence recalibration)\n";
+}
+
 }  // namespace
 
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
-  std::string json_path, markdown_path, plot_path, map_arg, split, history, refine, refine_history;
+  std::string json_path, markdown_path, plot_path, map_arg, split, history, refine, refine_history, fit_path;
   double fps_override = 0;
   std::vector<std::string> holdout = DefaultHoldoutPatterns();
   int threads = 0, max_sequences = 0;
@@ -146,6 +236,9 @@ int RunEval(int argc, char** argv) {
       "default: what the daemon does")(
       "solve", po::value(&solve_settings)->multitoken(),
       "with --refine: solve settings NAME=VALUE (model/anchored_solve.h), e.g. grip_position_m=0.01")(
+      "fit-confidence", po::value(&fit_path)->default_value(""),
+      "fit the per-joint confidence recalibration on these sequences (the network's own history, "
+      "no refinement), print the deciles before/after, and write the model with it to this checkpoint")(
       "history", po::value(&history)->default_value("own"),
       "pose history: own (the model's predictions, as live) or ground-truth (teacher forcing)")(
       "tracker-noise-m", po::value(&realism.position_noise_m)->default_value(0.0), "realism: position noise (m)")(
@@ -162,6 +255,8 @@ int RunEval(int argc, char** argv) {
   if (models.empty()) models.push_back(DefaultModelPath());
   if (history != "own" && history != "ground-truth") throw std::invalid_argument("--history must be own or ground-truth");
   if (refine != "off" && refine != "on" && refine != "both") throw std::invalid_argument("--refine must be off, on or both");
+  if (!fit_path.empty() && (models.size() != 1 || history != "own"))
+    throw std::invalid_argument("--fit-confidence takes one --model and the model's own history");
   if (!refine_history.empty() && refine_history != "network" && refine_history != "refined")
     throw std::invalid_argument("--refine-history must be network or refined");
   MotionLoadOptions lo;
@@ -205,14 +300,7 @@ int RunEval(int argc, char** argv) {
     if (!predicted_error.empty()) {
       const auto P = torch::cat(predicted_error).to(torch::kFloat64), A = torch::cat(actual_err).to(torch::kFloat64);
       for (int j = 0; j < kNumJoints; ++j) r.spearman.push_back(SpearmanCorrelation(P.select(1, j), A.select(1, j)));
-      const auto order = P.flatten().argsort();
-      const auto Ps = P.flatten().index_select(0, order), As = A.flatten().index_select(0, order);
-      const int64_t n = Ps.size(0);
-      for (int b = 0; b < 10; ++b) {
-        const int64_t lo_i = n * b / 10, hi_i = n * (b + 1) / 10;
-        if (hi_i > lo_i)
-          r.calibration.emplace_back(Ps.slice(0, lo_i, hi_i).mean().item<double>(), As.slice(0, lo_i, hi_i).mean().item<double>());
-      }
+      r.calibration = Deciles(P, A);
     }
     results.push_back(std::move(r));
   };
@@ -225,6 +313,7 @@ int RunEval(int argc, char** argv) {
   if (!refine_history.empty()) solve.feed_refined_history = refine_history == "refined";
   for (const auto& path : models) {
     auto loaded = LoadCheckpoint(path);
+    if (!fit_path.empty()) loaded.network->SetConfidenceCalibration(nullptr);  // fit to the raw output
     const std::string name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) +
                              (history == "own" ? "" : ", ground-truth history");
     std::vector<torch::Tensor> gt_history;
@@ -269,6 +358,10 @@ int RunEval(int argc, char** argv) {
       score(name + ", refine on" + (solve.feed_refined_history && history == "own" ? ", refined history)" : ")"), rot,
             pos, err);
     };
+    if (!fit_path.empty()) {
+      FitConfidence(loaded, stream(name + ", uncalibrated)", false), clips, trackers, fit_path);
+      continue;
+    }
     if (shared_pass) {
       const auto streamed = stream(name + ")", true);
       if (with_off) off_row(streamed);

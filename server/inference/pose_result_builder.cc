@@ -32,33 +32,38 @@ AnchoredSolveInput SolveInputFor(const ModelFrame& frame, const PosePrediction& 
   std::array<fisherposer::DevicePose, kNumDevicePoses> devices;
   for (int d = 0; d < kNumDevicePoses; ++d)
     devices[d] = {frame.rotation[d].cast<double>(), frame.position[d].cast<double>()};
-  return SolveInputFromModelFrame(model, HeadingYaw(frame.rotation[kHeadDevice]),
-                                  prediction.has_concentration ? &prediction.concentration : nullptr, devices);
+  return SolveInputFromModelFrame(
+      model, HeadingYaw(frame.rotation[kHeadDevice]),
+      prediction.has_concentration ? &prediction.concentration : nullptr, devices);
 }
 
-AnchoredPose SolveBody(const ModelFrame& frame, const PosePrediction& prediction, AnchoredSolver* solver) {
+AnchoredPose SolveBody(const ModelFrame& frame, const PosePrediction& prediction,
+                       AnchoredSolver* solver) {
   const auto input = SolveInputFor(frame, prediction);
   return solver ? solver->Solve(input) : HeadAlignedPose(input);
 }
 
-PosePrediction HistoryFor(const ModelFrame& frame, const PosePrediction& prediction, const AnchoredPose& body,
-                          const AnchoredSolveSettings& settings) {
+PosePrediction HistoryFor(const ModelFrame& frame, const PosePrediction& prediction,
+                          const AnchoredPose& body, const AnchoredSolveSettings& settings) {
   if (!settings.feed_refined_history || !body.refined) return prediction;
   PosePrediction h = prediction;
   for (int j = 0; j < kBodyJoints; ++j) h.model_rotations[j] = body.rotations[j];
-  h.model_rotations[0] = YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])).transpose() * body.rotations[0];
+  h.model_rotations[0] =
+      YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])).transpose() * body.rotations[0];
   return h;
 }
 
-PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction, const AnchoredPose& body,
-                           const XrCalibration& calibration, const ConfidenceThresholds& thresholds) {
+PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction,
+                           const AnchoredPose& body, const XrCalibration& calibration,
+                           const ConfidenceThresholds& thresholds) {
   const float inv_scale = static_cast<float>(1.0 / calibration.scale);
   PoseResult r;
   r.model_frame = frame.index;
   r.sample_time_ns = frame.sample_time_ns;
   r.received_ns = frame.received_ns;
   for (int j = 0; j < kBodyJoints; ++j) {
-    const Eigen::Matrix3f local = j == 0 ? Eigen::Matrix3f(XrFromModel() * body.rotations[0]) : body.rotations[j];
+    const Eigen::Matrix3f local =
+        j == 0 ? Eigen::Matrix3f(XrFromModel() * body.rotations[0]) : body.rotations[j];
     r.local_rotations[j] = Eigen::Quaternionf(local).normalized();
     r.joint_positions[j] = XrFromModel() * (body.positions[j] * inv_scale);
   }
@@ -71,7 +76,8 @@ PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& predic
       auto& c = r.confidence[j];
       // The posterior's: a joint pinned by a tracker is more certain than the network said.
       const auto& s = body.refined ? body.concentration[j] : prediction.concentration[j];
-      c.expected_error_deg = prediction.expected_error_deg[j] * (body.refined ? body.error_scale[j] : 1.0f);
+      c.expected_error_deg =
+          prediction.expected_error_deg[j] * (body.refined ? body.error_scale[j] : 1.0f);
       c.axis_concentration = Eigen::Vector3f(s[1] + s[2], s[0] + s[2], s[0] + s[1]);
       c.flags = ConfidenceFlags(c.expected_error_deg, thresholds);
     }

@@ -18,15 +18,17 @@ AnchoredSolveInput SolveInputFor(const ModelFrame& frame, const PosePrediction& 
 
 // The body pose of a frame: refined by `solver` (the session's) when given, else the
 // network's pose with its eyes at the HMD.
-AnchoredPose SolveBody(const ModelFrame& frame, const PosePrediction& prediction, AnchoredSolver* solver);
+AnchoredPose SolveBody(const ModelFrame& frame, const PosePrediction& prediction,
+                       AnchoredSolver* solver);
 
 // `body` comes from SolveBody; its confidence is the posterior's (the network's when unrefined).
-PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction, const AnchoredPose& body,
-                           const XrCalibration& calibration, const ConfidenceThresholds& thresholds = {});
+PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& prediction,
+                           const AnchoredPose& body, const XrCalibration& calibration,
+                           const ConfidenceThresholds& thresholds = {});
 
 // What the session feeds back as the next frame's pose history: the network's prediction, or
 // with feed_refined_history the refined rotations in the frame's model frame.
-PosePrediction HistoryFor(const ModelFrame& frame, const PosePrediction& prediction, const AnchoredPose& body,
-                          const AnchoredSolveSettings& settings);
+PosePrediction HistoryFor(const ModelFrame& frame, const PosePrediction& prediction,
+                          const AnchoredPose& body, const AnchoredSolveSettings& settings);
 
 }  // namespace fisherposer::server

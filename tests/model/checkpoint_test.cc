@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include "model/checkpoint.h"
+#include "model/confidence_calibration.h"
+#include "model/matrix_fisher.h"
 #include "model/tracker_features.h"
 #include "tests/support/small_model_config.h"
 
@@ -72,6 +74,59 @@ TEST_F(CheckpointTest, EveryVariantRoundTrips) {
   }
 }
 
+// The same file in the layout of format 1 or 2 (no calibration section; the file's own
+// calibration must be empty, so the CRC stays valid).
+std::string OlderLayout(const std::string& file, int version) {
+  const size_t line2 = file.find('\n') + 1, line3 = file.find('\n', line2) + 1, line4 = file.find('\n', line3) + 1;
+  EXPECT_EQ(file.substr(line3, line4 - line3), "calibration-bytes 0\n");
+  return "FISHERPOSER-CHECKPOINT " + std::to_string(version) + "\n" + file.substr(line2, line3 - line2) +
+         file.substr(line4);
+}
+
+TEST_F(CheckpointTest, ConfidenceCalibrationTravelsWithTheCheckpointAndApplies) {
+  FisherPoserNetwork net(Small(ModelVariant::kFull));
+  net->eval();
+  torch::manual_seed(3);
+  const auto x = torch::randn({2, net->config().window, kTrackerFeatureDim});
+  const auto p = torch::randn({2, net->config().window, kPoseHistoryDim}) * 0.3;
+  const auto lengths = torch::full({2}, net->config().window, torch::kLong);
+  torch::NoGradGuard no_grad;
+  const auto raw = net->Step(x, p, lengths).concentration;
+  // Every joint's errors come out half as large as predicted (an untrained network's are
+  // large: near uniform).
+  ConfidenceCalibration cal;
+  for (auto& k : cal.knots) k = {{1.0, 0.5}, {10.0, 5.0}, {120.0, 60.0}};
+  net->SetConfidenceCalibration(std::make_shared<const ConfidenceCalibration>(cal));
+  SaveCheckpoint(Path("cal.fpck"), net);
+  auto loaded = LoadCheckpoint(Path("cal.fpck"));
+  ASSERT_NE(loaded.network->confidence_calibration(), nullptr);
+  EXPECT_EQ(loaded.network->confidence_calibration()->knots[kLeftWrist], cal.knots[kLeftWrist]);
+  const auto calibrated = loaded.network->Step(x, p, lengths).concentration;
+  const auto before = SummarizeConcentration(raw).expected_error_deg;
+  const auto after = SummarizeConcentration(calibrated).expected_error_deg;
+  const auto target = 0.5 * before;
+  EXPECT_LT(((after - target).abs() / target).max().item<double>(), 0.05);
+  EXPECT_TRUE(torch::allclose(calibrated, cal.Apply(raw)));
+}
+
+TEST(ConfidenceCalibrationFit, IsMonotoneAndCalibratesOverconfidence) {
+  // Predicted errors that are 3x too small plus noise: the fit maps them back.
+  torch::manual_seed(1);
+  const auto predicted = torch::rand({4000, kNumJoints}, torch::kFloat64) * 10 + 1;
+  const auto actual = predicted * 3 * (1 + 0.3 * torch::randn({4000, kNumJoints}, torch::kFloat64)).abs();
+  const auto cal = ConfidenceCalibration::Fit(predicted, actual);
+  for (int j = 0; j < kNumJoints; ++j) {
+    ASSERT_GE(cal.knots[j].size(), 5u);
+    for (size_t i = 1; i < cal.knots[j].size(); ++i) {
+      EXPECT_GT(cal.knots[j][i].first, cal.knots[j][i - 1].first);
+      EXPECT_GE(cal.knots[j][i].second, cal.knots[j][i - 1].second);
+    }
+    EXPECT_NEAR(cal.Map(j, 5.0) / 5.0, 3.0, 0.4);  // the mean of |1 + 0.3 z| is about 1
+  }
+  EXPECT_EQ(ConfidenceCalibration::FromText(cal.ToText()).knots, cal.knots);
+  EXPECT_THROW(ConfidenceCalibration::FromText("pelvis 2 1 1 0.5 0.5\n"), std::invalid_argument);
+}
+
 TEST_F(CheckpointTest, BadFilesGiveClearErrors) {
   FisherPoserNetwork net(Small(ModelVariant::kFisher));
   SaveCheckpoint(Path("good.fpck"), net);
@@ -87,15 +142,17 @@ TEST_F(CheckpointTest, BadFilesGiveClearErrors) {
   Write(Path("flipped.fpck"), flipped);
   ExpectLoadError(Path("flipped.fpck"), "CRC mismatch");
   std::string newer = good;
-  newer.replace(0, std::string("FISHERPOSER-CHECKPOINT 2").size(), "FISHERPOSER-CHECKPOINT 9");
+  newer.replace(0, std::string("FISHERPOSER-CHECKPOINT 3").size(), "FISHERPOSER-CHECKPOINT 9");
   Write(Path("newer.fpck"), newer);
   ExpectLoadError(Path("newer.fpck"), "newer than this program");
   // Version 1 models were trained on joint frames, not device poses: never run them.
-  std::string v1 = good;
-  v1.replace(0, std::string("FISHERPOSER-CHECKPOINT 2").size(), "FISHERPOSER-CHECKPOINT 1");
+  std::string v1 = OlderLayout(good, 1);
   Write(Path("v1.fpck"), v1);
   ExpectLoadError(Path("v1.fpck"), "old tracker convention");
   EXPECT_NO_THROW(LoadCheckpoint(Path("v1.fpck"), /*weights_only_of_old_convention=*/true));
+  // Version 2 (no calibration section) still loads and runs.
+  Write(Path("v2.fpck"), OlderLayout(good, 2));
+  EXPECT_EQ(LoadCheckpoint(Path("v2.fpck")).network->confidence_calibration(), nullptr);
   Write(Path("empty.fpck"), "");
   ExpectLoadError(Path("empty.fpck"), "not a FisherPoser checkpoint");
 }
@@ -105,7 +162,7 @@ TEST_F(CheckpointTest, BadFilesGiveClearErrors) {
 TEST_F(CheckpointTest, WeightsNotMatchingConfigAreRejected) {
   FisherPoserNetwork net(Small(ModelVariant::kFisher));
   SaveCheckpoint(Path("a.fpck"), net);
-  const std::string bytes = Read(Path("a.fpck"));
+  const std::string bytes = OlderLayout(Read(Path("a.fpck")), 2);
   std::istringstream is(bytes);
   std::string l1, l2, l3;
   std::getline(is, l1);
