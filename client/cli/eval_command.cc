@@ -372,6 +372,8 @@ int RunEval(int argc, char** argv) {
     }
   }
 
+  if (!fit_path.empty()) return 0;  // FitConfidence printed its tables
+
   std::ostringstream md;
   md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) | Foot penetration (% frames) | Foot skate (cm/s) |\n"
      << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
