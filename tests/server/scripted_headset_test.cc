@@ -67,7 +67,7 @@ struct Action {
   bool upright;  // standing tall: knees (nearly) straight
   bool crouch;   // knees bent
   std::function<Devices(double)> at;
-  double max_wrist_cm = 8.0;
+  double max_wrist_cm = 3.0;
   bool feet_on_floor = true;
 };
 
@@ -109,7 +109,7 @@ std::vector<Action> Actions() {
                  // Palms facing each other overhead: +X to the user's right, tubes backward.
                  d.grip_rotation[0] = d.grip_rotation[1] = Pitch(180);
                  return d;
-               }, /*max_wrist_cm (known: grips 2.05 m up, at the canonical arm's reach)=*/12.0});
+               }});
   a.push_back({"looking down", true, false, [](double t) {
                  Devices d;
                  HeadAt(d, {0, kPivot, 0}, 0, -50 * std::min(1.0, t));
@@ -203,7 +203,7 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
   client::TrackingClient c(testing::LocalClient(*daemon));
   std::ostringstream table;
   table << "| action | knee flexion (deg) | lowest foot joint (cm above floor) | wrist to grip (cm) | "
-           "head joint to HMD's (cm) | asserted (head < 2 cm always) |\n|---|---|---|---|---|---|\n";
+           "head joint to HMD's (cm) | asserted (head < 1 cm always) |\n|---|---|---|---|---|---|\n";
   for (const auto& action : Actions()) {
     client::SessionTicket ticket;
     // The user height whose calibration is scale 1: the scripts are for the canonical body.
@@ -242,8 +242,8 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
     std::snprintf(row, sizeof row, "| %s | %.0f | %.1f | %.1f | %.1f | %s%s, wrist < %.0f%s |\n",
                   action.name.c_str(), fig.knee_flexion_deg, fig.foot_height_cm, fig.wrist_to_grip_cm,
                   fig.head_to_hmd_cm, action.upright ? "knee < 40, " : action.crouch ? "knee > 45, " : "",
-                  action.feet_on_floor ? "feet -2..8" : "feet not checked (known)", action.max_wrist_cm,
-                  action.max_wrist_cm > 8 ? " (known)" : "");
+                  action.feet_on_floor ? "feet -1..6" : "feet not checked (known)", action.max_wrist_cm,
+                  action.max_wrist_cm > 3 ? " (known)" : "");
     table << row;
     SCOPED_TRACE(action.name);
     if (action.upright) {
@@ -256,10 +256,10 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
     }
     // Feet on the floor: the foot joints sit 2.4 cm above the soles.
     if (action.feet_on_floor) {
-      EXPECT_GT(fig.foot_height_cm, -2.0) << "feet below the floor";
-      EXPECT_LT(fig.foot_height_cm, 8.0) << "feet off the floor";
+      EXPECT_GT(fig.foot_height_cm, -1.0) << "feet below the floor";
+      EXPECT_LT(fig.foot_height_cm, 6.0) << "feet off the floor";
     }
-    EXPECT_LT(fig.head_to_hmd_cm, 2.0) << "head not under the HMD";
+    EXPECT_LT(fig.head_to_hmd_cm, 1.0) << "head not under the HMD";
     EXPECT_LT(fig.wrist_to_grip_cm, action.max_wrist_cm) << "wrists far from the grips";
   }
   std::printf("%s", table.str().c_str());
