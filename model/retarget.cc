@@ -1,5 +1,7 @@
 #include "model/retarget.h"
 
+#include "model/anchored_solve.h"
+
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -289,11 +291,7 @@ std::array<Matrix3d, kNumJoints> SolveCalibration(const SourceMotion& src, const
 
 }  // namespace
 
-double RestFootJointHeight() {
-  double y = kRestPelvisHeight;
-  for (int j = kLeftFoot; j > 0; j = kParents[j]) y += kRestOffsets[j][1];
-  return y;
-}
+double RestFootJointHeight() { return RestJointHeight(kLeftFoot); }
 
 RigCalibration& RigCalibration::operator+=(const RigCalibration& o) {
   for (int j = 0; j < kNumJoints; ++j) hinge[j] += o.hinge[j];

@@ -100,9 +100,11 @@ std::vector<StreamedSequence> StreamSequences(
       const auto step = net->Step(x, p, lengths);
       done_frames += n;
       if (progress && t % 250 == 0) progress(done_frames, total_frames);
-      const auto step_rot = step.rotation.to(torch::kFloat32).contiguous();
-      const auto step_conc =
-          step.concentration.defined() ? step.concentration.to(torch::kFloat32).contiguous() : torch::Tensor();
+      // Flat float copies for the solve, only when refining.
+      const auto step_rot = refine ? step.rotation.to(torch::kFloat32).contiguous() : torch::Tensor();
+      const auto step_conc = refine && step.concentration.defined()
+                                 ? step.concentration.to(torch::kFloat32).contiguous()
+                                 : torch::Tensor();
       for (int64_t k = 0; k < n; ++k) {
         const int64_t b = active[k];
         std::optional<AnchoredPose> solved;

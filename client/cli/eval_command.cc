@@ -160,7 +160,7 @@ void FitConfidence(LoadedModel& loaded, const std::vector<StreamedSequence>& str
     throw std::invalid_argument("--fit-confidence: this model predicts no concentrations");
   std::vector<torch::Tensor> conc, actual;
   for (size_t i = 0; i < clips.size(); ++i) {
-    const auto yaw = ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations).yaw;
+    const auto yaw = HeadingYaw(trackers[i].rotations.select(1, 0));
     const auto world = ModelToWorldRotations(streamed[i].model_rotations, yaw);
     conc.push_back(streamed[i].concentration.to(torch::kFloat64));
     actual.push_back(GeodesicDistance(clips[i].world_local_rotations.to(torch::kFloat64), world.to(torch::kFloat64)) *
@@ -339,7 +339,7 @@ int RunEval(int argc, char** argv) {
     auto off_row = [&](const std::vector<StreamedSequence>& streamed) {
       std::vector<torch::Tensor> rot, pos, err;
       for (size_t i = 0; i < clips.size(); ++i) {
-        const auto yaw = ComputeTrackerFeatures(trackers[i].positions, trackers[i].rotations).yaw;
+        const auto yaw = HeadingYaw(trackers[i].rotations.select(1, 0));
         rot.push_back(ModelToWorldRotations(streamed[i].model_rotations, yaw));
         pos.push_back(AlignedWorldPositions(streamed[i].model_rotations, yaw, trackers[i].positions.select(1, 0)));
         if (streamed[i].concentration.defined())
