@@ -24,6 +24,7 @@ add_library(fisherposer_model
   causal_transformer.cc
   fisherposer_network.cc
   checkpoint.cc
+  stream_cache.cc
   streaming_window.cc
   tracker_synthesis.cc
   source_motion.cc

@@ -1,12 +1,13 @@
 #include "model/causal_transformer.h"
 
 #include <cmath>
+#include <limits>
 
 namespace fisherposer {
 
 CausalEncoderLayerImpl::CausalEncoderLayerImpl(int model_dim, int heads, int feedforward_dim,
-                                               double dropout)
-    : num_heads(heads) {
+                                               double dropout, AttentionOptions attention_options)
+    : num_heads(heads), attention(attention_options) {
   in_proj = register_module("in_proj", torch::nn::Linear(model_dim, 3 * model_dim));
   out_proj = register_module("out_proj", torch::nn::Linear(model_dim, model_dim));
   linear1 = register_module("linear1", torch::nn::Linear(model_dim, feedforward_dim));
@@ -19,9 +20,22 @@ CausalEncoderLayerImpl::CausalEncoderLayerImpl(int model_dim, int heads, int fee
   ff_dropout = register_module("ff_dropout", torch::nn::Dropout(dropout));
 }
 
-// q_in [B,Tq,D], kv_in [B,Tk,D], mask broadcastable to [B,1,Tq,Tk] (true = may attend).
-torch::Tensor CausalEncoderLayerImpl::Attend(const torch::Tensor& q_in, const torch::Tensor& kv_in,
-                                             const torch::Tensor& mask) {
+torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position) {
+  const int64_t dh = t.size(-1);
+  TORCH_CHECK(dh % 2 == 0, "rotary embedding needs an even head dimension");
+  const auto inv_freq =
+      torch::exp(torch::arange(0, dh, 2, torch::kFloat64) * (-std::log(10000.0) / static_cast<double>(dh)));
+  const auto angle = position.to(torch::kFloat64).unsqueeze(-1) * inv_freq.to(position.device());
+  const auto c = torch::cos(angle).to(t.scalar_type()), s = torch::sin(angle).to(t.scalar_type());
+  const auto pairs = t.unflatten(-1, {dh / 2, 2});
+  const auto a = pairs.select(-1, 0), b = pairs.select(-1, 1);
+  return torch::stack({a * c - b * s, a * s + b * c}, -1).flatten(-2);
+}
+
+// q_in [B,Tq,D] at positions q_pos (broadcastable to [B,1,Tq]; only used with rotary),
+// kv_in [B,Tk,D] at positions 0..Tk-1, mask broadcastable to [B,1,Tq,Tk] (true = may attend).
+torch::Tensor CausalEncoderLayerImpl::Attend(const torch::Tensor& q_in, const torch::Tensor& q_pos,
+                                             const torch::Tensor& kv_in, const torch::Tensor& mask) {
   const int64_t D = q_in.size(-1), dh = D / num_heads;
   const auto& W = in_proj->weight;
   const auto& b = in_proj->bias;
@@ -30,7 +44,12 @@ torch::Tensor CausalEncoderLayerImpl::Attend(const torch::Tensor& q_in, const to
   auto split = [&](const torch::Tensor& t) {  // [B,T,D] -> [B,H,T,dh]
     return t.unflatten(-1, {num_heads, dh}).transpose(1, 2);
   };
-  const auto Q = split(q), K = split(kv.narrow(-1, 0, D)), V = split(kv.narrow(-1, D, D));
+  auto Q = split(q), K = split(kv.narrow(-1, 0, D));
+  const auto V = split(kv.narrow(-1, D, D));
+  if (attention.rotary) {
+    Q = ApplyRotary(Q, q_pos);
+    K = ApplyRotary(K, torch::arange(kv_in.size(1), q_pos.options().dtype(torch::kLong)));
+  }
   auto scores = torch::matmul(Q, K.transpose(-1, -2)) / std::sqrt(static_cast<double>(dh));
   scores = scores.masked_fill(mask.logical_not(), -std::numeric_limits<float>::infinity());
   const auto attn = attn_dropout(torch::softmax(scores, -1));
@@ -44,28 +63,56 @@ torch::Tensor CausalEncoderLayerImpl::FeedForwardBlock(const torch::Tensor& x) {
 
 torch::Tensor CausalEncoderLayerImpl::forward(const torch::Tensor& x) {
   const int64_t T = x.size(1);
-  const auto causal = torch::ones({T, T}, x.options().dtype(torch::kBool)).tril();
-  auto h = norm1(x + dropout1(Attend(x, x, causal)));
+  auto mask = torch::ones({T, T}, x.options().dtype(torch::kBool)).tril();
+  if (attention.band > 0) mask = mask.triu(-(attention.band - 1));
+  const auto pos = torch::arange(T, x.options().dtype(torch::kLong));
+  auto h = norm1(x + dropout1(Attend(x, pos, x, mask)));
   return norm2(h + dropout2(FeedForwardBlock(h)));
 }
 
 torch::Tensor CausalEncoderLayerImpl::ForwardAt(const torch::Tensor& x,
                                                 const torch::Tensor& last_index) {
   const int64_t B = x.size(0), T = x.size(1), D = x.size(2);
-  const auto idx = last_index.to(torch::kLong).view({B, 1, 1}).expand({B, 1, D});
-  const auto q = x.gather(1, idx);  // [B,1,D]
-  const auto keys_ok = torch::arange(T, last_index.options().dtype(torch::kLong)).view({1, T}) <=
-                       last_index.to(torch::kLong).view({B, 1});
-  const auto mask = keys_ok.view({B, 1, 1, T});
-  auto h = norm1(q + dropout1(Attend(q, x, mask)));
+  const auto last = last_index.to(torch::kLong).view({B, 1});
+  const auto q = x.gather(1, last.view({B, 1, 1}).expand({B, 1, D}));  // [B,1,D]
+  const auto key = torch::arange(T, last.options()).view({1, T});
+  auto keys_ok = key <= last;
+  if (attention.band > 0) keys_ok = keys_ok.logical_and(key > last - attention.band);
+  auto h = norm1(q + dropout1(Attend(q, last.view({B, 1, 1}), x, keys_ok.view({B, 1, 1, T}))));
   return norm2(h + dropout2(FeedForwardBlock(h))).squeeze(1);
 }
 
+torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
+                                                 LayerCache& cache, const torch::Tensor& column,
+                                                 const torch::Tensor& valid) {
+  const int64_t B = x.size(0), D = x.size(1), dh = D / num_heads;
+  const auto qkv = in_proj(x).view({B, 3, num_heads, dh});
+  auto q = qkv.select(1, 0), k = qkv.select(1, 1);  // [B,H,dh]
+  const auto v = qkv.select(1, 2);
+  if (attention.rotary) {
+    const auto pos = position.view({B, 1});
+    q = ApplyRotary(q, pos);
+    k = ApplyRotary(k, pos);
+  }
+  using torch::indexing::Slice;
+  const auto rows = torch::arange(B, column.options());
+  cache.keys.index_put_({rows, Slice(), column}, k);
+  cache.values.index_put_({rows, Slice(), column}, v);
+  auto scores = torch::matmul(q.unsqueeze(2), cache.keys.transpose(-1, -2)) /
+                std::sqrt(static_cast<double>(dh));  // [B,H,1,W]
+  scores = scores.masked_fill(valid.logical_not().view({B, 1, 1, -1}),
+                              -std::numeric_limits<float>::infinity());
+  const auto out = torch::matmul(torch::softmax(scores, -1), cache.values).view({B, D});
+  const auto h = norm1(x + out_proj(out));
+  return norm2(h + FeedForwardBlock(h));
+}
+
 CausalTransformerImpl::CausalTransformerImpl(int num_layers, int model_dim, int num_heads,
-                                             int feedforward_dim, double dropout) {
+                                             int feedforward_dim, double dropout,
+                                             AttentionOptions attention) {
   layers = register_module("layers", torch::nn::ModuleList());
   for (int i = 0; i < num_layers; ++i)
-    layers->push_back(CausalEncoderLayer(model_dim, num_heads, feedforward_dim, dropout));
+    layers->push_back(CausalEncoderLayer(model_dim, num_heads, feedforward_dim, dropout, attention));
 }
 
 torch::Tensor CausalTransformerImpl::forward(const torch::Tensor& x) {
@@ -81,6 +128,16 @@ torch::Tensor CausalTransformerImpl::ForwardLast(const torch::Tensor& x,
   const auto n = layers->size();
   for (size_t i = 0; i + 1 < n; ++i) h = layers[i]->as<CausalEncoderLayer>()->forward(h);
   return layers[n - 1]->as<CausalEncoderLayer>()->ForwardAt(h, lengths - 1);
+}
+
+torch::Tensor CausalTransformerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
+                                                std::vector<LayerCache>& caches,
+                                                const torch::Tensor& column, const torch::Tensor& valid) {
+  TORCH_CHECK(caches.size() == layers->size(), "one cache per layer");
+  auto h = x;
+  for (size_t l = 0; l < layers->size(); ++l)
+    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid);
+  return h;
 }
 
 torch::Tensor SinusoidalEncoding(int64_t length, int64_t dim, torch::TensorOptions options) {

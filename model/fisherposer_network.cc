@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "model/rotations.h"
+#include "model/stream_cache.h"
 #include "model/skeleton.h"
 #include "model/special_orthogonalization.h"
 #include "model/tracker_features.h"
@@ -40,8 +41,11 @@ FisherPoserNetworkImpl::FisherPoserNetworkImpl(const ModelConfig& config) : conf
   const int D = config.model_dim;
   x_embed = register_module("x_embed", torch::nn::Linear(kTrackerFeatureDim, D));
   p_embed = register_module("p_embed", torch::nn::Linear(kPoseHistoryDim, D));
+  AttentionOptions attention;
+  if (config.model_version == 2) attention = {/*rotary=*/true, /*band=*/config.window};
   encoder = register_module("encoder", CausalTransformer(config.num_layers, D, config.num_heads,
-                                                         config.feedforward_dim, config.dropout));
+                                                         config.feedforward_dim, config.dropout,
+                                                         attention));
   const int H = config.head_hidden_dim;
   switch (config.variant) {
     case ModelVariant::kAr:
@@ -104,8 +108,10 @@ torch::Tensor FisherPoserNetworkImpl::Encode(const torch::Tensor& x, const torch
   TORCH_CHECK(p.dim() == 3 && p.size(2) == kPoseHistoryDim && p.size(0) == x.size(0) &&
                   p.size(1) == x.size(1),
               "p must be [B,T,198] matching x, got ", p.sizes());
-  TORCH_CHECK(x.size(1) >= 1 && x.size(1) <= config_.window, "window length ", x.size(1),
-              " outside [1, ", config_.window, "]");
+  TORCH_CHECK(x.size(1) >= 1, "empty clip");
+  if (config_.model_version == 2) return x_embed(x) + p_embed(p);  // positions are rotary
+  TORCH_CHECK(x.size(1) <= config_.window, "window length ", x.size(1), " outside [1, ",
+              config_.window, "]");
   const auto pe = SinusoidalEncoding(x.size(1), config_.model_dim, x.options());
   return x_embed(x) + p_embed(p) + pe.unsqueeze(0);
 }
@@ -136,6 +142,27 @@ PoseOutput FisherPoserNetworkImpl::Step(const torch::Tensor& x, const torch::Ten
     return t.gather(1, (len - 1).view({B, 1, 1}).expand({B, 1, t.size(2)})).squeeze(1);
   };
   auto out = Heads(z, newest(x), newest(p));
+  if (calibration_ && out.concentration.defined()) out.concentration = calibration_->Apply(out.concentration);
+  return out;
+}
+
+PoseOutput FisherPoserNetworkImpl::StepIncremental(StreamCache& cache, const std::vector<int64_t>& slots,
+                                                   const torch::Tensor& x, const torch::Tensor& p,
+                                                   bool heads) {
+  TORCH_CHECK(config_.model_version == 2, "StepIncremental needs a model_version 2 network");
+  const int64_t B = static_cast<int64_t>(slots.size());
+  TORCH_CHECK(x.dim() == 2 && x.size(0) == B && x.size(1) == kTrackerFeatureDim,
+              "x must be [B,45], got ", x.sizes());
+  TORCH_CHECK(p.dim() == 2 && p.size(0) == B && p.size(1) == kPoseHistoryDim,
+              "p must be [B,198], got ", p.sizes());
+  TORCH_CHECK(cache.window() == config_.window, "the cache was made for another network");
+  torch::NoGradGuard no_grad;
+  auto batch = cache.Begin(slots);
+  const auto z = encoder->StepCached(x_embed(x) + p_embed(p), batch.position, batch.layers,
+                                     batch.column, batch.valid);
+  cache.Commit(batch);
+  if (!heads) return {};
+  auto out = Heads(z, x, p);
   if (calibration_ && out.concentration.defined()) out.concentration = calibration_->Apply(out.concentration);
   return out;
 }
@@ -213,10 +240,40 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
     }
   }
 
+  if (config_.variant == ModelVariant::kFull) RefineLimbs(z, tokens, F, u);
+  return FisherFromRaw(torch::stack(F, 1), torch::stack(u, 1));
+}
+
+void FisherPoserNetworkImpl::StackRefineWeights() {
+  int64_t version = 0;
+  for (const auto& m : *refine_mlps)
+    for (const auto& t : m->parameters()) version += t._version();
+  if (version == stacked_refine_version_ && !stacked_refine_.empty()) return;
+  torch::NoGradGuard no_grad;
+  stacked_refine_.clear();
+  for (int i = 1; i < kChainLength; ++i) {
+    std::vector<torch::Tensor> w1, b1, w2, b2;
+    for (size_t c = 0; c < kLimbChains.size(); ++c) {
+      auto& mlp = *refine_mlps[c * (kChainLength - 1) + (i - 1)]->as<torch::nn::Sequential>();
+      const auto first = mlp[0]->as<torch::nn::Linear>(), second = mlp[2]->as<torch::nn::Linear>();
+      w1.push_back(first->weight.t());
+      b1.push_back(first->bias.unsqueeze(0));
+      w2.push_back(second->weight.t());
+      b2.push_back(second->bias.unsqueeze(0));
+    }
+    stacked_refine_.push_back({torch::stack(w1).contiguous(), torch::stack(b1), torch::stack(w2).contiguous(),
+                               torch::stack(b2)});
+  }
+  stacked_refine_version_ = version;
+}
+
+void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens,
+                                         std::vector<torch::Tensor>& F, std::vector<torch::Tensor>& u) {
   // Hierarchical limb refinement, parent to child along each chain, using the parent's final
   // (already refined) parameters; torso joints keep their region prediction.
-  if (config_.variant == ModelVariant::kFull) {
-    const double lambda = config_.refine_lambda;
+  const double lambda = config_.refine_lambda;
+  const auto eye9 = FlatIdentity(z.options());
+  if (is_training() || torch::GradMode::is_enabled()) {
     size_t k = 0;
     for (const auto& chain : kLimbChains) {
       for (int i = 1; i < kChainLength; ++i, ++k) {
@@ -227,8 +284,25 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
         u[child] = (1.0 - lambda) * u[child] + lambda * prop.narrow(-1, 9, 3);
       }
     }
+    return;
   }
-  return FisherFromRaw(torch::stack(F, 1), torch::stack(u, 1));
+  StackRefineWeights();
+  for (int i = 1; i < kChainLength; ++i) {
+    std::vector<torch::Tensor> in;
+    for (const auto& chain : kLimbChains) {
+      const int parent = chain[i - 1], child = chain[i];
+      in.push_back(torch::cat({z, tokens.select(1, kJointRegion[child]), F[parent], u[parent]}, -1));
+    }
+    const auto& w = stacked_refine_[i - 1];
+    const auto hidden = torch::gelu(torch::baddbmm(w.b1, torch::stack(in), w.w1));
+    const auto prop = torch::baddbmm(w.b2, hidden, w.w2);  // [4,N,12]
+    for (size_t c = 0; c < kLimbChains.size(); ++c) {
+      const int child = kLimbChains[c][i];
+      const auto pc = prop[c];
+      F[child] = (1.0 - lambda) * F[child] + lambda * (pc.narrow(-1, 0, 9) + eye9);
+      u[child] = (1.0 - lambda) * u[child] + lambda * pc.narrow(-1, 9, 3);
+    }
+  }
 }
 
 }  // namespace fisherposer

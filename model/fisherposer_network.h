@@ -12,6 +12,7 @@
 namespace fisherposer {
 
 struct ConfidenceCalibration;
+class StreamCache;
 
 // Per-joint prediction, in the model (canonical) frame of the frame it solves.
 struct PoseOutput {
@@ -34,6 +35,14 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // frame of each window only -> [B,...]. Equals forward()'s output at frame lengths[b]-1,
   // except that the concentrations are recalibrated when a calibration is set.
   PoseOutput Step(const torch::Tensor& x, const torch::Tensor& p, const torch::Tensor& lengths);
+  // Incremental live path (model_version 2): the next frame of each listed slot's stream,
+  // x [B,45], p [B,198], goes through every layer against the slot's cached keys and values
+  // and is appended to them; returns the heads for it ([B,...], recalibrated like Step). With
+  // heads = false (a frame that is not solved: overload skips, catch-up, rebuilds) only the
+  // cache advances and the result is empty. Equals forward() over the slot's whole stream at
+  // that frame. Inference only (no dropout, no autograd through the cache).
+  PoseOutput StepIncremental(StreamCache& cache, const std::vector<int64_t>& slots,
+                             const torch::Tensor& x, const torch::Tensor& p, bool heads = true);
 
   // The live path's confidence recalibration (model/confidence_calibration.h), loaded from and
   // saved with the checkpoint; null: the concentrations as trained.
@@ -50,6 +59,12 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // Heads on N frames: z [N,D], x [N,45], p [N,198].
   PoseOutput Heads(const torch::Tensor& z, const torch::Tensor& x, const torch::Tensor& p);
   PoseOutput FisherFromRaw(const torch::Tensor& raw_matrix, const torch::Tensor& raw_log_conc);
+  // Limb refinement of the full variant, F/u per joint updated in place. Without autograd
+  // (inference) the 16 child MLPs run as 4 batched steps, one per chain depth, on weights
+  // stacked once (restacked when any of them changes).
+  void RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens, std::vector<torch::Tensor>& F,
+                   std::vector<torch::Tensor>& u);
+  void StackRefineWeights();
 
   ModelConfig config_;
   torch::nn::Linear x_embed{nullptr}, p_embed{nullptr};
@@ -65,6 +80,12 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   torch::nn::ModuleList region_rotation_heads{nullptr}, region_concentration_heads{nullptr};
   torch::nn::ModuleList refine_mlps{nullptr};  // one per limb-chain child, chain order
   torch::Tensor region_mask_;                   // [5,22] bool, not a parameter
+  // Per chain depth: refine MLP weights of the 4 chains stacked for bmm; not parameters.
+  struct StackedRefine {
+    torch::Tensor w1, b1, w2, b2;  // [4,in,h], [4,1,h], [4,h,12], [4,1,12]
+  };
+  std::vector<StackedRefine> stacked_refine_;
+  int64_t stacked_refine_version_ = -1;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
 };
 TORCH_MODULE(FisherPoserNetwork);

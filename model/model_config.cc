@@ -67,6 +67,7 @@ const std::vector<Field>& Fields() {
   static const std::vector<Field> fields = {
       {"variant", [](const ModelConfig& c) { return VariantName(c.variant); },
        [](ModelConfig& c, const std::string& v) { c.variant = ParseVariant(v); }},
+      NumberField("model_version", &ModelConfig::model_version),
       NumberField("model_dim", &ModelConfig::model_dim),
       NumberField("num_heads", &ModelConfig::num_heads),
       NumberField("num_layers", &ModelConfig::num_layers),
@@ -158,6 +159,9 @@ void ModelConfig::Validate() const {
   require(refine_lambda >= 0.0 && refine_lambda <= 1.0, "refine_lambda must be in [0, 1]");
   require(window >= 1 && window <= 4096, "window must be in [1, 4096]");
   require(fps > 0.0, "fps must be positive");
+  require(model_version == 1 || model_version == 2, "model_version must be 1 or 2");
+  require(model_version == 1 || (model_dim / num_heads) % 2 == 0,
+          "model_version 2 needs an even head dimension (rotary positions)");
   require(min_log_concentration < max_log_concentration, "concentration clamp is empty");
 }
 

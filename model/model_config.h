@@ -23,6 +23,12 @@ bool IsMatrixFisher(ModelVariant v);
 
 struct ModelConfig {
   ModelVariant variant = ModelVariant::kFull;
+  // (ours) 1: absolute sinusoidal positions, causal attention over the whole window; the live
+  // step recomputes the window for every frame. 2: rotary relative positions and a causal band
+  // of `window` frames at every layer, so a frame's keys and values never change once
+  // computed and the live step feeds one frame per session (model/stream_cache.h).
+  // Checkpoints without the key are version 1.
+  int model_version = 1;
   // Every default below is the supplement's number unless marked (ours).
   int model_dim = 256;
   int num_heads = 4;
@@ -37,7 +43,7 @@ struct ModelConfig {
   int head_hidden_dim = 256;    // (ours) hidden width of the 2-layer head MLPs
   int refine_hidden_dim = 256;  // (ours) hidden width of the child refinement MLPs
   double refine_lambda = 0.6;
-  int window = 40;  // T = 40 frames of history, also the live window W
+  int window = 40;  // T = 40 frames of history, also the live window W (v2: the band)
   double fps = 60.0;
   // (ours) clamp of the concentration logits u before exp(u): kappa in [e^-8, e^11].
   double min_log_concentration = -8.0;

@@ -23,6 +23,7 @@ std::string OptionsFingerprint(const TrainOptions& o, int64_t total_steps) {
   os << "batch=" << o.batch << " steps=" << total_steps << " lr=" << o.learning_rate << " wd=" << o.weight_decay
      << " seed=" << o.seed << " T=" << o.sample.frames << " noise=" << o.sample.history_noise_deg
      << " start=" << o.sample.session_start_probability << " selffeed=" << o.self_feed_probability;
+  if (o.model.model_version != 1) os << " model_version=" << o.model.model_version;
   if (o.sample.realism) {
     const auto& r = o.sample.realism_options;
     os << " realism=" << r.position_noise_m << "," << r.rotation_noise_deg << ","
@@ -89,6 +90,8 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
     auto init = LoadCheckpoint(o.init_path, /*weights_only_of_old_convention=*/true);
     auto init_config = init.config, own = o.model;
     init_config.metadata.clear();
+    // Version 2 has the same parameters as version 1: a v1 checkpoint can start a v2 training.
+    init_config.model_version = own.model_version;
     own.metadata.clear();
     if (init_config.ToText() != own.ToText())
       throw std::invalid_argument(o.init_path + ": its model config differs from this training's");

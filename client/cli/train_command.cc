@@ -34,6 +34,9 @@ int RunTrain(int argc, char** argv) {
       "state", po::value(&o.state_path)->required(), "training state file: resumed when it exists")(
       "out", po::value(&o.model_path)->default_value(""), "deployable checkpoint written at each validation")(
       "variant", po::value(&variant)->default_value("full"), "ar, ar-gaussian, fisher, fisher-part or full")(
+      "model-version", po::value(&o.model.model_version)->default_value(1),
+      "1: absolute positions over a W-frame window; 2: rotary positions and a W-frame causal band at every "
+      "layer (incremental live step; train it on clips longer than W, --clip-frames)")(
       "batch", po::value(&o.batch)->default_value(128), "clips per step")(
       "epochs", po::value(&o.epochs)->default_value(100), "schedule length in epochs (train frames / (T x batch) steps each)")(
       "max-steps", po::value(&o.max_steps)->default_value(0), "schedule length in steps instead (> 0)")(
@@ -71,6 +74,10 @@ int RunTrain(int argc, char** argv) {
   if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
   o.model.variant = ParseVariant(variant);
+  o.model.Validate();
+  if (o.model.model_version == 1 && o.sample.frames > o.model.window)
+    throw std::invalid_argument("--clip-frames must be <= the window (" + std::to_string(o.model.window) +
+                                ") for a model_version 1 network");
   const auto& r = o.sample.realism_options;
   o.sample.realism = r.position_noise_m > 0 || r.rotation_noise_deg > 0 || r.dropouts_per_minute > 0;
   o.time_budget_seconds = budget_min * 60;
