@@ -24,8 +24,8 @@ add_library(fisherposer_model
   causal_transformer.cc
   fisherposer_network.cc
   checkpoint.cc
+  pose_streamer.cc
   stream_cache.cc
-  streaming_window.cc
   tracker_synthesis.cc
   source_motion.cc
   bvh_loader.cc

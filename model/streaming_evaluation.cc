@@ -7,7 +7,7 @@
 
 #include "model/kinematics.h"
 #include "model/losses.h"
-#include "model/streaming_window.h"
+#include "model/pose_streamer.h"
 #include "model/tracker_features.h"
 
 namespace fisherposer {
@@ -55,7 +55,6 @@ std::vector<StreamedSequence> StreamSequences(
   int64_t total_frames = 0, done_frames = 0;
   for (const auto& tr : trackers) total_frames += tr.positions.size(0);
   net->eval();
-  const int W = net->config().window;
   std::vector<StreamedSequence> out(trackers.size());
   // Longest first, so each batch holds sequences of similar length (less time spent on
   // batches where most sessions have ended).
@@ -68,7 +67,9 @@ std::vector<StreamedSequence> StreamSequences(
     const size_t last = std::min(trackers.size(), first + static_cast<size_t>(max_batch));
     const int64_t B = static_cast<int64_t>(last - first);
     std::vector<TrackerFeatures> feats;
-    std::vector<StreamingWindow> windows(B, StreamingWindow(W));
+    PoseStreamer streamer(net, B);
+    std::vector<int64_t> stream(B);
+    for (auto& id : stream) id = streamer.Open();
     std::vector<std::vector<torch::Tensor>> rot(B), conc(B);
     std::vector<AnchoredSolver> solvers;
     std::vector<RefinedFrames> refined(B);
@@ -89,15 +90,10 @@ std::vector<StreamedSequence> StreamSequences(
       for (int64_t b = 0; b < B; ++b)
         if (t < feats[b].x.size(0)) active.push_back(b);
       const int64_t n = static_cast<int64_t>(active.size());
-      auto x = torch::zeros({n, W, kTrackerFeatureDim}), p = torch::zeros({n, W, kPoseHistoryDim});
-      auto lengths = torch::empty({n}, torch::kLong);
-      for (int64_t k = 0; k < n; ++k) {
-        auto& w = windows[active[k]];
-        w.Push(feats[active[k]].x[t], feats[active[k]].yaw[t].item<double>());
-        w.CopyTo(x, p, k);
-        lengths[k] = w.length();
-      }
-      const auto step = net->Step(x, p, lengths);
+      std::vector<PoseStreamer::Frame> frames;
+      for (const int64_t b : active)
+        frames.push_back({stream[b], feats[b].x[t], feats[b].yaw[t].item<double>(), true});
+      const auto step = streamer.Step(frames);
       done_frames += n;
       if (progress && t % 250 == 0) progress(done_frames, total_frames);
       // Flat float copies for the solve, only when refining.
@@ -117,14 +113,14 @@ std::vector<StreamedSequence> StreamSequences(
           refined[b].Add(*solved);
         }
         if (ground_truth_history) {
-          windows[b].SetPrediction(
-              WorldToModelRotations((*ground_truth_history)[order[first + b]][t], feats[b].yaw[t]));
+          streamer.SetHistory(
+              stream[b], WorldToModelRotations((*ground_truth_history)[order[first + b]][t], feats[b].yaw[t]));
         } else if (solved && refine->feed_refined_history) {
           const auto world = torch::from_blob(refined[b].rotations.data() + t * kNumJoints * 9,
                                               {kNumJoints, 3, 3}).clone();
-          windows[b].SetPrediction(WorldToModelRotations(world, feats[b].yaw[t]).to(step.rotation.dtype()));
+          streamer.SetHistory(stream[b], WorldToModelRotations(world, feats[b].yaw[t]));
         } else {
-          windows[b].SetPrediction(step.rotation[k]);
+          streamer.SetHistory(stream[b], step.rotation[k]);
         }
         rot[active[k]].push_back(step.rotation[k]);
         if (step.concentration.defined()) conc[active[k]].push_back(step.concentration[k]);

@@ -1,6 +1,6 @@
-// Runs the model exactly as the live daemon will: frame by frame, pose history from its own
-// predictions, sliding windows of W frames, many sequences batched into each step (as the
-// daemon batches sessions).
+// Runs the model exactly as the live daemon does: frame by frame through PoseStreamer (the one
+// streaming path), pose history from its own predictions, many sequences batched into each
+// step (as the daemon batches sessions).
 #pragma once
 
 #include <functional>

@@ -144,6 +144,7 @@ void Daemon::Start() {
   o.workers.thresholds.tracked_deg = static_cast<float>(config_.confidence_tracked_deg);
   o.workers.thresholds.valid_deg = static_cast<float>(config_.confidence_valid_deg);
   o.max_sessions = static_cast<size_t>(config_.sessions_max);
+  o.workers.max_streams = std::clamp<int64_t>(config_.sessions_max, 1, 1024);  // beyond: LRU, rebuilt
   o.idle_timeout_s = config_.sessions_idle_timeout_s;
   bool first = true;
   auto make_replica = [&]() {

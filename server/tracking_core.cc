@@ -87,6 +87,7 @@ size_t TrackingCore::ReapIdle() {
 
 void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
   released_.Inc();
+  workers_.Release(h->info.id);
   if (on_release_) on_release_(h->info.id);
   spdlog::get("session")->info("{} {}", why, h->info.id);
 }

@@ -1,12 +1,17 @@
-// fisherposer bench-model: time per live streaming step (full windows of W frames, heads for
-// the newest frame) at several batch sizes, and the tracker-anchored refinement's time per
-// session-frame on one core after it. A benchmark, not a test: it prints numbers.
+// fisherposer bench-model: time per live streaming step through PoseStreamer (the daemon's
+// path: streams already W frames deep, one new frame each, heads for it; a version 1 network
+// recomputes each window, a version 2 network steps its cache) at several batch sizes, the
+// achieved GFLOP/s against an estimate of the machine's peak, and the tracker-anchored
+// refinement's time per session-frame on one core after it. A benchmark, not a test: it
+// prints numbers.
 #include <boost/program_options.hpp>
 #include <torch/torch.h>
 
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <thread>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -15,6 +20,8 @@
 #include "client/cli/options.h"
 #include "model/anchored_solve.h"
 #include "model/checkpoint.h"
+#include "model/pose_streamer.h"
+#include "model/skeleton.h"
 #include "model/kinematics_eigen.h"
 #include "model/torch_threads.h"
 #include "model/tracker_features.h"
@@ -40,6 +47,61 @@ std::array<DevicePose, kNumDevicePoses> StandingDevices() {
   return d;
 }
 
+// Multiply-adds x 2 of one live step per session-frame, from the layer shapes: every Linear
+// counted as many times as it is applied per frame, plus the attention products.
+double StepFlops(FisherPoserNetwork& net) {
+  const auto& c = net->config();
+  const double D = c.model_dim, W = c.window, F = c.feedforward_dim, L = c.num_layers;
+  const double layer_token = 2 * (D * 3 * D + D * D + 2 * D * F);  // projections + feed-forward
+  double flops = 2 * (kTrackerFeatureDim + kPoseHistoryDim) * D;    // x and p embeddings
+  if (c.model_version == 2) {
+    flops *= 1;
+    flops += L * (layer_token + 2 * 2 * W * D);  // one token per layer, W keys
+  } else {
+    flops *= W;  // the whole window is re-embedded and re-encoded, the last layer for one frame
+    flops += (L - 1) * W * (layer_token + 2 * 2 * W * D / 2) + layer_token + 2 * 2 * W * D;
+  }
+  // Heads: every parameter matrix of the heads once per frame, times its applications.
+  for (const auto& item : net->named_parameters()) {
+    const auto& name = item.key();
+    const auto& t = item.value();
+    if (name.rfind("encoder.", 0) == 0 || name.rfind("x_embed", 0) == 0 || name.rfind("p_embed", 0) == 0 ||
+        t.dim() != 2 || name.find("region_embedding") != std::string::npos)
+      continue;
+    double uses = 1;
+    if (name.rfind("joint_embed", 0) == 0 || name.rfind("pool_key", 0) == 0 || name.rfind("pool_value", 0) == 0)
+      uses = kNumJoints;
+    else if (name.rfind("pool_query", 0) == 0 || name.rfind("token_mlp", 0) == 0)
+      uses = kNumRegions;
+    flops += 2 * uses * static_cast<double>(t.numel());
+  }
+  return flops;
+}
+
+// Peak float32 FLOP/s of this machine's cores: cores x max clock x FLOP per cycle (FMA units
+// from the CPU flags: 2 x 256-bit FMA = 32 with AVX2, 64 with AVX-512). An estimate.
+double PeakFlops(std::string* how) {
+  std::ifstream cpuinfo("/proc/cpuinfo");
+  std::string line, flags;
+  double mhz = 0;
+  while (std::getline(cpuinfo, line)) {
+    if (line.rfind("flags", 0) == 0 && flags.empty()) flags = line;
+    if (line.rfind("cpu MHz", 0) == 0) mhz = std::max(mhz, std::stod(line.substr(line.find(':') + 1)));
+  }
+  std::ifstream max_freq("/sys/devices/system/cpu/cpu0/cpufreq/cpuinfo_max_freq");
+  double khz = 0;
+  if (max_freq >> khz && khz > 0) mhz = khz / 1000.0;
+  const bool avx512 = flags.find(" avx512f") != std::string::npos;
+  const bool fma = flags.find(" fma") != std::string::npos;
+  const double per_cycle = avx512 ? 64 : fma ? 32 : 16;
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  std::ostringstream os;
+  os << cores << " cores x " << std::fixed << std::setprecision(0) << mhz << " MHz x " << per_cycle
+     << " FLOP/cycle (" << (avx512 ? "AVX-512" : fma ? "AVX2+FMA" : "SSE") << ")";
+  *how = os.str();
+  return cores * mhz * 1e6 * per_cycle;
+}
+
 double Percentile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
@@ -60,14 +122,16 @@ std::vector<int64_t> ParseList(const std::string& s) {
 
 int RunBenchModel(int argc, char** argv) {
   std::string model_path, batches_text, variant;
-  int threads = 0, iterations = 0;
+  int threads = 0, iterations = 0, model_version = 0;
   po::options_description opts("fisherposer bench-model [options]");
   opts.add_options()("help,h", "show this help")(
       "model", po::value(&model_path)->default_value(""),
       "checkpoint to time (default: the shipped model, else a randomly initialised network)")(
       "variant", po::value(&variant)->default_value("full"),
       "variant for a randomly initialised network: ar, ar-gaussian, fisher, fisher-part, full")(
-      "batches", po::value(&batches_text)->default_value("1,8,32,128"), "comma-separated batch sizes")(
+      "model-version", po::value(&model_version)->default_value(0),
+      "run the weights as this model_version (1 or 2; 0: as trained), for timing")(
+      "batches", po::value(&batches_text)->default_value("1,8,32,64,128"), "comma-separated batch sizes")(
       "iterations", po::value(&iterations)->default_value(30), "timed steps per batch size")(
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)");
   if (!ParseOptions(argc, argv, opts)) return 0;
@@ -77,28 +141,56 @@ int RunBenchModel(int argc, char** argv) {
   torch::NoGradGuard no_grad;
   std::string source;
   FisherPoserNetwork net = LoadModelOrRandom(model_path, ParseVariant(variant), &source);
+  if (model_version != 0 && model_version != net->config().model_version) {
+    // Same parameters in either version: time the other architecture with these weights.
+    auto config = net->config();
+    config.model_version = model_version;
+    FisherPoserNetwork other(config);
+    auto src = net->named_parameters();
+    for (auto& p : other->named_parameters()) p.value().copy_(src[p.key()]);
+    other->SetConfidenceCalibration(net->confidence_calibration());
+    net = other;
+    source += " (its weights run as model_version " + std::to_string(model_version) + ", for timing)";
+  }
   net->eval();
+  std::string peak_how;
+  const double peak = PeakFlops(&peak_how), flops = StepFlops(net);
   const auto& cfg = net->config();
   const int64_t W = cfg.window;
   std::cout << "model: " << source << "\n"
             << "variant: " << VariantName(cfg.variant) << ", parameters: " << net->ParameterCount()
             << "\n"
-            << "torch: " << DescribeTorchThreads() << ", device cpu, float32, window " << W << "\n\n"
+            << "model_version: " << cfg.model_version
+            << (cfg.model_version == 2 ? " (incremental step over cached keys/values)" : " (window recomputed)") << "\n"
+            << "torch: " << DescribeTorchThreads() << ", device cpu, float32, window " << W << "\n"
+            << "work: " << std::fixed << std::setprecision(1) << flops / 1e6 << " MFLOP per session-frame; peak "
+            << std::setprecision(0) << peak / 1e9 << " GFLOP/s = " << peak_how << "\n\n"
             << std::left << std::setw(8) << "batch" << std::setw(12) << "mean ms" << std::setw(12)
-            << "p50 ms" << std::setw(12) << "p95 ms" << std::setw(16) << "us/session"
+            << "p50 ms" << std::setw(12) << "p95 ms" << std::setw(16) << "us/session" << std::setw(10)
+            << "GFLOP/s" << std::setw(10) << "of peak"
             << std::setw(20) << "refine us/frame" << std::setw(20) << "refine p99 us" << "\n";
   const auto devices = StandingDevices();
   for (const int64_t B : ParseList(batches_text)) {
-    const auto x = torch::randn({B, W, kTrackerFeatureDim});
-    const auto p = torch::randn({B, W, kPoseHistoryDim}) * 0.3;
-    const auto lengths = torch::full({B}, W, torch::kLong);
-    for (int i = 0; i < 3; ++i) net->Step(x, p, lengths);  // warm-up
+    // B streams, W frames deep (full windows, full caches), fed back their own poses.
+    PoseStreamer streamer(net, B);
+    std::vector<PoseStreamer::Frame> frames(B);
+    for (int64_t b = 0; b < B; ++b) frames[b].stream = streamer.Open();
+    const auto x = torch::randn({W + 3 + iterations, B, kTrackerFeatureDim}) * 0.3;
+    auto step = [&](int64_t t) {
+      for (int64_t b = 0; b < B; ++b) {
+        frames[b].x = x[t][b];
+        frames[b].yaw = 0.01 * t;
+      }
+      auto out = streamer.Step(frames);
+      for (int64_t b = 0; b < B; ++b) streamer.SetHistory(frames[b].stream, out.rotation[b]);
+      return out;
+    };
+    for (int64_t t = 0; t < W + 3; ++t) step(t);  // fill, then warm up
     std::vector<double> ms, refine_us;
     std::vector<AnchoredSolver> solvers(B);  // one per session, warm-started frame to frame
     for (int i = 0; i < iterations; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
-      const auto out = net->Step(x, p, lengths);
-      (void)out.rotation.data_ptr<float>();
+      const auto out = step(W + 3 + i);
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       const auto rot = out.rotation.contiguous();
       const auto conc = out.concentration.defined() ? out.concentration.contiguous() : torch::Tensor();
@@ -129,7 +221,10 @@ int RunBenchModel(int argc, char** argv) {
     const double p50 = ms[ms.size() / 2], p95 = ms[std::min(ms.size() - 1, ms.size() * 95 / 100)];
     std::cout << std::left << std::fixed << std::setprecision(2) << std::setw(8) << B << std::setw(12)
               << mean << std::setw(12) << p50 << std::setw(12) << p95 << std::setw(16)
-              << std::setprecision(0) << mean * 1000.0 / B << std::setw(20) << std::setprecision(1)
+              << std::setprecision(0) << mean * 1000.0 / B << std::setw(10) << std::setprecision(1)
+              << flops * B / (mean * 1e-3) / 1e9 << std::setw(10) << std::setprecision(0)
+              << std::to_string(static_cast<int>(100 * flops * B / (mean * 1e-3) / peak + 0.5)) + " %"
+              << std::setw(20) << std::setprecision(1)
               << refine_mean << std::setw(20) << Percentile(refine_us, 0.99) << "\n";
   }
   return 0;

@@ -18,7 +18,7 @@
 #include "model/losses.h"
 #include "model/matrix_fisher.h"
 #include "model/skeleton.h"
-#include "model/streaming_window.h"
+#include "model/pose_streamer.h"
 #include "model/torch_threads.h"
 #include "model/tracker_features.h"
 #include "model/tracker_synthesis.h"
@@ -55,19 +55,16 @@ int RunDemo(int argc, char** argv) {
   const auto gt = ForwardKinematics(motion.world_local_rotations, motion.root_positions, RestOffsets());
   const auto features = ComputeTrackerFeatures(trackers.positions, trackers.rotations);
 
-  StreamingWindow window(net->config().window);
-  auto x = torch::zeros({1, window.window(), kTrackerFeatureDim});
-  auto p = torch::zeros({1, window.window(), kPoseHistoryDim});
+  PoseStreamer streamer(net, 1);
+  const int64_t stream = streamer.Open();
   double total_ms = 0, total_err_cm = 0;
   const auto start = std::chrono::steady_clock::now();
   std::cout << std::fixed;
   for (int t = 0; t < frames; ++t) {
     if (realtime) std::this_thread::sleep_until(start + std::chrono::microseconds(int64_t(t * 1e6 / kModelFps)));
     const auto t0 = std::chrono::steady_clock::now();
-    window.Push(features.x[t], features.yaw[t].item<double>());
-    window.CopyTo(x, p, 0);
-    const auto out = net->Step(x, p, torch::tensor({int64_t(window.length())}));
-    window.SetPrediction(out.rotation[0]);
+    const auto out = streamer.Step({{stream, features.x[t], features.yaw[t].item<double>(), true}});
+    streamer.SetHistory(stream, out.rotation[0]);
     const auto positions = AlignedWorldPositions(out.rotation[0], features.yaw[t], trackers.positions[t][0]);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const double err_cm = (positions - gt.positions[t]).norm(2, -1).mean().item<double>() * 100;

@@ -2,95 +2,157 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "model/matrix_fisher.h"
 #include "model/tracker_features.h"
 
 namespace fisherposer::server {
-PoseSolver::PoseSolver(FisherPoserNetwork network, torch::Device device)
-    : network_(std::move(network)), device_(device) {
-  network_->to(device_);
-  network_->eval();
+namespace {
+
+torch::Tensor RotationsTensor(const std::array<Eigen::Matrix3f, kBodyJoints>& rotations) {
+  auto t = torch::empty({kBodyJoints, 3, 3});
+  auto a = t.accessor<float, 3>();
+  for (int j = 0; j < kBodyJoints; ++j)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) a[j][r][c] = rotations[j](r, c);
+  return t;
 }
 
-std::vector<PosePrediction> PoseSolver::Solve(const std::vector<const ModelWindow*>& windows) {
-  torch::NoGradGuard no_grad;
-  const int W = network_->config().window;
-  const int64_t B = static_cast<int64_t>(windows.size());
-  auto x = torch::zeros({B, W, kTrackerFeatureDim}), p = torch::zeros({B, W, kPoseHistoryDim});
-  auto lengths = torch::empty({B}, torch::kLong);
-  std::vector<uint64_t> newest(B);
-  const auto initial = InitialPoseHistory({}, torch::kFloat32);
-  // Inputs are gathered into flat row-major buffers and handed to LibTorch in one piece:
-  // per-element tensor writes cost microseconds each, thousands per session.
-  std::vector<float> pos_buf, rot_buf, prev_buf;
-  for (int64_t b = 0; b < B; ++b) {
-    const auto& entries = windows[b]->entries();
-    if (entries.empty()) throw std::invalid_argument("PoseSolver: empty session window");
-    const int64_t n = static_cast<int64_t>(entries.size());
-    const int64_t L = std::min<int64_t>(n, W), first = n - L;
-    pos_buf.assign(n * 9, 0.0f);
-    rot_buf.assign(n * 27, 0.0f);
-    for (int64_t i = 0; i < n; ++i) {
-      for (int d = 0; d < 3; ++d) {
-        for (int k = 0; k < 3; ++k) pos_buf[(i * 3 + d) * 3 + k] = entries[i].frame.position[d][k];
-        const Eigen::Matrix3f& R = entries[i].frame.rotation[d];
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 3; ++c) rot_buf[((i * 3 + d) * 3 + r) * 3 + c] = R(r, c);
-      }
+// Tracker features and headings of entries [from, n) of a window; velocities from the entry
+// before `from` when there is one (a window's entries are consecutive frames).
+TrackerFeatures FeaturesOf(const std::deque<ModelWindow::Entry>& entries, size_t from) {
+  const int64_t first = from > 0 ? static_cast<int64_t>(from) - 1 : 0;
+  const int64_t n = static_cast<int64_t>(entries.size()) - first;
+  std::vector<float> pos_buf(n * 9), rot_buf(n * 27);
+  for (int64_t i = 0; i < n; ++i) {
+    const auto& f = entries[first + i].frame;
+    for (int d = 0; d < 3; ++d) {
+      for (int k = 0; k < 3; ++k) pos_buf[(i * 3 + d) * 3 + k] = f.position[d][k];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) rot_buf[((i * 3 + d) * 3 + r) * 3 + c] = f.rotation[d](r, c);
     }
-    const auto pos = torch::from_blob(pos_buf.data(), {n, 3, 3}).clone();
-    const auto rot = torch::from_blob(rot_buf.data(), {n, 3, 3, 3}).clone();
-    const auto window_pos = pos.narrow(0, first, L), window_rot = rot.narrow(0, first, L);
-    const auto f = first > 0 ? ComputeTrackerFeatures(window_pos, window_rot, pos[first - 1])
-                             : ComputeTrackerFeatures(window_pos, window_rot);
-    x[b].narrow(0, 0, L).copy_(f.x);
-    const auto yaw_all = HeadingYaw(rot.select(1, 0));  // [n]
-
-    // p_t from the prediction of frame t-1, or, for a frame after skipped (unsolved) ones,
-    // from the last solved frame before it; the rest pose where there is none.
-    prev_buf.assign(L * kBodyJoints * 9, 0.0f);
-    std::vector<int64_t> rows, source_rows;
-    for (int64_t i = 0; i < L; ++i) {
-      int64_t h = first + i - 1;
-      while (h >= 0 && !entries[h].prediction) --h;
-      if (h < 0) continue;
-      rows.push_back(i);
-      source_rows.push_back(h);
-      const auto& prev = *entries[h].prediction;
-      for (int j = 0; j < kBodyJoints; ++j) {
-        const Eigen::Matrix3f& R = prev.model_rotations[j];
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 3; ++c) prev_buf[(i * kBodyJoints + j) * 9 + r * 3 + c] = R(r, c);
-      }
-    }
-    auto history = initial.unsqueeze(0).repeat({L, 1});
-    if (!rows.empty()) {
-      const auto index = torch::tensor(rows, torch::kLong);
-      const auto prev_rot =
-          torch::from_blob(prev_buf.data(), {L, kBodyJoints, 3, 3}).index_select(0, index);
-      history.index_copy_(
-          0, index,
-          PoseHistoryFromPrevious(prev_rot,
-                                  yaw_all.index_select(0, torch::tensor(source_rows, torch::kLong)),
-                                  yaw_all.index_select(0, index + first)));
-    }
-    p[b].narrow(0, 0, L).copy_(history);
-    lengths[b] = L;
-    newest[b] = entries.back().frame.index;
   }
-  const auto out = network_->Step(x.to(device_), p.to(device_), lengths.to(device_));
-  const auto rot_out = out.rotation.cpu().contiguous();
+  const auto pos = torch::from_blob(pos_buf.data(), {n, 3, 3}).clone();
+  const auto rot = torch::from_blob(rot_buf.data(), {n, 3, 3, 3}).clone();
+  if (from == 0) return ComputeTrackerFeatures(pos, rot);
+  return ComputeTrackerFeatures(pos.narrow(0, 1, n - 1), rot.narrow(0, 1, n - 1), pos[0]);
+}
+
+}  // namespace
+
+PoseSolver::PoseSolver(FisherPoserNetwork network, torch::Device device, int64_t max_sessions)
+    : network_(std::move(network)),
+      device_(device),
+      streamer_((network_->to(device_), network_->eval(), network_), max_sessions) {}
+
+PoseSolver::SessionStream& PoseSolver::StreamFor(const std::string& session,
+                                                 const std::vector<Request>& batch) {
+  auto it = sessions_.find(session);
+  if (it != sessions_.end()) return it->second;
+  if (streamer_.open_streams() == streamer_.capacity()) {
+    // Evict the least recently solved session that is not in this batch.
+    auto victim = sessions_.end();
+    for (auto s = sessions_.begin(); s != sessions_.end(); ++s) {
+      const bool in_batch = std::any_of(batch.begin(), batch.end(), [&](const Request& r) { return r.session == s->first; });
+      if (!in_batch && (victim == sessions_.end() || s->second.last_used < victim->second.last_used)) victim = s;
+    }
+    if (victim == sessions_.end()) throw std::length_error("PoseSolver: more sessions in one batch than streams");
+    streamer_.Close(victim->second.stream);
+    sessions_.erase(victim);
+  }
+  SessionStream s;
+  s.stream = streamer_.Open();
+  return sessions_.emplace(session, s).first->second;
+}
+
+void PoseSolver::Release(const std::string& session) {
+  const auto it = sessions_.find(session);
+  if (it == sessions_.end()) return;
+  streamer_.Close(it->second.stream);
+  sessions_.erase(it);
+}
+
+std::vector<PosePrediction> PoseSolver::Solve(const std::vector<Request>& requests) {
+  torch::NoGradGuard no_grad;
+  ++tick_;
+  const size_t B = requests.size();
+  // Per request: its stream, the window entries still to feed ([from, n)), their features.
+  struct Plan {
+    SessionStream* stream;
+    const std::deque<ModelWindow::Entry>* entries;
+    size_t from;
+    TrackerFeatures features;
+  };
+  std::vector<Plan> plans;
+  size_t rounds = 0;
+  for (const auto& r : requests) {
+    if (!r.window || r.window->entries().empty()) throw std::invalid_argument("PoseSolver: empty session window");
+    const auto& entries = r.window->entries();
+    auto& s = StreamFor(r.session, requests);
+    const uint64_t newest = entries.back().frame.index;
+    const bool fresh = streamer_.frames(s.stream) == 0;
+    size_t from = 0;
+    if (!fresh && s.restarts == r.window->restarts() && s.last_fed < newest &&
+        entries.front().frame.index <= s.last_fed) {
+      from = static_cast<size_t>(s.last_fed + 1 - entries.front().frame.index);
+      // The history of the first frame to feed: what the session fed back for the frame
+      // before it (unset for an unsolved frame: the last one set stays).
+      const auto& before = entries[from - 1];
+      if (before.prediction) streamer_.SetHistory(s.stream, RotationsTensor(before.prediction->model_rotations));
+    } else if (!fresh) {
+      streamer_.Reset(s.stream);  // a new window (tracking gap) or a stream out of step: rebuild
+    }
+    s.restarts = r.window->restarts();
+    s.last_fed = newest;
+    s.last_used = tick_;
+    plans.push_back({&s, &entries, from, FeaturesOf(entries, from)});
+    rounds = std::max(rounds, entries.size() - from);
+  }
+
+  // Round k feeds each session's k-th frame from the end of its backlog, so that every
+  // session's newest frame (the one solved) is in the last round, batched together.
+  PoseOutput solved;
+  try {
+  for (size_t k = 0; k < rounds; ++k) {
+    std::vector<PoseStreamer::Frame> frames;
+    std::vector<std::pair<size_t, size_t>> fed;  // (request, entry)
+    for (size_t b = 0; b < B; ++b) {
+      const auto& plan = plans[b];
+      const size_t n = plan.entries->size(), pending = n - plan.from;
+      if (k + pending < rounds) continue;
+      const size_t i = plan.from + (k + pending - rounds);
+      const int64_t row = static_cast<int64_t>(i - plan.from);
+      frames.push_back({plan.stream->stream, plan.features.x[row], plan.features.yaw[row].item<double>(),
+                        /*solve=*/i + 1 == n});
+      fed.emplace_back(b, i);
+    }
+    auto out = streamer_.Step(frames);
+    if (k + 1 == rounds) solved = std::move(out);
+    // A rebuilt backlog carries the predictions the session already has: they are the history.
+    for (const auto& [b, i] : fed) {
+      const auto& e = (*plans[b].entries)[i];
+      if (i + 1 < plans[b].entries->size() && e.prediction)
+        streamer_.SetHistory(plans[b].stream->stream, RotationsTensor(e.prediction->model_rotations));
+    }
+  }
+  } catch (...) {
+    // A stream may have advanced part way: every session of the batch is rebuilt next time.
+    for (auto& plan : plans) streamer_.Reset(plan.stream->stream);
+    throw;
+  }
+
+  const auto rot_out = solved.rotation.cpu().contiguous();
   const auto conc =
-      out.concentration.defined() ? out.concentration.cpu().contiguous() : torch::Tensor();
+      solved.concentration.defined() ? solved.concentration.cpu().contiguous() : torch::Tensor();
   const auto error_deg = conc.defined()
                              ? SummarizeConcentration(conc).expected_error_deg.contiguous()
                              : torch::Tensor();
   std::vector<PosePrediction> result(B);
-  for (int64_t b = 0; b < B; ++b) {
+  for (size_t b = 0; b < B; ++b) {
     auto& r = result[b];
-    r.frame_index = newest[b];
+    r.frame_index = plans[b].entries->back().frame.index;
     const torch::Tensor rb = rot_out[b];
     const auto ra = rb.accessor<float, 3>();
     for (int j = 0; j < kBodyJoints; ++j)

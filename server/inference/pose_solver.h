@@ -1,28 +1,58 @@
-// Runs the network for a batch of session windows: builds x_t and p_t from each session's
-// ModelWindow with the model's own feature code (so the daemon computes what `fisherposer
-// eval` computes), calls the live Step, and returns one prediction per session. The only
-// place where the server meets LibTorch; exceptions from LibTorch are caught by the caller at
-// this edge.
+// Runs the network for a batch of sessions through the model's one streaming path
+// (model/pose_streamer.h): each session of this replica owns a stream (a cache slot for a
+// model_version 2 network, a W-frame window for version 1), fed with the frames of its
+// ModelWindow it has not seen yet. Frames skipped under overload are fed encoder-only, so the
+// stream stays continuous; a session whose window restarted (tracking gap) starts afresh; one
+// this replica never saw, or evicted, is rebuilt from its window. The pose history of each
+// frame is the prediction the session fed back for the frame before (ModelWindow), so the
+// daemon computes what `fisherposer eval` computes. The only place where the server meets
+// LibTorch; exceptions from LibTorch are caught by the caller at this edge.
 #pragma once
 
+#include <cstdint>
+#include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "model/fisherposer_network.h"
+#include "model/pose_streamer.h"
 #include "server/session/model_window.h"
 
 namespace fisherposer::server {
 
 class PoseSolver {
  public:
-  // The network is moved to `device` (cpu or cuda); inputs are built on the CPU.
-  explicit PoseSolver(FisherPoserNetwork network, torch::Device device = torch::kCPU);
-  // windows must be non-empty (each has at least one frame).
-  std::vector<PosePrediction> Solve(const std::vector<const ModelWindow*>& windows);
+  // The network is moved to `device` (cpu or cuda); inputs are built on the CPU. At most
+  // max_sessions streams are kept; beyond that the least recently solved is evicted (and
+  // rebuilt from its window should it come back).
+  explicit PoseSolver(FisherPoserNetwork network, torch::Device device = torch::kCPU,
+                      int64_t max_sessions = 256);
+
+  struct Request {
+    std::string session;
+    const ModelWindow* window = nullptr;  // non-empty; its newest frame awaits a pose
+  };
+  // One prediction per request, in order (sessions distinct).
+  std::vector<PosePrediction> Solve(const std::vector<Request>& requests);
+  // Forgets a session (closed or reaped): frees its stream.
+  void Release(const std::string& session);
+  size_t sessions() const { return sessions_.size(); }
   const ModelConfig& config() const { return network_->config(); }
 
  private:
+  struct SessionStream {
+    int64_t stream = 0;
+    uint64_t last_fed = 0;  // model frame index of the newest frame fed
+    uint64_t restarts = 0;  // the window's restarts when last fed
+    uint64_t last_used = 0;
+  };
+  SessionStream& StreamFor(const std::string& session, const std::vector<Request>& batch);
+
   FisherPoserNetwork network_;
   torch::Device device_;
+  PoseStreamer streamer_;
+  std::unordered_map<std::string, SessionStream> sessions_;
+  uint64_t tick_ = 0;
 };
 
 }  // namespace fisherposer::server

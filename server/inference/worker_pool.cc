@@ -14,7 +14,6 @@ WorkerPool::WorkerPool(const WorkerPoolOptions& options,
     : options_(options),
       clock_(clock),
       publish_(std::move(publish)),
-      batcher_(options.batcher),
       monitor_(monitor),
       drops_(metrics),
       batches_(metrics.GetCounter("fisherposer_batches_total", "Network steps run by the workers")),
@@ -32,10 +31,16 @@ WorkerPool::WorkerPool(const WorkerPoolOptions& options,
                                         "Tracker-anchored solve wall time per session-frame",
                                         {25e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 5e-3})) {
   const torch::Device device(options.device);
-  for (int w = 0; w < std::max(1, options.workers); ++w)
-    replicas_.push_back(std::make_unique<PoseSolver>(make_replica(), device));
-  metrics.AddGauge("fisherposer_batcher_queued", "Sessions waiting for a worker",
-                   [this] { return static_cast<double>(batcher_.queued()); });
+  for (int w = 0; w < std::max(1, options.workers); ++w) {
+    replicas_.push_back(std::make_unique<PoseSolver>(make_replica(), device, options.max_streams));
+    batchers_.push_back(std::make_unique<DynamicBatcher<LiveSessionHandle>>(options.batcher));
+  }
+  released_.resize(replicas_.size());
+  metrics.AddGauge("fisherposer_batcher_queued", "Sessions waiting for a worker", [this] {
+    size_t n = 0;
+    for (const auto& b : batchers_) n += b->queued();
+    return static_cast<double>(n);
+  });
 }
 
 WorkerPool::~WorkerPool() { Stop(); }
@@ -51,8 +56,28 @@ void WorkerPool::WarmUp(int window) {
     f.index = k;
     w.Push(f);
   }
-  for (auto& r : replicas_)
-    for (int rep = 0; rep < 3; ++rep) r->Solve({&w});
+  for (auto& r : replicas_) {
+    for (int rep = 0; rep < 3; ++rep) r->Solve({{"warm-up", &w}});
+    r->Release("warm-up");
+  }
+}
+
+size_t WorkerPool::WorkerOf(const std::string& session) const {
+  return std::hash<std::string>{}(session) % replicas_.size();
+}
+
+void WorkerPool::Release(const std::string& session) {
+  std::lock_guard<std::mutex> lock(released_mu_);
+  released_[WorkerOf(session)].push_back(session);
+}
+
+void WorkerPool::DrainReleases(size_t worker) {
+  std::vector<std::string> gone;
+  {
+    std::lock_guard<std::mutex> lock(released_mu_);
+    gone.swap(released_[worker]);
+  }
+  for (const auto& id : gone) replicas_[worker]->Release(id);
 }
 
 void WorkerPool::Start() {
@@ -60,7 +85,7 @@ void WorkerPool::Start() {
 }
 
 bool WorkerPool::Submit(const LiveSessionHandle& session) {
-  const auto r = batcher_.Submit(session->info.id, session);
+  const auto r = batchers_[WorkerOf(session->info.id)]->Submit(session->info.id, session);
   if (r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kQueueFull ||
       r == DynamicBatcher<LiveSessionHandle>::SubmitResult::kClosed) {
     drops_.Count(DropReason::kQueueFull);
@@ -72,7 +97,7 @@ bool WorkerPool::Submit(const LiveSessionHandle& session) {
 }
 
 void WorkerPool::Stop() {
-  batcher_.Close();
+  for (auto& b : batchers_) b->Close();
   for (auto& t : threads_)
     if (t.joinable()) t.join();
   threads_.clear();
@@ -80,7 +105,8 @@ void WorkerPool::Stop() {
 
 void WorkerPool::Run(size_t worker) {
   for (;;) {
-    auto batch = batcher_.NextBatch();
+    auto batch = batchers_[worker]->NextBatch();
+    DrainReleases(worker);
     if (batch.empty()) return;  // closed and drained
     StallMonitor::Busy busy(monitor_, "worker");
     SolveBatch(worker, batch);
@@ -103,13 +129,13 @@ void WorkerPool::SolveBatch(size_t worker,
     });
   }
   if (items.empty()) return;
-  std::vector<const ModelWindow*> windows;
-  for (const auto& it : items) windows.push_back(&it.window);
+  std::vector<PoseSolver::Request> requests;
+  for (const auto& it : items) requests.push_back({it.session->info.id, &it.window});
 
   const uint64_t start = clock_.NowNs();
   std::vector<PosePrediction> predictions;
   try {
-    predictions = replicas_[worker]->Solve(windows);
+    predictions = replicas_[worker]->Solve(requests);
   } catch (const std::exception& e) {
     failures_.Inc();
     spdlog::get("inference")

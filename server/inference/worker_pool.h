@@ -1,13 +1,16 @@
-// The inference workers: N threads, each with its own replica of the network (cpu or cuda),
-// fed by one dynamic batcher across sessions. A worker takes a batch of sessions whose newest
-// window frame awaits a pose, copies their windows under each session's lock, solves them in
-// one network step without any lock held, then records the predictions, publishes the poses
-// and resubmits sessions that have another frame pending.
+// The inference workers: N threads, each with its own replica of the network (cpu or cuda)
+// and its own dynamic batcher. A session is pinned to one worker (by its id, as Triton's
+// sequence batcher pins a sequence to a model instance), whose replica keeps the session's
+// stream state (PoseSolver). A worker takes a batch of its sessions whose newest window frame
+// awaits a pose, copies their windows under each session's lock, solves them in one network
+// step without any lock held, then records the predictions, publishes the poses and
+// resubmits sessions that have another frame pending.
 #pragma once
 
 #include <chrono>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -29,6 +32,7 @@ struct WorkerPoolOptions {
   std::string device = "cpu";  // cpu or cuda (cuda:N)
   BatcherOptions batcher;
   ConfidenceThresholds thresholds;
+  int64_t max_streams = 256;  // per worker: sessions whose stream state a replica keeps
 };
 
 class WorkerPool {
@@ -48,18 +52,24 @@ class WorkerPool {
   // stopped) it counts the drop, takes the frame out of flight and returns false.
   // Call without the session's lock held.
   bool Submit(const LiveSessionHandle& session);
+  // The session is gone (closed or reaped): its worker frees its stream before its next batch.
+  void Release(const std::string& session);
   // Stops taking work, finishes what is queued, joins the threads.
   void Stop();
 
  private:
   void Run(size_t worker);
   void SolveBatch(size_t worker, std::vector<std::pair<std::string, LiveSessionHandle>>& batch);
+  size_t WorkerOf(const std::string& session) const;
+  void DrainReleases(size_t worker);
 
   WorkerPoolOptions options_;
   const Clock& clock_;
   PublishFn publish_;
-  DynamicBatcher<LiveSessionHandle> batcher_;
+  std::vector<std::unique_ptr<DynamicBatcher<LiveSessionHandle>>> batchers_;  // one per worker
   std::vector<std::unique_ptr<PoseSolver>> replicas_;
+  std::mutex released_mu_;
+  std::vector<std::vector<std::string>> released_;  // per worker, under released_mu_
   std::vector<std::thread> threads_;
   StallMonitor* monitor_;
   DropCounters drops_;

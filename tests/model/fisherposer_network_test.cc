@@ -113,8 +113,8 @@ INSTANTIATE_TEST_SUITE_P(AllVariants, NetworkVariants, ::testing::ValuesIn(kAllV
                            return n;
                          });
 
-// The frame-by-frame live loop (StreamingWindow + Step), fed ground-truth history, computes
-// exactly what the training clip forward computes with teacher forcing.
+// The frame-by-frame live loop (PoseStreamer), fed ground-truth history, computes exactly what
+// the training clip forward computes with teacher forcing.
 TEST(StreamingEvaluation, GroundTruthHistoryStreamEqualsTeacherForcedClip) {
   torch::manual_seed(5);
   FisherPoserNetwork net(SmallConfig(ModelVariant::kFull));
@@ -137,6 +137,27 @@ TEST(StreamingEvaluation, GroundTruthHistoryStreamEqualsTeacherForcedClip) {
   EXPECT_TRUE(torch::allclose(own[0].model_rotations[0], clip.rotation[0][0], 1e-5, 1e-5));
   // ...and the world output is the model output turned by the heading.
   EXPECT_TRUE(torch::allclose(own[0].world_rotations, ModelToWorldRotations(own[0].model_rotations, f.yaw), 1e-6, 1e-6));
+}
+
+// Version 2 through the same loop: the stream runs past the band (50 frames, band 12) and
+// still equals the teacher-forced clip forward over the whole sequence.
+TEST(StreamingEvaluation, Version2GroundTruthHistoryStreamEqualsTeacherForcedClip) {
+  torch::manual_seed(6);
+  auto config = SmallConfig(ModelVariant::kFull);
+  config.model_version = 2;
+  FisherPoserNetwork net(config);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const int64_t T = 50;
+  const auto walk = ProceduralWalk(T, 60.0);
+  const auto trackers = SynthesizeTrackers(walk.world_local_rotations, walk.root_positions);
+  const auto f = ComputeTrackerFeatures(trackers.positions, trackers.rotations);
+  const auto p = PoseHistoryFromWorldSequence(walk.world_local_rotations, f.yaw);
+  const auto clip = net->forward(f.x.unsqueeze(0), p.unsqueeze(0));
+  const std::vector<torch::Tensor> gt = {walk.world_local_rotations};
+  const auto s = StreamSequences(net, {trackers}, 1, &gt);
+  for (int64_t t = 0; t < T; ++t)
+    EXPECT_TRUE(torch::allclose(s[0].model_rotations[t], clip.rotation[0][t], 1e-5, 1e-5)) << t;
 }
 
 TEST(Network, PaperSizedParameterCountsAndRejectsBadShapes) {

@@ -76,9 +76,9 @@ TEST(PipelineEquivalence, SessionCoreMatchesOfflineStreaming) {
       for (const auto& f : b.clock.DueFrames(b.history)) b.window.Push(ToFrame(f));
       due.push_back(&b);
     }
-    std::vector<const ModelWindow*> windows;
-    for (auto* s : due) windows.push_back(&s->window);
-    const auto preds = solver.Solve(windows);
+    std::vector<PoseSolver::Request> requests;
+    for (auto* s : due) requests.push_back({s == &a ? "a" : "b", &s->window});
+    const auto preds = solver.Solve(requests);
     for (size_t i = 0; i < due.size(); ++i) {
       due[i]->window.SetPrediction(preds[i]);
       due[i]->out.push_back(preds[i]);
