@@ -22,6 +22,7 @@ add_library(fisherposer_model
   tracker_features.cc
   model_config.cc
   causal_transformer.cc
+  expected_error_table.cc
   fisherposer_network.cc
   checkpoint.cc
   pose_streamer.cc

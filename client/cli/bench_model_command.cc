@@ -82,22 +82,26 @@ double StepFlops(FisherPoserNetwork& net) {
 // from the CPU flags: 2 x 256-bit FMA = 32 with AVX2, 64 with AVX-512). An estimate.
 double PeakFlops(std::string* how) {
   std::ifstream cpuinfo("/proc/cpuinfo");
-  std::string line, flags;
+  std::string line, flags, vendor;
   double mhz = 0;
   while (std::getline(cpuinfo, line)) {
     if (line.rfind("flags", 0) == 0 && flags.empty()) flags = line;
+    if (line.rfind("vendor_id", 0) == 0 && vendor.empty()) vendor = line;
     if (line.rfind("cpu MHz", 0) == 0) mhz = std::max(mhz, std::stod(line.substr(line.find(':') + 1)));
   }
   std::ifstream max_freq("/sys/devices/system/cpu/cpu0/cpufreq/cpuinfo_max_freq");
   double khz = 0;
   if (max_freq >> khz && khz > 0) mhz = khz / 1000.0;
-  const bool avx512 = flags.find(" avx512f") != std::string::npos;
+  // Intel's AVX-512 cores have two 512-bit FMA units; AMD's Zen 4 runs AVX-512 on its two
+  // 256-bit units.
+  const bool amd = vendor.find("AuthenticAMD") != std::string::npos;
+  const bool avx512 = flags.find(" avx512f") != std::string::npos && !amd;
   const bool fma = flags.find(" fma") != std::string::npos;
   const double per_cycle = avx512 ? 64 : fma ? 32 : 16;
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
   std::ostringstream os;
   os << cores << " cores x " << std::fixed << std::setprecision(0) << mhz << " MHz x " << per_cycle
-     << " FLOP/cycle (" << (avx512 ? "AVX-512" : fma ? "AVX2+FMA" : "SSE") << ")";
+     << " FLOP/cycle (" << (avx512 ? "2 x 512-bit FMA" : fma ? "2 x 256-bit FMA" : "SSE") << ")";
   *how = os.str();
   return cores * mhz * 1e6 * per_cycle;
 }
@@ -123,6 +127,7 @@ std::vector<int64_t> ParseList(const std::string& s) {
 int RunBenchModel(int argc, char** argv) {
   std::string model_path, batches_text, variant;
   int threads = 0, iterations = 0, model_version = 0;
+  bool calibration = true;
   po::options_description opts("fisherposer bench-model [options]");
   opts.add_options()("help,h", "show this help")(
       "model", po::value(&model_path)->default_value(""),
@@ -131,6 +136,8 @@ int RunBenchModel(int argc, char** argv) {
       "variant for a randomly initialised network: ar, ar-gaussian, fisher, fisher-part, full")(
       "model-version", po::value(&model_version)->default_value(0),
       "run the weights as this model_version (1 or 2; 0: as trained), for timing")(
+      "calibration", po::value(&calibration)->default_value(true),
+      "apply the checkpoint's confidence recalibration in the step, as the daemon does")(
       "batches", po::value(&batches_text)->default_value("1,8,32,64,128"), "comma-separated batch sizes")(
       "iterations", po::value(&iterations)->default_value(30), "timed steps per batch size")(
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)");
@@ -152,6 +159,7 @@ int RunBenchModel(int argc, char** argv) {
     net = other;
     source += " (its weights run as model_version " + std::to_string(model_version) + ", for timing)";
   }
+  if (!calibration) net->SetConfidenceCalibration(nullptr);
   net->eval();
   std::string peak_how;
   const double peak = PeakFlops(&peak_how), flops = StepFlops(net);
@@ -160,6 +168,7 @@ int RunBenchModel(int argc, char** argv) {
   std::cout << "model: " << source << "\n"
             << "variant: " << VariantName(cfg.variant) << ", parameters: " << net->ParameterCount()
             << "\n"
+            << "confidence recalibration: " << (net->confidence_calibration() ? "on" : "off") << "\n"
             << "model_version: " << cfg.model_version
             << (cfg.model_version == 2 ? " (incremental step over cached keys/values)" : " (window recomputed)") << "\n"
             << "torch: " << DescribeTorchThreads() << ", device cpu, float32, window " << W << "\n"
