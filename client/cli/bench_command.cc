@@ -3,6 +3,7 @@
 // latency (sample received -> pose published). Prints p50/p95/p99, throughput, drops and CPU
 // use per S, and with --search the largest S this machine holds with p99 <= --p99-ms and no
 // drops. By default it runs the daemon in-process (then CPU use includes the clients).
+#include <array>
 #include <sys/resource.h>
 #include <boost/program_options.hpp>
 
@@ -53,7 +54,7 @@ int RunBench(int argc, char** argv) {
   std::string sessions_list, model;
   bool search = false, external = false;
   double seconds = 8, p99_limit = 20;
-  int max_sessions = 64, workers = 1, delay_us = 1000, threads = 0;
+  int max_sessions = 64, workers = 1, delay_us = 1000, threads = 1;
   po::options_description opts("fisherposer bench [options]");
   opts.add_options()("help,h", "show this help")("sessions",
                                                  po::value(&sessions_list)->default_value("1,8,32"),
@@ -66,7 +67,7 @@ int RunBench(int argc, char** argv) {
       "in-process daemon: checkpoint (default: shipped)")(
       "workers", po::value(&workers)->default_value(1), "in-process daemon: inference workers")(
       "threads", po::value(&threads)->default_value(0),
-      "in-process daemon: BLAS threads (0: one per core)")(
+      "in-process daemon: BLAS threads (0: one per core; 1: the daemon's default)")(
       "max-queue-delay-us", po::value(&delay_us)->default_value(1000),
       "in-process daemon: batcher delay")("external", po::bool_switch(&external),
                                           "use --target instead of an in-process daemon");
@@ -106,7 +107,21 @@ int RunBench(int argc, char** argv) {
         SynthesizeTrackers(walk.world_local_rotations, walk.root_positions), {}));
   }
 
+  // The worker's stages during a trial, from the daemon's own histograms (sum, count).
+  auto stages = [&]() -> std::array<std::pair<double, double>, 4> {
+    std::array<std::pair<double, double>, 4> out{};
+    if (!daemon) return out;
+    const char* names[4] = {"fisherposer_batch_size", "fisherposer_inference_seconds",
+                            "fisherposer_refine_seconds", "fisherposer_queue_delay_seconds"};
+    for (int i = 0; i < 4; ++i) {
+      const auto snap = daemon->metrics().GetHistogram(names[i], "", {}).Read();
+      out[i] = {snap.sum, static_cast<double>(snap.count)};
+    }
+    return out;
+  };
+
   auto run_trial = [&](int s) {
+    const auto stages0 = stages();
     client::ReplayRunOptions o;
     o.sessions = s;
     o.seconds = seconds;
@@ -134,6 +149,16 @@ int RunBench(int argc, char** argv) {
                 t.p99, t.throughput, static_cast<unsigned long>(t.poses),
                 static_cast<unsigned long>(t.drops), static_cast<unsigned long>(t.missing),
                 t.cpu_percent, t.holds ? "holds" : "FAILS");
+    if (daemon) {
+      const auto stages1 = stages();
+      auto mean = [&](int i) {
+        const double n = stages1[i].second - stages0[i].second;
+        return n > 0 ? (stages1[i].first - stages0[i].first) / n : 0.0;
+      };
+      std::printf("         worker: %.1f sessions per step, %.2f ms per network step, %.0f us per "
+                  "session-frame refining, %.2f ms queue delay\n",
+                  mean(0), 1e3 * mean(1), 1e6 * mean(2), 1e3 * mean(3));
+    }
     std::fflush(stdout);
     for (const auto& e : st.errors) std::fprintf(stderr, "bench: %s\n", e.c_str());
     return t;

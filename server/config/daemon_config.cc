@@ -167,7 +167,9 @@ const std::vector<Option>& Options() {
       FP_STR("model.device", model_device, "cpu or cuda (cuda:N)"),
       FP_INT("model.workers", model_workers, "inference workers, each with its own model replica"),
       FP_INT("model.threads", model_threads,
-             "CPU threads for the BLAS (0: one per core); LibTorch ops run on the worker thread"),
+             "CPU threads for the BLAS (0: one per core); LibTorch ops run on the worker thread. 1 "
+             "(the default) leaves the other cores to gRPC, ingest and the solve: OpenBLAS's idle "
+             "threads spin against them (docs/performance.md)"),
       FP_INT("batch.max", batch_max, "most sessions solved in one network step"),
       FP_INT("batch.max_queue_delay_us", batch_max_queue_delay_us,
              "longest a worker waits for a batch to fill (microseconds)"),

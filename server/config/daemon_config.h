@@ -48,7 +48,7 @@ struct DaemonConfig {
   std::string model_path;  // empty: the shipped model
   std::string model_device = "cpu";
   int64_t model_workers = 1;
-  int64_t model_threads = 0;
+  int64_t model_threads = 1;
   int64_t batch_max = 32;
   int64_t batch_max_queue_delay_us = 1000;
   int64_t batch_max_queue = 1024;

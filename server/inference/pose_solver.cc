@@ -20,20 +20,25 @@ torch::Tensor RotationsTensor(const std::array<Eigen::Matrix3f, kBodyJoints>& ro
   return t;
 }
 
+// The frames of entries [first, n) of a window as tensors [n-first,3,3] / [n-first,3,3,3].
+void CopyFrames(const std::deque<ModelWindow::Entry>& entries, size_t first, float* pos, float* rot) {
+  for (size_t i = first; i < entries.size(); ++i) {
+    const auto& f = entries[i].frame;
+    for (int d = 0; d < 3; ++d) {
+      for (int k = 0; k < 3; ++k) *pos++ = f.position[d][k];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) *rot++ = f.rotation[d](r, c);
+    }
+  }
+}
+
 // Tracker features and headings of entries [from, n) of a window; velocities from the entry
 // before `from` when there is one (a window's entries are consecutive frames).
 TrackerFeatures FeaturesOf(const std::deque<ModelWindow::Entry>& entries, size_t from) {
-  const int64_t first = from > 0 ? static_cast<int64_t>(from) - 1 : 0;
-  const int64_t n = static_cast<int64_t>(entries.size()) - first;
+  const size_t first = from > 0 ? from - 1 : 0;
+  const int64_t n = static_cast<int64_t>(entries.size() - first);
   std::vector<float> pos_buf(n * 9), rot_buf(n * 27);
-  for (int64_t i = 0; i < n; ++i) {
-    const auto& f = entries[first + i].frame;
-    for (int d = 0; d < 3; ++d) {
-      for (int k = 0; k < 3; ++k) pos_buf[(i * 3 + d) * 3 + k] = f.position[d][k];
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) rot_buf[((i * 3 + d) * 3 + r) * 3 + c] = f.rotation[d](r, c);
-    }
-  }
+  CopyFrames(entries, first, pos_buf.data(), rot_buf.data());
   const auto pos = torch::from_blob(pos_buf.data(), {n, 3, 3}).clone();
   const auto rot = torch::from_blob(rot_buf.data(), {n, 3, 3, 3}).clone();
   if (from == 0) return ComputeTrackerFeatures(pos, rot);
@@ -107,8 +112,34 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<Request>& reques
     s.restarts = r.window->restarts();
     s.last_fed = newest;
     s.last_used = tick_;
-    plans.push_back({&s, &entries, from, FeaturesOf(entries, from)});
+    plans.push_back({&s, &entries, from, {}});
     rounds = std::max(rounds, entries.size() - from);
+  }
+
+  // Features: the usual case (one new frame after one already fed) for all such sessions in one
+  // call; backlogs and fresh windows one by one.
+  {
+    std::vector<size_t> single;
+    for (size_t b = 0; b < B; ++b) {
+      if (plans[b].from > 0 && plans[b].entries->size() - plans[b].from == 1) single.push_back(b);
+      else plans[b].features = FeaturesOf(*plans[b].entries, plans[b].from);
+    }
+    if (!single.empty()) {
+      const auto m = static_cast<int64_t>(single.size());
+      std::vector<float> pos_buf(m * 18), rot_buf(m * 54);
+      for (int64_t k = 0; k < m; ++k) {
+        const auto& plan = plans[single[k]];
+        CopyFrames(*plan.entries, plan.from - 1, pos_buf.data() + 18 * k, rot_buf.data() + 54 * k);
+      }
+      const auto pos = torch::from_blob(pos_buf.data(), {m, 2, 3, 3});
+      const auto rot = torch::from_blob(rot_buf.data(), {m, 2, 3, 3, 3});
+      const auto f = ComputeTrackerFeatures(pos.narrow(1, 1, 1), rot.narrow(1, 1, 1), pos.select(1, 0));
+      for (int64_t k = 0; k < m; ++k) {
+        auto& plan = plans[single[k]];
+        plan.features.x = f.x[k];      // [1,45]
+        plan.features.yaw = f.yaw[k];  // [1]
+      }
+    }
   }
 
   // Round k feeds each session's k-th frame from the end of its backlog, so that every
