@@ -2,10 +2,49 @@
 
 #include <torch/torch.h>
 
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
 namespace fisherposer {
+namespace {
+
+// The proper SVD of each 3x3 on the CPU with Eigen's two-sided Jacobi SVD (double): ~1 us per
+// matrix, where LAPACK's general SVD spends most of its time in set-up for a 3x3; the live
+// step orthogonalises 22 matrices per session-frame.
+ProperSvd ProperSvdOnCpu(const torch::Tensor& M_in) {
+  const auto M = M_in.to(torch::kFloat64).contiguous();
+  const auto shape = M.sizes().vec();
+  const int64_t n = M.numel() / 9;
+  auto U = torch::empty_like(M), V = torch::empty_like(M);
+  auto S_shape = shape;
+  S_shape.pop_back();
+  auto S = torch::empty(S_shape, M.options());
+  using RowMajor3d = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+  const double* in = M.data_ptr<double>();
+  double *u = U.data_ptr<double>(), *v = V.data_ptr<double>(), *s = S.data_ptr<double>();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd;
+  for (int64_t i = 0; i < n; ++i) {
+    svd.compute(Eigen::Matrix3d(Eigen::Map<const RowMajor3d>(in + 9 * i)), Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d Ui = svd.matrixU(), Vi = svd.matrixV();
+    Eigen::Vector3d Si = Eigen::Vector3d::Zero();
+    Si = svd.singularValues();
+    const double du = Ui.determinant() < 0 ? -1.0 : 1.0, dv = Vi.determinant() < 0 ? -1.0 : 1.0;
+    Ui.col(2) *= du;
+    Vi.col(2) *= dv;
+    Si(2) *= du * dv;
+    Eigen::Map<RowMajor3d>(u + 9 * i) = Ui;
+    Eigen::Map<RowMajor3d>(v + 9 * i) = Vi;
+    Eigen::Map<Eigen::Vector3d>(s + 3 * i) = Si;
+  }
+  const auto dtype = M_in.scalar_type();
+  return {U.to(dtype), S.to(dtype), V.to(dtype)};
+}
+
+}  // namespace
 
 ProperSvd ComputeProperSvd(const torch::Tensor& M_in) {
   torch::NoGradGuard no_grad;
+  if (M_in.device().is_cpu() && M_in.size(-1) == 3 && M_in.size(-2) == 3) return ProperSvdOnCpu(M_in);
   // SVD in double: the float SVD of nearly degenerate 3x3 matrices loses digits we need.
   const auto M = M_in.to(torch::kFloat64);
   auto [U, S, Vh] = torch::linalg_svd(M, /*full_matrices=*/false);

@@ -66,7 +66,7 @@ int RunBench(int argc, char** argv) {
       "model", po::value(&model)->default_value(""),
       "in-process daemon: checkpoint (default: shipped)")(
       "workers", po::value(&workers)->default_value(1), "in-process daemon: inference workers")(
-      "threads", po::value(&threads)->default_value(0),
+      "threads", po::value(&threads)->default_value(1),
       "in-process daemon: BLAS threads (0: one per core; 1: the daemon's default)")(
       "max-queue-delay-us", po::value(&delay_us)->default_value(1000),
       "in-process daemon: batcher delay")("external", po::bool_switch(&external),
