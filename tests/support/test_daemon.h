@@ -8,6 +8,8 @@
 #include <atomic>
 #include <filesystem>
 #include <memory>
+#include <mutex>
+#include <set>
 #include <string>
 
 #include "client/lib/tracking_client.h"
@@ -22,7 +24,12 @@ inline std::string WriteSmallCheckpoint(const std::string& name, uint64_t seed =
       std::filesystem::temp_directory_path() / ("fisherposer-test-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string path = (dir / name).string();
-  if (!std::filesystem::exists(path)) {
+  // Written once per process, always afresh: a file left by an earlier process with the same
+  // pid may be of another format.
+  static std::mutex mu;
+  static std::set<std::string> written;
+  std::lock_guard<std::mutex> lock(mu);
+  if (written.insert(path).second) {
     torch::manual_seed(seed);
     FisherPoserNetwork net(SmallModelConfig());
     SaveCheckpoint(path, net);
