@@ -18,13 +18,17 @@ CausalEncoderLayerImpl::CausalEncoderLayerImpl(int model_dim, int heads, int fee
   dropout1 = register_module("dropout1", torch::nn::Dropout(dropout));
   dropout2 = register_module("dropout2", torch::nn::Dropout(dropout));
   ff_dropout = register_module("ff_dropout", torch::nn::Dropout(dropout));
+  if (attention.rotary) rotary_inv_freq_ = RotaryFrequencies(model_dim / heads);
 }
 
-torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position) {
-  const int64_t dh = t.size(-1);
+torch::Tensor RotaryFrequencies(int64_t dh) {
   TORCH_CHECK(dh % 2 == 0, "rotary embedding needs an even head dimension");
-  const auto inv_freq =
-      torch::exp(torch::arange(0, dh, 2, torch::kFloat64) * (-std::log(10000.0) / static_cast<double>(dh)));
+  return torch::exp(torch::arange(0, dh, 2, torch::kFloat64) * (-std::log(10000.0) / static_cast<double>(dh)));
+}
+
+torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position, const torch::Tensor& inv_freq) {
+  const int64_t dh = t.size(-1);
+  TORCH_CHECK(inv_freq.size(0) * 2 == dh, "rotary frequencies for another head dimension");
   const auto angle = position.to(torch::kFloat64).unsqueeze(-1) * inv_freq.to(position.device());
   const auto c = torch::cos(angle).to(t.scalar_type()), s = torch::sin(angle).to(t.scalar_type());
   const auto pairs = t.unflatten(-1, {dh / 2, 2});
@@ -47,8 +51,8 @@ torch::Tensor CausalEncoderLayerImpl::Attend(const torch::Tensor& q_in, const to
   auto Q = split(q), K = split(kv.narrow(-1, 0, D));
   const auto V = split(kv.narrow(-1, D, D));
   if (attention.rotary) {
-    Q = ApplyRotary(Q, q_pos);
-    K = ApplyRotary(K, torch::arange(kv_in.size(1), q_pos.options().dtype(torch::kLong)));
+    Q = ApplyRotary(Q, q_pos, rotary_inv_freq_);
+    K = ApplyRotary(K, torch::arange(kv_in.size(1), q_pos.options().dtype(torch::kLong)), rotary_inv_freq_);
   }
   auto scores = torch::matmul(Q, K.transpose(-1, -2)) / std::sqrt(static_cast<double>(dh));
   scores = scores.masked_fill(mask.logical_not(), -std::numeric_limits<float>::infinity());
@@ -91,8 +95,8 @@ torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const t
   const auto v = qkv.select(1, 2);
   if (attention.rotary) {
     const auto pos = position.view({B, 1});
-    q = ApplyRotary(q, pos);
-    k = ApplyRotary(k, pos);
+    q = ApplyRotary(q, pos, rotary_inv_freq_);
+    k = ApplyRotary(k, pos, rotary_inv_freq_);
   }
   using torch::indexing::Slice;
   const auto rows = torch::arange(B, column.options());

@@ -47,6 +47,7 @@ struct CausalEncoderLayerImpl : torch::nn::Module {
   torch::Tensor Attend(const torch::Tensor& q_in, const torch::Tensor& q_pos,
                        const torch::Tensor& kv_in, const torch::Tensor& mask);
   torch::Tensor FeedForwardBlock(const torch::Tensor& x);
+  torch::Tensor rotary_inv_freq_;  // RotaryFrequencies(dh) when rotary, not a parameter
 };
 TORCH_MODULE(CausalEncoderLayer);
 
@@ -71,7 +72,9 @@ torch::Tensor SinusoidalEncoding(int64_t length, int64_t dim, torch::TensorOptio
 
 // Rotary position embedding of t [..., dh] at positions broadcastable to t's leading dims
 // (long; angles in double, so a session hours long keeps float precision): channel pair
-// (2i, 2i+1) is turned by position * 10000^(-2i/dh).
-torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position);
+// (2i, 2i+1) is turned by position * inv_freq[i], inv_freq = RotaryFrequencies(dh).
+torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position,
+                          const torch::Tensor& inv_freq);
+torch::Tensor RotaryFrequencies(int64_t dh);  // 10000^(-2i/dh), [dh/2] double
 
 }  // namespace fisherposer

@@ -1,7 +1,6 @@
 #include "model/pose_streamer.h"
 
 #include <algorithm>
-#include <numeric>
 #include <stdexcept>
 #include <string>
 
@@ -13,13 +12,13 @@
 namespace fisherposer {
 
 PoseStreamer::PoseStreamer(FisherPoserNetwork network, int64_t capacity)
-    : network_(std::move(network)), window_(network_->config().window) {
+    : network_(std::move(network)),
+      window_(network_->config().window),
+      device_(network_->parameters().front().device()) {
   if (capacity < 1) throw std::invalid_argument("PoseStreamer: capacity must be >= 1");
   streams_.resize(static_cast<size_t>(capacity));
-  if (network_->config().model_version == 2) {
-    const auto device = network_->parameters().front().device();
-    cache_ = std::make_unique<StreamCache>(network_->config(), capacity, device);
-  }
+  if (network_->config().model_version == 2)
+    cache_ = std::make_unique<StreamCache>(network_->config(), capacity, device_);
 }
 
 PoseStreamer::Stream& PoseStreamer::At(int64_t stream) {
@@ -101,7 +100,7 @@ PoseOutput PoseStreamer::Step(const std::vector<Frame>& frames) {
   std::vector<int64_t> solve, skip;  // batch rows
   for (int64_t b = 0; b < B; ++b) (frames[b].solve ? solve : skip).push_back(b);
   PoseOutput out;
-  const auto device = network_->parameters().front().device();
+  const auto& device = device_;
   if (cache_) {
     // Each group in ascending stream order, so streams opened together hit the cache in place.
     auto run = [&](std::vector<int64_t> rows, bool heads) -> std::pair<PoseOutput, std::vector<int64_t>> {

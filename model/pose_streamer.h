@@ -68,6 +68,7 @@ class PoseStreamer {
 
   FisherPoserNetwork network_;
   int window_;
+  torch::Device device_;  // the network's
   std::unique_ptr<StreamCache> cache_;  // version 2
   std::vector<Stream> streams_;
 };

@@ -26,8 +26,7 @@ ProperSvd ProperSvdOnCpu(const torch::Tensor& M_in) {
   for (int64_t i = 0; i < n; ++i) {
     svd.compute(Eigen::Matrix3d(Eigen::Map<const RowMajor3d>(in + 9 * i)), Eigen::ComputeFullU | Eigen::ComputeFullV);
     Eigen::Matrix3d Ui = svd.matrixU(), Vi = svd.matrixV();
-    Eigen::Vector3d Si = Eigen::Vector3d::Zero();
-    Si = svd.singularValues();
+    Eigen::Vector3d Si = svd.singularValues();
     const double du = Ui.determinant() < 0 ? -1.0 : 1.0, dv = Vi.determinant() < 0 ? -1.0 : 1.0;
     Ui.col(2) *= du;
     Vi.col(2) *= dv;

@@ -44,7 +44,7 @@ StreamCache::Batch StreamCache::Begin(const std::vector<int64_t>& slots) {
   b.column = torch::tensor(column, torch::kLong).to(device_);
   b.valid = valid.to(device_);
   b.gathered = !contiguous;
-  const auto index = torch::tensor(slots, torch::kLong).to(device_);
+  const auto index = contiguous ? torch::Tensor() : torch::tensor(slots, torch::kLong).to(device_);
   for (int64_t l = 0; l < keys_.size(0); ++l) {
     if (contiguous) {
       b.layers.push_back({keys_[l].narrow(0, slots[0], B), values_[l].narrow(0, slots[0], B)});
@@ -67,10 +67,6 @@ void StreamCache::Commit(const Batch& b) {
     }
   }
   for (const auto s : b.slots) ++frames_[s];
-}
-
-size_t StreamCache::bytes() const {
-  return static_cast<size_t>(keys_.numel() + values_.numel()) * sizeof(float);
 }
 
 }  // namespace fisherposer

@@ -40,8 +40,6 @@ class StreamCache {
   // slot by one frame.
   void Commit(const Batch& batch);
 
-  size_t bytes() const;
-
  private:
   int window_;
   torch::Device device_;

@@ -55,7 +55,6 @@ double StepFlops(FisherPoserNetwork& net) {
   const double layer_token = 2 * (D * 3 * D + D * D + 2 * D * F);  // projections + feed-forward
   double flops = 2 * (kTrackerFeatureDim + kPoseHistoryDim) * D;    // x and p embeddings
   if (c.model_version == 2) {
-    flops *= 1;
     flops += L * (layer_token + 2 * 2 * W * D);  // one token per layer, W keys
   } else {
     flops *= W;  // the whole window is re-embedded and re-encoded, the last layer for one frame

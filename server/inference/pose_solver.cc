@@ -20,29 +20,14 @@ torch::Tensor RotationsTensor(const std::array<Eigen::Matrix3f, kBodyJoints>& ro
   return t;
 }
 
-// The frames of entries [first, n) of a window as tensors [n-first,3,3] / [n-first,3,3,3].
-void CopyFrames(const std::deque<ModelWindow::Entry>& entries, size_t first, float* pos, float* rot) {
-  for (size_t i = first; i < entries.size(); ++i) {
-    const auto& f = entries[i].frame;
-    for (int d = 0; d < 3; ++d) {
-      for (int k = 0; k < 3; ++k) *pos++ = f.position[d][k];
+// One window entry's device positions (9 floats) and, when rot is given, rotations (27).
+void CopyFrame(const ModelWindow::Entry& e, float* pos, float* rot) {
+  for (int d = 0; d < 3; ++d) {
+    for (int k = 0; k < 3; ++k) *pos++ = e.frame.position[d][k];
+    if (rot)
       for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) *rot++ = f.rotation[d](r, c);
-    }
+        for (int c = 0; c < 3; ++c) *rot++ = e.frame.rotation[d](r, c);
   }
-}
-
-// Tracker features and headings of entries [from, n) of a window; velocities from the entry
-// before `from` when there is one (a window's entries are consecutive frames).
-TrackerFeatures FeaturesOf(const std::deque<ModelWindow::Entry>& entries, size_t from) {
-  const size_t first = from > 0 ? from - 1 : 0;
-  const int64_t n = static_cast<int64_t>(entries.size() - first);
-  std::vector<float> pos_buf(n * 9), rot_buf(n * 27);
-  CopyFrames(entries, first, pos_buf.data(), rot_buf.data());
-  const auto pos = torch::from_blob(pos_buf.data(), {n, 3, 3}).clone();
-  const auto rot = torch::from_blob(rot_buf.data(), {n, 3, 3, 3}).clone();
-  if (from == 0) return ComputeTrackerFeatures(pos, rot);
-  return ComputeTrackerFeatures(pos.narrow(0, 1, n - 1), rot.narrow(0, 1, n - 1), pos[0]);
 }
 
 }  // namespace
@@ -83,15 +68,16 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<Request>& reques
   torch::NoGradGuard no_grad;
   ++tick_;
   const size_t B = requests.size();
-  // Per request: its stream, the window entries still to feed ([from, n)), their features.
+  // Per request: its stream and the window entries still to feed ([from, n)).
   struct Plan {
     SessionStream* stream;
     const std::deque<ModelWindow::Entry>* entries;
     size_t from;
-    TrackerFeatures features;
+    int64_t first_row;  // of its frames in the batch's features
   };
   std::vector<Plan> plans;
   size_t rounds = 0;
+  int64_t rows = 0;
   for (const auto& r : requests) {
     if (!r.window || r.window->entries().empty()) throw std::invalid_argument("PoseSolver: empty session window");
     const auto& entries = r.window->entries();
@@ -112,62 +98,53 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<Request>& reques
     s.restarts = r.window->restarts();
     s.last_fed = newest;
     s.last_used = tick_;
-    plans.push_back({&s, &entries, from, {}});
+    plans.push_back({&s, &entries, from, rows});
+    rows += static_cast<int64_t>(entries.size() - from);
     rounds = std::max(rounds, entries.size() - from);
   }
 
-  // Features: the usual case (one new frame after one already fed) for all such sessions in one
-  // call; backlogs and fresh windows one by one.
-  {
-    std::vector<size_t> single;
-    for (size_t b = 0; b < B; ++b) {
-      if (plans[b].from > 0 && plans[b].entries->size() - plans[b].from == 1) single.push_back(b);
-      else plans[b].features = FeaturesOf(*plans[b].entries, plans[b].from);
-    }
-    if (!single.empty()) {
-      const auto m = static_cast<int64_t>(single.size());
-      std::vector<float> pos_buf(m * 18), rot_buf(m * 54);
-      for (int64_t k = 0; k < m; ++k) {
-        const auto& plan = plans[single[k]];
-        CopyFrames(*plan.entries, plan.from - 1, pos_buf.data() + 18 * k, rot_buf.data() + 54 * k);
-      }
-      const auto pos = torch::from_blob(pos_buf.data(), {m, 2, 3, 3});
-      const auto rot = torch::from_blob(rot_buf.data(), {m, 2, 3, 3, 3});
-      const auto f = ComputeTrackerFeatures(pos.narrow(1, 1, 1), rot.narrow(1, 1, 1), pos.select(1, 0));
-      for (int64_t k = 0; k < m; ++k) {
-        auto& plan = plans[single[k]];
-        plan.features.x = f.x[k];      // [1,45]
-        plan.features.yaw = f.yaw[k];  // [1]
-      }
+  // Tracker features of every frame to feed, all sessions in one call: a frame's velocity comes
+  // from the entry before it (a window's entries are consecutive frames), zero for a window's
+  // first entry.
+  std::vector<float> pos_buf(rows * 9), prev_buf(rows * 9), rot_buf(rows * 27);
+  for (const auto& plan : plans) {
+    for (size_t i = plan.from; i < plan.entries->size(); ++i) {
+      const int64_t row = plan.first_row + static_cast<int64_t>(i - plan.from);
+      CopyFrame((*plan.entries)[i], pos_buf.data() + 9 * row, rot_buf.data() + 27 * row);
+      CopyFrame((*plan.entries)[i > 0 ? i - 1 : i], prev_buf.data() + 9 * row, nullptr);
     }
   }
+  const auto features = ComputeTrackerFeatures(torch::from_blob(pos_buf.data(), {rows, 1, 3, 3}),
+                                               torch::from_blob(rot_buf.data(), {rows, 1, 3, 3, 3}),
+                                               torch::from_blob(prev_buf.data(), {rows, 3, 3}));
+  const auto yaw = features.yaw.to(torch::kFloat64).contiguous();
+  const double* yaw_of_row = yaw.data_ptr<double>();
 
   // Round k feeds each session's k-th frame from the end of its backlog, so that every
   // session's newest frame (the one solved) is in the last round, batched together.
   PoseOutput solved;
   try {
-  for (size_t k = 0; k < rounds; ++k) {
-    std::vector<PoseStreamer::Frame> frames;
-    std::vector<std::pair<size_t, size_t>> fed;  // (request, entry)
-    for (size_t b = 0; b < B; ++b) {
-      const auto& plan = plans[b];
-      const size_t n = plan.entries->size(), pending = n - plan.from;
-      if (k + pending < rounds) continue;
-      const size_t i = plan.from + (k + pending - rounds);
-      const int64_t row = static_cast<int64_t>(i - plan.from);
-      frames.push_back({plan.stream->stream, plan.features.x[row], plan.features.yaw[row].item<double>(),
-                        /*solve=*/i + 1 == n});
-      fed.emplace_back(b, i);
+    for (size_t k = 0; k < rounds; ++k) {
+      std::vector<PoseStreamer::Frame> frames;
+      std::vector<std::pair<size_t, size_t>> fed;  // (request, entry)
+      for (size_t b = 0; b < B; ++b) {
+        const auto& plan = plans[b];
+        const size_t n = plan.entries->size(), pending = n - plan.from;
+        if (k + pending < rounds) continue;
+        const size_t i = plan.from + (k + pending - rounds);
+        const int64_t row = plan.first_row + static_cast<int64_t>(i - plan.from);
+        frames.push_back({plan.stream->stream, features.x[row][0], yaw_of_row[row], /*solve=*/i + 1 == n});
+        fed.emplace_back(b, i);
+      }
+      auto out = streamer_.Step(frames);
+      if (k + 1 == rounds) solved = std::move(out);
+      // A rebuilt backlog carries the predictions the session already has: they are the history.
+      for (const auto& [b, i] : fed) {
+        const auto& e = (*plans[b].entries)[i];
+        if (i + 1 < plans[b].entries->size() && e.prediction)
+          streamer_.SetHistory(plans[b].stream->stream, RotationsTensor(e.prediction->model_rotations));
+      }
     }
-    auto out = streamer_.Step(frames);
-    if (k + 1 == rounds) solved = std::move(out);
-    // A rebuilt backlog carries the predictions the session already has: they are the history.
-    for (const auto& [b, i] : fed) {
-      const auto& e = (*plans[b].entries)[i];
-      if (i + 1 < plans[b].entries->size() && e.prediction)
-        streamer_.SetHistory(plans[b].stream->stream, RotationsTensor(e.prediction->model_rotations));
-    }
-  }
   } catch (...) {
     // A stream may have advanced part way: every session of the batch is rebuilt next time.
     for (auto& plan : plans) streamer_.Reset(plan.stream->stream);
