@@ -3,11 +3,14 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
-set(PROTO_SRC ${CMAKE_CURRENT_SOURCE_DIR}/fisherposer/v1/tracking.proto)
+set(PROTO_SRC ${CMAKE_CURRENT_SOURCE_DIR}/fisherposer/v1/tracking.proto
+              ${CMAKE_CURRENT_SOURCE_DIR}/fisherposer/v1/cluster.proto)
 set(GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/gen)
 set(GEN_FILES
   ${GEN_DIR}/fisherposer/v1/tracking.pb.cc ${GEN_DIR}/fisherposer/v1/tracking.pb.h
-  ${GEN_DIR}/fisherposer/v1/tracking.grpc.pb.cc ${GEN_DIR}/fisherposer/v1/tracking.grpc.pb.h)
+  ${GEN_DIR}/fisherposer/v1/tracking.grpc.pb.cc ${GEN_DIR}/fisherposer/v1/tracking.grpc.pb.h
+  ${GEN_DIR}/fisherposer/v1/cluster.pb.cc ${GEN_DIR}/fisherposer/v1/cluster.pb.h
+  ${GEN_DIR}/fisherposer/v1/cluster.grpc.pb.cc ${GEN_DIR}/fisherposer/v1/cluster.grpc.pb.h)
 add_custom_command(
   OUTPUT ${GEN_FILES}
   COMMAND ${CMAKE_COMMAND} -E make_directory ${GEN_DIR}

@@ -15,6 +15,7 @@ add_library(fisherposer_server_core
   net/anti_replay_window.cc
   net/udp_datagram.cc
   net/secure_random.cc
+  net/sha256.cc
   auth/token_policy.cc
   health/stall_monitor.cc
   publish/pose_hub.cc
@@ -41,6 +42,20 @@ add_library(fisherposer_wire edge/wire/proto_conversion.cc edge/recording/ingres
 target_link_libraries(fisherposer_wire PUBLIC fisherposer_server_core fisherposer_proto PRIVATE spdlog::spdlog)
 fisherposer_target_defaults(fisherposer_wire)
 
+# server/cluster: rooms across daemons over NATS (the official C client, libnats).
+# pkg-config: Debian's CMake package config names a static library the package does not ship.
+pkg_check_modules(LIBNATS REQUIRED IMPORTED_TARGET GLOBAL libnats)
+add_library(fisherposer_cluster
+  cluster/subject_names.cc
+  cluster/cluster_directory.cc
+  cluster/nats_connection.cc
+  cluster/pose_bus.cc
+  cluster/directory_heartbeat.cc
+  cluster/cluster_node.cc
+)
+target_link_libraries(fisherposer_cluster PUBLIC fisherposer_wire PRIVATE PkgConfig::LIBNATS spdlog::spdlog)
+fisherposer_target_defaults(fisherposer_cluster)
+
 # server/edge + the daemon: gRPC, UDP (Asio), HTTP (Beast), wiring.
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET GLOBAL liblo)
 add_library(fisherposer_server
@@ -54,6 +69,6 @@ add_library(fisherposer_server
   edge/http/http_endpoint.cc
   daemon.cc
 )
-target_link_libraries(fisherposer_server PUBLIC fisherposer_server_inference fisherposer_wire Boost::boost
+target_link_libraries(fisherposer_server PUBLIC fisherposer_server_inference fisherposer_wire fisherposer_cluster Boost::boost
                       PRIVATE OpenSSL::Crypto PkgConfig::LIBLO)
 fisherposer_target_defaults(fisherposer_server)

@@ -9,9 +9,11 @@
 
 #include "model/checkpoint.h"
 #include "model/torch_threads.h"
+#include "server/cluster/cluster_node.h"
 #include "server/edge/http/http_endpoint.h"
 #include "server/edge/grpc/tracking_service.h"
 #include "server/edge/udp/udp_listener.h"
+#include "server/net/sha256.h"
 #include "server/outputs/vmc_output.h"
 #include "server/tracking_core.h"
 
@@ -158,7 +160,23 @@ void Daemon::Start() {
   core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_, &monitor_);
   core_->Start();  // warm-up
 
-  // 3. Outputs beside the gRPC subscribers, UDP, then serving.
+  // 3. The cluster: poses shared over NATS, the directory of every daemon's sessions. Never
+  // waits for NATS (it connects and reconnects in the background).
+  if (config_.cluster.enabled()) {
+    cluster_ = std::make_unique<cluster::ClusterNode>(
+        config_.cluster, core_->hub(), metrics_, clock_, [core = core_.get()] {
+          std::vector<RemoteSession> out;
+          for (const auto& h : core->Sessions())
+            out.push_back({h->info.id, h->info.room, "",
+                           Sha256(h->info.token.data(), h->info.token.size())});
+          return out;
+        });
+    cluster_->Start();
+    service_->AttachCluster(cluster_.get());
+    log->info("cluster: daemon {} on NATS {}", cluster_->daemon_id(), config_.cluster.nats_url);
+  }
+
+  // 4. Outputs beside the gRPC subscribers, UDP, then serving.
   if (!config_.vmc_target.empty()) {
     vmc_ = std::make_shared<VmcOutput>(config_.vmc_target, config_.vmc_session,
                                        config_.vmc_max_rate_hz);
@@ -272,6 +290,7 @@ void Daemon::Shutdown() {
     if (server_) server_->GetHealthCheckService()->SetServingStatus(false);
     if (udp_) udp_->Stop();                   // no new samples
     if (core_) core_->Stop();                 // flush: queued frames are solved and published
+    if (cluster_) cluster_->Stop();  // leave: elsewhere this daemon's sessions end at once
     if (service_) service_->BeginShutdown();  // streams end with UNAVAILABLE after their last write
     if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
     {

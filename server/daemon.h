@@ -1,5 +1,6 @@
 // The one place the daemon is wired together: config -> loggers, metrics, the gRPC server
-// (tracking + health services, TLS, auth), the model replicas and the tracking core, the UDP
+// (tracking + health services, TLS, auth), the model replicas and the tracking core, the
+// cluster link (NATS, when configured), the UDP
 // listener, the HTTP metrics/health endpoint, the idle reaper and the watchdog (health that
 // can fail: a thread stuck on one unit of work turns /healthz and gRPC health NOT_SERVING). Start()
 // returns once the daemon serves; Shutdown() is graceful (refuse new work, flush queued frames, end
@@ -28,6 +29,9 @@ class UdpListener;
 class HttpEndpoint;
 class VmcOutput;
 class IngressRecorder;
+namespace cluster {
+class ClusterNode;
+}
 
 class Daemon {
  public:
@@ -44,6 +48,8 @@ class Daemon {
   int grpc_port() const { return grpc_port_; }
   int udp_port() const { return udp_port_; }
   int metrics_port() const { return metrics_port_; }
+  // Null without cluster.nats_url.
+  cluster::ClusterNode* cluster() { return cluster_.get(); }
   bool serving() const { return serving_; }
   // Serving and no thread stuck past health.stall_timeout_s.
   bool healthy() const { return serving_ && !stalled_; }
@@ -71,6 +77,7 @@ class Daemon {
   std::unique_ptr<HttpEndpoint> http_;
   std::shared_ptr<VmcOutput> vmc_;
   std::unique_ptr<IngressRecorder> recorder_;
+  std::unique_ptr<cluster::ClusterNode> cluster_;
   std::thread reaper_;
   std::mutex mu_;
   std::condition_variable cv_;

@@ -89,6 +89,13 @@ void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
   released_.Inc();
   workers_.Release(h->info.id);
   if (on_release_) on_release_(h->info.id);
+  // Subscribers (here and, through the cluster bus, elsewhere) learn that it ended.
+  auto marker = std::make_shared<PoseResult>();
+  marker->session_id = h->info.id;
+  marker->room = h->info.room;
+  marker->session_ended = true;
+  marker->published_ns = clock_.NowNs();
+  hub_.Publish(marker);
   spdlog::get("session")->info("{} {}", why, h->info.id);
 }
 

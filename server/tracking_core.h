@@ -63,6 +63,7 @@ class TrackingCore {
     on_release_ = std::move(listener);
   }
   LiveSessionHandle Find(const std::string& id) const { return sessions_.Find(id); }
+  std::vector<LiveSessionHandle> Sessions() const { return sessions_.All(); }
   // Marks activity; false when the session was closed or reaped meanwhile.
   bool Touch(const LiveSessionHandle& session) { return sessions_.Touch(session); }
   // The UDP anti-replay check of one authenticated datagram's sequence number: nullopt to go

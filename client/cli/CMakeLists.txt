@@ -12,6 +12,7 @@ add_executable(fisherposer
   serve_command.cc
   replay_command.cc
   subscribe_command.cc
+  sessions_command.cc
   bench_command.cc
   hid_adapter_command.cc
   openxr_adapter_command.cc

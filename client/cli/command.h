@@ -21,12 +21,15 @@ int RunEval(int argc, char** argv);
 int RunServe(int argc, char** argv);
 int RunReplay(int argc, char** argv);
 int RunSubscribe(int argc, char** argv);
+int RunSessions(int argc, char** argv);
 int RunBench(int argc, char** argv);
 int RunHidAdapter(int argc, char** argv);
 int RunOpenXrAdapter(int argc, char** argv);
 
-// Where the default shipped model lives (relative to the executable or the source tree).
+// Where the shipped model, the viewer's files and the replay fixtures live: beside an installed
+// executable (<prefix>/share/fisherposer/), else where the build recorded.
 std::string DefaultModelPath();
 std::string DefaultViewerRoot();
+std::string DefaultReplayData();
 
 }  // namespace fisherposer::cli

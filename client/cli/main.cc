@@ -14,6 +14,7 @@ const Command kCommands[] = {
     {"replay", "the replay adapter: motion files -> fake HMD/controller sessions -> a daemon",
      fisherposer::cli::RunReplay},
     {"subscribe", "watch sessions or a room: pose lines or JSON lines", fisherposer::cli::RunSubscribe},
+    {"sessions", "list the open sessions (of every daemon, in a cluster)", fisherposer::cli::RunSessions},
     {"hid-adapter", "6-DoF HID trackers (report layout from a config) -> a daemon session",
      fisherposer::cli::RunHidAdapter},
     {"openxr-adapter", "a headless OpenXR client beside the headset app -> a daemon session",

@@ -77,7 +77,7 @@ int RunReplay(int argc, char** argv) {
     for (const auto& e : stats.errors) std::fprintf(stderr, "replay: %s\n", e.c_str());
     return stats.sessions_failed > 0 ? 1 : 0;
   }
-  if (data.empty()) data.push_back(std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data");
+  if (data.empty()) data.push_back(DefaultReplayData());
   ConfigureTorchThreads(1);
   std::vector<client::ReplayClip> clips;
   for (const auto& d : data) {

@@ -2,6 +2,7 @@
 // lines (every joint with its confidence and the stage times) to a file or stdout.
 #include <boost/program_options.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -30,6 +31,21 @@ namespace po = boost::program_options;
 
 namespace {
 
+// From the daemon's publish (its steady clock) to this process: comparable only on one host,
+// where every process reads the same monotonic clock (the cluster figures are measured so).
+double DeliveredMs(const v1::PoseFrame& f) {
+  const auto now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                       std::chrono::steady_clock::now().time_since_epoch())
+                       .count();
+  return (static_cast<double>(now) - static_cast<double>(f.times().published_ns())) * 1e-6;
+}
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1) + 0.5)];
+}
+
 std::string ToJson(const v1::PoseFrame& f) {
   std::ostringstream o;
   o.precision(6);
@@ -50,7 +66,8 @@ std::string ToJson(const v1::PoseFrame& f) {
   o << "],\"times_ns\":{\"received\":" << t.received_ns()
     << ",\"inference_start\":" << t.inference_start_ns()
     << ",\"inference_end\":" << t.inference_end_ns() << ",\"published\":" << t.published_ns()
-    << "},\"latency_ms\":" << (t.published_ns() - t.received_ns()) * 1e-6 << '}';
+    << "},\"latency_ms\":" << (t.published_ns() - t.received_ns()) * 1e-6
+    << ",\"delivered_ms\":" << DeliveredMs(f) << '}';
   return o.str();
 }
 
@@ -89,7 +106,7 @@ int RunSubscribe(int argc, char** argv) {
   client::ClientOptions conn;
   std::vector<std::string> sessions, session_tokens;
   std::string room, out_path, bvh_prefix;
-  int64_t min_poses = 0;
+  int64_t min_poses = 0, min_sessions = 0;
   bool json = false;
   int64_t count = 0;
   double seconds = 0;
@@ -109,6 +126,9 @@ int RunSubscribe(int argc, char** argv) {
       "at the end, write each session's poses as BVH (PREFIX-<session>.bvh; opens in Blender)")(
       "min-poses", po::value(&min_poses)->default_value(0),
       "exit with status 1 unless this many poses arrived")(
+      "min-sessions", po::value(&min_sessions)->default_value(0),
+      "exit with status 1 unless poses of this many sessions arrived (each at least "
+      "--min-poses / sessions)")(
       "count", po::value(&count)->default_value(0), "stop after this many poses (0: no limit)")(
       "seconds", po::value(&seconds)->default_value(0.0),
       "stop after this long (0: until the server ends it)");
@@ -132,8 +152,24 @@ int RunSubscribe(int argc, char** argv) {
   std::condition_variable cv;
   std::atomic<int64_t> received{0};
   std::map<std::string, BvhTrack> tracks;
+  std::vector<double> delivered_ms;
+  std::map<std::string, uint64_t> per_session;
+  int64_t ended = 0;
+  double frame_bytes = 0;
+  const client::EndCallback on_end = [&](const std::string& id) {
+    std::lock_guard<std::mutex> lock(mu);
+    ++ended;
+    if (json)
+      std::cout << "{\"session_id\":\"" << id << "\",\"session_ended\":true}\n";
+    else
+      std::printf("%s ended\n", id.c_str());
+    if (out.is_open()) out << "{\"session_id\":\"" << id << "\",\"session_ended\":true}\n";
+  };
   const client::PoseCallback on_pose = [&](const v1::PoseFrame& f) {
     std::lock_guard<std::mutex> lock(mu);
+    if (delivered_ms.size() < (1u << 22)) delivered_ms.push_back(DeliveredMs(f));
+    ++per_session[f.session_id()];
+    frame_bytes += static_cast<double>(f.ByteSizeLong());
     const std::string line = json || out.is_open() ? ToJson(f) : "";
     if (out.is_open()) out << line << '\n';
     if (!bvh_prefix.empty()) tracks[f.session_id()].Add(f);
@@ -164,7 +200,7 @@ int RunSubscribe(int argc, char** argv) {
   std::thread loop([&] {
     auto backoff = std::chrono::milliseconds(100);
     for (;;) {
-      auto next = client.Subscribe(sessions, room, on_pose, owned);
+      auto next = client.Subscribe(sessions, room, on_pose, owned, on_end);
       client::Subscription* current = next.get();
       {
         std::lock_guard<std::mutex> lock(sub_mu);
@@ -200,11 +236,32 @@ int RunSubscribe(int argc, char** argv) {
   }
   loop.join();
   if (resubscribes > 0) std::cerr << "subscribe: resubscribed " << resubscribes << " times\n";
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    std::fprintf(stderr,
+                 "subscribe: %lld poses of %zu sessions, %lld ended; publish-to-here delivery "
+                 "p50 %.2f ms, p99 %.2f ms (same-host clocks only); mean frame %.0f bytes\n",
+                 static_cast<long long>(received.load()), per_session.size(),
+                 static_cast<long long>(ended), Percentile(delivered_ms, 0.5),
+                 Percentile(delivered_ms, 0.99),
+                 received > 0 ? frame_bytes / static_cast<double>(received.load()) : 0.0);
+  }
   std::fflush(stdout);
   for (auto& [id, track] : tracks) {
     const std::string path = bvh_prefix + "-" + id + ".bvh";
     track.Write(path, id);
     std::cerr << "subscribe: wrote " << path << " (" << track.roots.size() / 3 << " frames)\n";
+  }
+  if (min_sessions > 0) {
+    std::lock_guard<std::mutex> lock(mu);
+    const uint64_t each = static_cast<uint64_t>(min_poses / min_sessions);
+    int64_t enough = 0;
+    for (const auto& [id, n] : per_session) enough += n >= std::max<uint64_t>(each, 1) ? 1 : 0;
+    if (enough < min_sessions) {
+      std::cerr << "subscribe: poses of " << enough << " sessions arrived (" << each
+                << "+ each), fewer than --min-sessions " << min_sessions << "\n";
+      return 1;
+    }
   }
   if (received < min_poses) {
     std::cerr << "subscribe: " << received << " poses arrived, fewer than --min-poses " << min_poses

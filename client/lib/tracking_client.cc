@@ -188,7 +188,8 @@ std::unique_ptr<TrackerStream> TrackingClient::Stream(const SessionTicket& sessi
 std::unique_ptr<Subscription> TrackingClient::Subscribe(const std::vector<std::string>& session_ids,
                                                         const std::string& room,
                                                         PoseCallback on_pose,
-                                                        const std::vector<SessionTicket>& owned) {
+                                                        const std::vector<SessionTicket>& owned,
+                                                        EndCallback on_end) {
   std::unique_ptr<Subscription> s(new Subscription());
   Prepare(&s->context_, false);
   for (const auto& t : owned) AddSessionToken(&s->context_, t);
@@ -196,8 +197,24 @@ std::unique_ptr<Subscription> TrackingClient::Subscribe(const std::vector<std::s
   for (const auto& id : session_ids) req.add_session_ids(id);
   req.set_room(room);
   s->reader_ = stub_->Subscribe(&s->context_, req);
-  s->thread_ = ReadPoses(s->reader_.get(), std::move(on_pose));
+  s->thread_ = ReadPoses(s->reader_.get(), [on_pose = std::move(on_pose),
+                                            on_end = std::move(on_end)](const v1::PoseFrame& f) {
+    if (f.session_ended()) {
+      if (on_end) on_end(f.session_id());
+    } else if (on_pose) {
+      on_pose(f);
+    }
+  });
   return s;
+}
+
+grpc::Status TrackingClient::ListSessions(const std::string& room,
+                                          v1::ListSessionsResponse* out) {
+  grpc::ClientContext ctx;
+  Prepare(&ctx, true);
+  v1::ListSessionsRequest req;
+  req.set_room(room);
+  return stub_->ListSessions(&ctx, req, out);
 }
 
 std::string TrackingClient::Health() {

@@ -41,6 +41,8 @@ struct SessionTicket {
 };
 
 using PoseCallback = std::function<void(const v1::PoseFrame&)>;
+// A subscribed session ended (closed, reaped, or its daemon left the cluster).
+using EndCallback = std::function<void(const std::string& session_id)>;
 
 // A tracker stream: Send frames from one thread; poses arrive on the callback (reader thread).
 class TrackerStream {
@@ -92,10 +94,14 @@ class TrackingClient {
   // The tracker stream of `session` (its frames must carry its id).
   std::unique_ptr<TrackerStream> Stream(const SessionTicket& session, PoseCallback on_pose);
   // By session id (each needs its token among `owned`, or a bearer token allowed for its
-  // room) or by room.
+  // room) or by room. End markers go to on_end (when given), never to on_pose.
   std::unique_ptr<Subscription> Subscribe(const std::vector<std::string>& session_ids,
                                           const std::string& room, PoseCallback on_pose,
-                                          const std::vector<SessionTicket>& owned = {});
+                                          const std::vector<SessionTicket>& owned = {},
+                                          EndCallback on_end = nullptr);
+  // Open sessions of the daemon (and, in a cluster, of every daemon); room empty: all the
+  // bearer token may watch.
+  grpc::Status ListSessions(const std::string& room, v1::ListSessionsResponse* out);
   // Health (grpc.health.v1) of the tracking service: "SERVING", "NOT_SERVING", or the error.
   std::string Health();
 

@@ -1,7 +1,9 @@
-# FisherPoser Live on Kubernetes: config, Deployment (probes on the health service), Service.
+# FisherPoser Live on Kubernetes: config, NATS (the cluster's pose bus), the daemons'
+# Deployment (probes on the health service), Services.
 # Sessions live in one replica's memory: a headset's gRPC stream, its UDP datagrams and a
-# resume must reach the replica that opened the session, and a room's subscribers must watch
-# the replica its players use. See docs/deployment.md ("scaling out").
+# resume must reach the replica that opened the session (client-IP affinity below). A room's
+# subscribers may connect to any replica: every pose also goes to NATS, and Subscribe(room)
+# returns the room's sessions of every replica (docs/scaling.md).
 apiVersion: v1
 kind: ConfigMap
 metadata:
@@ -20,6 +22,49 @@ data:
       workers: 1
     sessions:
       idle_timeout_s: 30
+    cluster:
+      nats_url: nats://fisherposer-nats:4222
+      heartbeat_s: 1
+      directory_ttl_s: 3
+---
+# One NATS server (the official image; Debian's nats-server 2.9 is what the tests use). For
+# production use the upstream Helm chart (nats-io/k8s) with a 3-node cluster, TLS and auth,
+# and set cluster.tls_ca / cluster.credentials here.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: fisherposer-nats
+  labels: { app: fisherposer-nats }
+spec:
+  replicas: 1
+  selector:
+    matchLabels: { app: fisherposer-nats }
+  template:
+    metadata:
+      labels: { app: fisherposer-nats }
+    spec:
+      containers:
+        - name: nats
+          image: nats:2.9-alpine
+          args: ["--port", "4222", "--http_port", "8222"]
+          ports:
+            - { name: client, containerPort: 4222 }
+            - { name: monitor, containerPort: 8222 }
+          readinessProbe:
+            httpGet: { path: /healthz, port: 8222 }
+            periodSeconds: 2
+          resources:
+            requests: { cpu: 250m, memory: 64Mi }
+            limits: { cpu: "1", memory: 256Mi }
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: fisherposer-nats
+spec:
+  selector: { app: fisherposer-nats }
+  ports:
+    - { name: client, port: 4222, targetPort: client }
 ---
 apiVersion: apps/v1
 kind: Deployment
@@ -27,7 +72,7 @@ metadata:
   name: fisherposer
   labels: { app: fisherposer }
 spec:
-  replicas: 1
+  replicas: 2
   selector:
     matchLabels: { app: fisherposer }
   template:
@@ -41,7 +86,12 @@ spec:
       containers:
         - name: fisherposer
           image: fisherposer:latest
-          args: ["serve", "--config", "/etc/fisherposer/config.yaml"]
+          # Each replica's name in the cluster directory is its pod's.
+          env:
+            - name: POD_NAME
+              valueFrom: { fieldRef: { fieldPath: metadata.name } }
+          args: ["serve", "--config", "/etc/fisherposer/config.yaml",
+                 "--set", "cluster.daemon_id=$(POD_NAME)"]
           ports:
             - { name: grpc, containerPort: 50051, protocol: TCP }
             - { name: udp, containerPort: 50052, protocol: UDP }
@@ -60,7 +110,7 @@ spec:
             periodSeconds: 10
             failureThreshold: 3
           resources:
-            # bench on 2 cores: 3 sessions at 60 Hz with p99 <= 20 ms (docs/performance.md)
+            # bench --search on 2 cores: 8 sessions at 60 Hz with p99 <= 20 ms (model v2, docs/performance.md)
             requests: { cpu: "2", memory: 1Gi }
             limits: { cpu: "2", memory: 2Gi }
           volumeMounts:

@@ -236,6 +236,34 @@ const std::vector<Option>& Options() {
       FP_STR("vmc.session", vmc_session,
              "VMC: drive the avatar from this session id (wins over vmc.room)"),
       FP_NUM("vmc.max_rate_hz", vmc_max_rate_hz, "VMC: most bundles per second (0: every pose)"),
+      FP_STR("cluster.nats_url", cluster.nats_url,
+             "NATS server(s) of the cluster, e.g. nats://10.0.0.5:4222 (comma-separated; tls:// "
+             "for TLS); every pose is shared there and Subscribe(room) sees the room's sessions "
+             "on every daemon (empty: this daemon alone)"),
+      FP_STR("cluster.daemon_id", cluster.daemon_id,
+             "this daemon's name in the cluster, unique (empty: host name + random suffix)"),
+      Option{"cluster.token", "NATS auth token (empty: none, or user:password in the URL)",
+             [](DaemonConfig& c, const std::string& v) { c.cluster.token = v; },
+             [](const DaemonConfig& c) {
+               return c.cluster.token.empty() ? std::string() : std::string("redacted");
+             }},
+      FP_STR("cluster.credentials", cluster.credentials_file,
+             "NATS credentials file (.creds: user JWT and NKey seed)"),
+      FP_STR("cluster.tls_ca", cluster.tls_ca,
+             "PEM CA bundle that signed the NATS server's certificate; set for TLS"),
+      FP_STR("cluster.tls_cert", cluster.tls_cert,
+             "PEM client certificate for a NATS server that verifies clients (with tls_key)"),
+      FP_STR("cluster.tls_key", cluster.tls_key, "PEM private key of cluster.tls_cert"),
+      FP_NUM("cluster.heartbeat_s", cluster.heartbeat_s,
+             "how often this daemon announces its sessions to the cluster directory"),
+      FP_NUM("cluster.directory_ttl_s", cluster.directory_ttl_s,
+             "a daemon not heard from for this long is gone: its sessions leave the directory "
+             "and their subscribers get end markers"),
+      FP_INT("cluster.reconnect_buffer_bytes", cluster.reconnect_buffer_bytes,
+             "poses held while NATS is unreachable (bytes); past it they are dropped, counted"),
+      FP_INT("cluster.pending_messages_max", cluster.pending_messages_max,
+             "remote poses queued per NATS subscription; a slow consumer loses the excess, "
+             "counted"),
   };
   return options;
 }
@@ -367,6 +395,20 @@ void DaemonConfig::Validate() const {
   int_range("viewer.max_clients", viewer_max_clients, 1, 1 << 16);
   int_range("viewer.queue", viewer_queue, 1, 1 << 20);
   if (recording_max_bytes < 0) throw ConfigError("recording.max_bytes must be 0 or more");
+  positive("cluster.heartbeat_s", cluster.heartbeat_s);
+  positive("cluster.directory_ttl_s", cluster.directory_ttl_s);
+  if (cluster.heartbeat_s > 3600) throw ConfigError("cluster.heartbeat_s must be at most 3600");
+  if (cluster.directory_ttl_s < 2 * cluster.heartbeat_s || cluster.directory_ttl_s > 86400)
+    throw ConfigError(
+        "cluster.directory_ttl_s must be at least twice cluster.heartbeat_s (one lost "
+        "heartbeat must not end every session) and at most 86400");
+  int_range("cluster.reconnect_buffer_bytes", cluster.reconnect_buffer_bytes, 1024, kIntMax);
+  int_range("cluster.pending_messages_max", cluster.pending_messages_max, 16, kIntMax);
+  if (cluster.tls_cert.empty() != cluster.tls_key.empty())
+    throw ConfigError("cluster.tls_cert and cluster.tls_key must be set together");
+  if (!cluster.enabled() && (!cluster.token.empty() || !cluster.credentials_file.empty() ||
+                             !cluster.tls_ca.empty() || !cluster.tls_cert.empty()))
+    throw ConfigError("cluster.* credentials are set but cluster.nats_url is empty");
   try {
     TokenPolicy policy(auth_tokens);
   } catch (const std::invalid_argument& e) {

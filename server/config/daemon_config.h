@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "model/anchored_solve.h"
+#include "server/cluster/cluster_options.h"
 
 namespace fisherposer::server {
 
@@ -76,6 +77,7 @@ struct DaemonConfig {
   std::string vmc_target;  // host:port; empty: no VMC output
   std::string vmc_room, vmc_session;
   double vmc_max_rate_hz = 60;
+  cluster::ClusterOptions cluster;  // rooms across daemons over NATS; off without nats_url
 
   // Sets one option from text ("section.name", value); throws ConfigError naming the key.
   void Set(const std::string& key, const std::string& value);

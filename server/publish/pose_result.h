@@ -31,6 +31,10 @@ struct JointConfidenceSummary {
 struct PoseResult {
   std::string session_id;
   std::string room;
+  // The daemon that solved it when it came from another daemon of the cluster; empty: this one.
+  std::string origin;
+  // An end marker: the session ended (closed, reaped, its daemon left); no pose in it.
+  bool session_ended = false;
   uint64_t model_frame = 0;
   uint64_t sample_time_ns = 0;                                 // client clock
   Eigen::Vector3f root_translation = Eigen::Vector3f::Zero();  // pelvis, OpenXR world

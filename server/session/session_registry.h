@@ -155,11 +155,10 @@ class SessionRegistry {
     return reaped;
   }
 
-  std::vector<Handle> InRoom(const std::string& room) const {
+  std::vector<Handle> All() const {
     std::lock_guard<std::mutex> lock(mu_);
     std::vector<Handle> out;
-    for (const auto& [id, h] : sessions_)
-      if (h->info.room == room) out.push_back(h);
+    for (const auto& [id, h] : sessions_) out.push_back(h);
     return out;
   }
 

@@ -129,7 +129,7 @@ TEST(SessionRegistry, LifecycleResumeReapAndCapacity) {
   ASSERT_TRUE(a && b && c);
   EXPECT_EQ(reg.Open("room-1", 0), nullptr);  // full
   EXPECT_NE(a->info.id, b->info.id);
-  EXPECT_EQ(reg.InRoom("room-1").size(), 2u);
+  EXPECT_EQ(reg.All().size(), 3u);
   EXPECT_EQ(reg.Resume(a->info.id, a->info.secret), a);
   auto wrong = a->info.secret;
   wrong[0] ^= 1;

@@ -7,6 +7,7 @@
 
 #include "server/edge/grpc/status_text.h"
 #include "server/net/secure_random.h"
+#include "server/net/sha256.h"
 
 namespace fisherposer::server {
 namespace {
@@ -39,6 +40,16 @@ std::vector<SessionCredential> SessionTokens(const grpc::CallbackServerContext& 
 bool Owns(const std::vector<SessionCredential>& tokens, const SessionInfo& info) {
   bool ok = false;
   for (const auto& t : tokens) ok |= info.TokenMatches(t.data(), t.size());
+  return ok;
+}
+
+bool OwnsRemote(const std::vector<SessionCredential>& tokens, const RemoteSession& s) {
+  bool ok = false;
+  for (const auto& t : tokens) {
+    const auto digest = Sha256(t.data(), t.size());
+    ok |= ConstantTimeEquals(digest.data(), digest.size(), s.token_sha256.data(),
+                             s.token_sha256.size());
+  }
   return ok;
 }
 
@@ -116,6 +127,7 @@ class TrackingService::StreamReactor final
       session_ = std::move(h);
       SubscriptionFilter filter;
       filter.session_ids.insert(session_->info.id);
+      filter.local_only = true;  // the session's own poses, solved here
       Attach(std::move(filter));
     } else if (in_.session_id() != session_->info.id) {
       RequestFinish({grpc::StatusCode::INVALID_ARGUMENT,
@@ -281,6 +293,45 @@ grpc::ServerUnaryReactor* TrackingService::GetServerInfo(grpc::CallbackServerCon
   return Done(ctx, grpc::Status::OK);
 }
 
+grpc::ServerUnaryReactor* TrackingService::ListSessions(grpc::CallbackServerContext* ctx,
+                                                        const v1::ListSessionsRequest* req,
+                                                        v1::ListSessionsResponse* resp) {
+  RoomGrant grant;
+  if (auto s = Admit(*ctx, &grant); !s.ok()) return Done(ctx, s);
+  if (req->room().size() > 128)
+    return Done(ctx, {grpc::StatusCode::INVALID_ARGUMENT, "room name over 128 bytes"});
+  if (!req->room().empty() && !grant.Allows(req->room()))
+    return Done(ctx, {grpc::StatusCode::PERMISSION_DENIED, "the bearer token is not allowed for room '" +
+                                                              ClientText(req->room()) + "'"});
+  const RemoteSessions* remote = remote_.load();
+  const std::string self = remote ? remote->daemon_id() : "";
+  // Rooms the token may not watch are left out (their sessions' existence is not shown).
+  const auto wanted = [&](const std::string& room) {
+    return (req->room().empty() || room == req->room()) && grant.Allows(room);
+  };
+  for (const auto& h : core_.load()->Sessions()) {
+    if (!wanted(h->info.room)) continue;
+    auto* l = resp->add_sessions();
+    l->set_session_id(h->info.id);
+    l->set_room(h->info.room);
+    l->set_daemon_id(self);
+    l->set_local(true);
+  }
+  if (remote)
+    for (const auto& r : remote->List()) {
+      if (!wanted(r.room)) continue;
+      auto* l = resp->add_sessions();
+      l->set_session_id(r.session_id);
+      l->set_room(r.room);
+      l->set_daemon_id(r.daemon_id);
+    }
+  resp->set_daemon_id(self);
+  resp->set_cluster(remote != nullptr);
+  return Done(ctx, grpc::Status::OK);
+}
+
+void TrackingService::AttachCluster(const RemoteSessions* remote) { remote_ = remote; }
+
 namespace {
 // A reactor that only reports a status (refused before any stream state exists).
 template <typename Base>
@@ -320,6 +371,7 @@ grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
     return new Refused({grpc::StatusCode::INVALID_ARGUMENT, "room name over 128 bytes"});
   SubscriptionFilter filter;
   filter.room = req->room();
+  filter.end_markers = true;
   if (!filter.room.empty() && !grant.Allows(filter.room))
     return new Refused(
         {grpc::StatusCode::PERMISSION_DENIED,
@@ -328,10 +380,26 @@ grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
   // auth configured; without it, bearer grants mean nothing).
   const auto tokens = SessionTokens(*ctx);
   TrackingCore& core = *core_;
+  const RemoteSessions* remote = remote_.load();
   for (const auto& id : req->session_ids()) {
     const auto h = core.Find(id);
-    if (!h)
-      return new Refused({grpc::StatusCode::NOT_FOUND, "no open session '" + ClientText(id) + "'"});
+    if (!h) {
+      // A session of another daemon of the cluster: the same rule, against its announced
+      // token digest and room.
+      const auto r = remote ? remote->Find(id) : std::nullopt;
+      if (!r)
+        return new Refused(
+            {grpc::StatusCode::NOT_FOUND, "no open session '" + ClientText(id) + "'"});
+      if (!OwnsRemote(tokens, *r) && !(auth_.enabled() && grant.Allows(r->room))) {
+        if (refused_token_) refused_token_->Inc();
+        return new Refused({grpc::StatusCode::PERMISSION_DENIED,
+                            "session " + r->session_id +
+                                ": send its fp-session-token, or a bearer token allowed for its "
+                                "room"});
+      }
+      filter.session_ids.insert(id);
+      continue;
+    }
     if (!Owns(tokens, h->info) && !(auth_.enabled() && grant.Allows(h->info.room))) {
       if (refused_token_) refused_token_->Inc();
       return new Refused(

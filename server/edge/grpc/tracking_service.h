@@ -7,7 +7,9 @@
 // `fp-session-token` metadata (PERMISSION_DENIED otherwise, before anything is touched), and
 // Subscribe by session id needs it too unless the bearer token is allowed for the session's
 // room. Limits: sessions per client address, streams + subscribers in total and per
-// connection, session ids per Subscribe; each refusal is counted by limit.
+// connection, session ids per Subscribe; each refusal is counted by limit. In a cluster,
+// Subscribe by id and ListSessions reach the sessions of every daemon (server/cluster/), under
+// the same ownership and room rules.
 #pragma once
 
 #include <atomic>
@@ -19,6 +21,7 @@
 #include "server/edge/grpc/bearer_auth.h"
 #include "server/edge/grpc/pose_stream_writer.h"
 #include "server/edge/recording/ingress_recording.h"
+#include "server/publish/remote_sessions.h"
 #include "server/tracking_core.h"
 
 namespace fisherposer::server {
@@ -44,6 +47,9 @@ class TrackingService final : public v1::Tracking::CallbackService {
 
   // recorder may be null (no recording).
   void Attach(TrackingCore* core, const ServiceInfo& info, IngressRecorder* recorder = nullptr);
+  // Sessions of other daemons (the cluster), for Subscribe by id and ListSessions; set once,
+  // before serving. nullptr: this daemon alone.
+  void AttachCluster(const RemoteSessions* remote);
   // Refuse new work and end every open stream with UNAVAILABLE.
   void BeginShutdown();
 
@@ -56,6 +62,9 @@ class TrackingService final : public v1::Tracking::CallbackService {
   grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* ctx,
                                           const v1::ServerInfoRequest* req,
                                           v1::ServerInfo* resp) override;
+  grpc::ServerUnaryReactor* ListSessions(grpc::CallbackServerContext* ctx,
+                                         const v1::ListSessionsRequest* req,
+                                         v1::ListSessionsResponse* resp) override;
   grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* Stream(
       grpc::CallbackServerContext* ctx) override;
   grpc::ServerWriteReactor<v1::PoseFrame>* Subscribe(grpc::CallbackServerContext* ctx,
@@ -85,6 +94,7 @@ class TrackingService final : public v1::Tracking::CallbackService {
   Counter* refused_filter_ = nullptr;
   Counter* refused_token_ = nullptr;
   std::atomic<TrackingCore*> core_{nullptr};
+  std::atomic<const RemoteSessions*> remote_{nullptr};
   IngressRecorder* recorder_ = nullptr;
   std::atomic<bool> shutting_down_{false};
   mutable std::mutex mu_;

@@ -59,6 +59,11 @@ void ToProto(const TrackerSample& s, const std::string& session_id, v1::TrackerF
 
 void ToProto(const PoseResult& p, v1::PoseFrame* out) {
   out->set_session_id(p.session_id);
+  if (p.session_ended) {
+    out->set_session_ended(true);
+    out->mutable_times()->set_published_ns(p.published_ns);
+    return;
+  }
   out->set_model_frame(p.model_frame);
   out->set_sample_time_ns(p.sample_time_ns);
   SetVec(p.root_translation, out->mutable_root_translation());
@@ -79,6 +84,40 @@ void ToProto(const PoseResult& p, v1::PoseFrame* out) {
   t->set_inference_start_ns(p.inference_start_ns);
   t->set_inference_end_ns(p.inference_end_ns);
   t->set_published_ns(p.published_ns);
+}
+
+bool FromProto(const v1::PoseFrame& f, PoseResult* out) {
+  out->session_id = f.session_id();
+  out->session_ended = f.session_ended();
+  const auto& t = f.times();
+  out->received_ns = t.received_ns();
+  out->inference_start_ns = t.inference_start_ns();
+  out->inference_end_ns = t.inference_end_ns();
+  out->published_ns = t.published_ns();
+  if (f.session_ended()) return true;
+  if (f.local_rotations_size() != kBodyJoints || f.joint_positions_size() != kBodyJoints ||
+      (f.confidence_size() != 0 && f.confidence_size() != kBodyJoints))
+    return false;
+  out->model_frame = f.model_frame();
+  out->sample_time_ns = f.sample_time_ns();
+  const auto vec = [](const v1::Vec3& v) { return Eigen::Vector3f(v.x(), v.y(), v.z()); };
+  const auto quat = [](const v1::Quat& q) { return Eigen::Quaternionf(q.w(), q.x(), q.y(), q.z()); };
+  out->root_translation = vec(f.root_translation());
+  out->has_confidence = f.confidence_size() == kBodyJoints;
+  for (int j = 0; j < kBodyJoints; ++j) {
+    out->local_rotations[j] = quat(f.local_rotations(j));
+    out->joint_positions[j] = vec(f.joint_positions(j));
+    if (out->has_confidence) {
+      const auto& c = f.confidence(j);
+      out->confidence[j].expected_error_deg = c.expected_error_deg();
+      for (int a = 0; a < 3 && a < c.axis_concentration_size(); ++a)
+        out->confidence[j].axis_concentration[a] = c.axis_concentration(a);
+      out->confidence[j].flags = c.flags();
+    }
+  }
+  out->head_position = vec(f.head_used().position());
+  out->head_orientation = quat(f.head_used().orientation());
+  return true;
 }
 
 }  // namespace fisherposer::server

@@ -12,6 +12,9 @@ namespace fisherposer::server {
 // orientation are VALID (the TRACKED bits are informational: an inferred pose is still usable).
 TrackerSample FromProto(const v1::TrackerFrame& frame);
 void ToProto(const TrackerSample& sample, const std::string& session_id, v1::TrackerFrame* out);
-void ToProto(const PoseResult& pose, v1::PoseFrame* out);
+void ToProto(const PoseResult& pose, v1::PoseFrame* out);  // an end marker: id, flag, time
+// A pose from another daemon (the cluster bus); false when it is not a whole body. Room and
+// origin are not in the frame (they travel in the subject and a header).
+bool FromProto(const v1::PoseFrame& frame, PoseResult* out);
 
 }  // namespace fisherposer::server
