@@ -85,7 +85,8 @@ spec:
       terminationGracePeriodSeconds: 20
       containers:
         - name: fisherposer
-          image: fisherposer:latest
+          image: fisherposer:latest  # deploy/docker/Dockerfile (runs as user fisherposer)
+          securityContext: { allowPrivilegeEscalation: false }
           # Each replica's name in the cluster directory is its pod's.
           env:
             - name: POD_NAME

@@ -250,5 +250,50 @@ TEST(Cluster, ADaemonStartsAndServesWhileNatsIsDownThenJoins) {
   sub->Cancel();
 }
 
+TEST(Cluster, JoinsOverTlsWithATokenAndStaysOutWithAWrongOne) {
+  const std::string certs = std::string(FISHERPOSER_SOURCE_DIR) + "/tests/data/certs/";
+  testing::NatsServer nats("cluster-tls", {"--auth", "s3cret", "--tls", "--tlscert",
+                                           certs + "server.pem", "--tlskey", certs + "server.key"});
+  const std::string url = "tls://127.0.0.1:" + std::to_string(nats.port());
+  auto good = ClusterConfig(url, "daemon-good");
+  good.cluster.token = "s3cret";
+  good.cluster.tls_ca = certs + "ca.pem";
+  auto bad = good;
+  bad.cluster.daemon_id = "daemon-bad";
+  bad.cluster.token = "wrong";
+  auto g = testing::StartTestDaemon(good);
+  auto b = testing::StartTestDaemon(bad);  // serves anyway, retrying NATS in the background
+  EXPECT_TRUE(WaitFor([&] { return Gauge(*g, "fisherposer_cluster_connected") == 1; }, 5000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  EXPECT_EQ(Gauge(*b, "fisherposer_cluster_connected"), 0);
+  EXPECT_TRUE(b->healthy());
+  // The good one's directory never hears of the bad one.
+  TrackingClient cb(testing::LocalClient(*b));
+  SessionTicket t;
+  ASSERT_TRUE(cb.Open("arena", 1.75f, &t).ok());
+  TrackingClient cg(testing::LocalClient(*g));
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  v1::ListSessionsResponse r;
+  ASSERT_TRUE(cg.ListSessions("", &r).ok());
+  EXPECT_EQ(r.sessions_size(), 0);
+}
+
+TEST(Cluster, ASubscriberLeavingWhileNatsIsDownFreesItsSubscriptionAtOnce) {
+  testing::NatsServer nats("cluster-down");
+  auto c = testing::StartTestDaemon(ClusterConfig(nats.url(), "daemon-c"));
+  TrackingClient cc(testing::LocalClient(*c));
+  auto sub = cc.Subscribe({}, "arena", nullptr);
+  ASSERT_TRUE(WaitFor([&] { return Gauge(*c, "fisherposer_cluster_subscriptions") == 1; }));
+  nats.Kill();
+  ASSERT_TRUE(WaitFor([&] { return Gauge(*c, "fisherposer_cluster_connected") == 0; }, 5000));
+  const auto start = std::chrono::steady_clock::now();
+  sub->Cancel();
+  sub->Wait();
+  EXPECT_TRUE(WaitFor([&] { return Gauge(*c, "fisherposer_cluster_subscriptions") == 0; }, 3000));
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(2));
+  c->Shutdown();  // and the daemon still stops promptly with NATS gone
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
+}
+
 }  // namespace
 }  // namespace fisherposer

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "tests/support/child_process.h"
 
@@ -12,17 +13,21 @@ namespace fisherposer::testing {
 
 class NatsServer {
  public:
-  explicit NatsServer(std::string name) : name_(std::move(name)) { Start(); }
+  // extra: more nats-server flags (e.g. --auth TOKEN, --tls ...).
+  explicit NatsServer(std::string name, std::vector<std::string> extra = {})
+      : name_(std::move(name)), extra_(std::move(extra)) {
+    Start();
+  }
 
   void Start() {
     const auto log =
         (std::filesystem::temp_directory_path() / ("fp-" + name_ + "-" + std::to_string(getpid()) +
                                                    "-" + std::to_string(++starts_) + ".log"))
             .string();
-    process_ = std::make_unique<ChildProcess>(
-        std::vector<std::string>{"nats-server", "-a", "127.0.0.1", "-p",
-                                 port_ ? std::to_string(port_) : "-1"},
-        log);
+    std::vector<std::string> argv{"nats-server", "-a", "127.0.0.1", "-p",
+                                  port_ ? std::to_string(port_) : "-1"};
+    argv.insert(argv.end(), extra_.begin(), extra_.end());
+    process_ = std::make_unique<ChildProcess>(argv, log);
     const auto port = process_->WaitForLog(R"(Listening for client connections on [0-9.]+:(\d+))");
     if (!port) throw std::runtime_error("nats-server did not start: " + process_->Log());
     port_ = std::stoi(*port);
@@ -33,6 +38,7 @@ class NatsServer {
 
  private:
   std::string name_;
+  std::vector<std::string> extra_;
   int port_ = 0;
   int starts_ = 0;
   std::unique_ptr<ChildProcess> process_;
