@@ -16,6 +16,9 @@ if(CCACHE_PROGRAM)
 endif()
 
 option(FISHERPOSER_WERROR "Treat warnings in our own targets as errors" ON)
+# OFF builds only what ships (the container image's build stage): no GoogleTest, node test
+# tools or Chromium needed.
+option(FISHERPOSER_BUILD_TESTS "Build the test suite (tests/)" ON)
 # Sanitizers for our own targets: OFF, ON (= address,undefined), or a -fsanitize= list such as
 # "address,undefined" or "thread" (deploy/scripts/sanitize).
 set(FISHERPOSER_SANITIZE OFF CACHE STRING "OFF, ON, or a -fsanitize list (address,undefined | thread)")
@@ -46,9 +49,11 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET GLOBAL libzip)
 find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
 
-enable_testing()
-find_package(GTest REQUIRED)
-include(GoogleTest)
+if(FISHERPOSER_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
 
 add_compile_definitions(FISHERPOSER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
@@ -79,4 +84,6 @@ add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(adapters)
-add_subdirectory(tests)
+if(FISHERPOSER_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

@@ -27,15 +27,20 @@ target_include_directories(fisherposer_server_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fisherposer_server_core PUBLIC fisherposer_body Eigen3::Eigen PRIVATE OpenSSL::Crypto yaml-cpp)
 fisherposer_target_defaults(fisherposer_server_core)
 
-# server/inference: where the server meets the model (LibTorch): solver, workers, the core.
+# server/inference: the workers and the tracking core, with the model behind its interface
+# (inference/pose_model.h). No LibTorch here either: the link line keeps Torch's headers out.
 add_library(fisherposer_server_inference
-  inference/pose_solver.cc
   inference/pose_result_builder.cc
   inference/worker_pool.cc
   tracking_core.cc
 )
-target_link_libraries(fisherposer_server_inference PUBLIC fisherposer_server_core fisherposer_model spdlog::spdlog)
+target_link_libraries(fisherposer_server_inference PUBLIC fisherposer_server_core spdlog::spdlog)
 fisherposer_target_defaults(fisherposer_server_inference)
+
+# The LibTorch PoseModel (the FisherPoser network through model/'s streaming path).
+add_library(fisherposer_torch_pose_model inference/pose_solver.cc)
+target_link_libraries(fisherposer_torch_pose_model PUBLIC fisherposer_server_inference fisherposer_model)
+fisherposer_target_defaults(fisherposer_torch_pose_model)
 
 # The wire conversions (protobuf <-> core), shared by the server edge and the client tools.
 add_library(fisherposer_wire edge/wire/proto_conversion.cc edge/recording/ingress_recording.cc)
@@ -56,9 +61,9 @@ add_library(fisherposer_cluster
 target_link_libraries(fisherposer_cluster PUBLIC fisherposer_wire PRIVATE PkgConfig::LIBNATS spdlog::spdlog)
 fisherposer_target_defaults(fisherposer_cluster)
 
-# server/edge + the daemon: gRPC, UDP (Asio), HTTP (Beast), wiring.
+# server/edge: gRPC, UDP (Asio), HTTP (Beast), the viewer feed, the outputs. Without LibTorch.
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET GLOBAL liblo)
-add_library(fisherposer_server
+add_library(fisherposer_server_edge
   outputs/vmc_output.cc
   edge/grpc/tracking_service.cc
   edge/udp/udp_listener.cc
@@ -67,8 +72,12 @@ add_library(fisherposer_server
   edge/viewer/viewer_messages.cc
   edge/viewer/viewer_feed.cc
   edge/http/http_endpoint.cc
-  daemon.cc
 )
-target_link_libraries(fisherposer_server PUBLIC fisherposer_server_inference fisherposer_wire fisherposer_cluster Boost::boost
+target_link_libraries(fisherposer_server_edge PUBLIC fisherposer_server_inference fisherposer_wire fisherposer_cluster Boost::boost
                       PRIVATE OpenSSL::Crypto PkgConfig::LIBLO)
+fisherposer_target_defaults(fisherposer_server_edge)
+
+# The daemon: the one place where it is wired, the LibTorch model included.
+add_library(fisherposer_server daemon.cc)
+target_link_libraries(fisherposer_server PUBLIC fisherposer_server_edge fisherposer_torch_pose_model)
 fisherposer_target_defaults(fisherposer_server)

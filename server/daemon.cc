@@ -13,6 +13,7 @@
 #include "server/edge/http/http_endpoint.h"
 #include "server/edge/grpc/tracking_service.h"
 #include "server/edge/udp/udp_listener.h"
+#include "server/inference/pose_solver.h"
 #include "server/net/sha256.h"
 #include "server/outputs/vmc_output.h"
 #include "server/tracking_core.h"
@@ -139,22 +140,21 @@ void Daemon::Start() {
   o.session.refine = config_.solve_refine;
   o.session.solve = config_.solve;
   o.workers.workers = static_cast<int>(config_.model_workers);
-  o.workers.device = config_.model_device;
   o.workers.batcher.max_batch = static_cast<size_t>(config_.batch_max);
   o.workers.batcher.max_queue_delay = std::chrono::microseconds(config_.batch_max_queue_delay_us);
   o.workers.batcher.max_queue = static_cast<size_t>(config_.batch_max_queue);
   o.workers.thresholds.tracked_deg = static_cast<float>(config_.confidence_tracked_deg);
   o.workers.thresholds.valid_deg = static_cast<float>(config_.confidence_valid_deg);
   o.max_sessions = static_cast<size_t>(config_.sessions_max);
-  o.workers.max_streams = std::clamp<int64_t>(config_.sessions_max, 1, 1024);  // beyond: LRU, rebuilt
   o.idle_timeout_s = config_.sessions_idle_timeout_s;
+  // The LibTorch replicas: the model behind its interface (server/inference/pose_model.h).
+  const torch::Device device(config_.model_device);
+  const int64_t max_streams = std::clamp<int64_t>(config_.sessions_max, 1, 1024);  // beyond: LRU, rebuilt
   bool first = true;
-  auto make_replica = [&]() {
-    if (first) {
-      first = false;
-      return loaded.network;
-    }
-    return LoadCheckpoint(path).network;
+  PoseModelFactory make_replica = [&]() -> std::unique_ptr<PoseModel> {
+    auto network = first ? loaded.network : LoadCheckpoint(path).network;
+    first = false;
+    return std::make_unique<PoseSolver>(std::move(network), device, max_streams);
   };
   o.max_sessions_per_owner = static_cast<size_t>(config_.sessions_max_per_client);
   core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_, &monitor_);

@@ -5,7 +5,7 @@
 namespace fisherposer::server {
 
 TrackingCore::TrackingCore(const TrackingCoreOptions& options,
-                           const std::function<FisherPoserNetwork()>& make_replica,
+                           const PoseModelFactory& make_replica,
                            const Clock& clock, MetricsRegistry& metrics, StallMonitor* monitor)
     : options_(options),
       clock_(clock),

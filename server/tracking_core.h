@@ -10,7 +10,6 @@
 #include <optional>
 #include <string>
 
-#include "model/fisherposer_network.h"
 #include "server/health/stall_monitor.h"
 #include "server/inference/worker_pool.h"
 #include "server/metrics/drop_reason.h"
@@ -40,7 +39,7 @@ class TrackingCore {
  public:
   // monitor (may be null): the ingest calls and the workers stamp their units of work there.
   TrackingCore(const TrackingCoreOptions& options,
-               const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
+               const PoseModelFactory& make_replica, const Clock& clock,
                MetricsRegistry& metrics, StallMonitor* monitor = nullptr);
   ~TrackingCore();
 

@@ -1,6 +1,7 @@
 // FisherPoser Live web viewer: one WebSocket to the daemon (/viewer/ws), one skeleton per
 // session, joints and bones coloured by the network's per-joint confidence (expected angular
-// error, the thresholds come from the daemon's hello message), with fps and latency per session.
+// error, the thresholds come from the daemon's hello message), with fps and latency per session,
+// and the trackers the solve was anchored to (HMD and grips) as small RGB = XYZ axes.
 // Message formats: server/edge/viewer_messages.h. Automation hooks for tests: window.fpViewer.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -9,11 +10,18 @@ const params = new URLSearchParams(location.search);
 const room = params.get('room') ?? '';
 const token = params.get('token') ?? '';
 const layout = params.get('layout') === 'world' ? 'world' : 'side-by-side';
+const showTrackers = params.get('trackers') !== 'off';
 const SPACING_M = 1.1;      // between skeletons side by side
 const STALE_MS = 3000;      // a session silent this long leaves the scene
 const JOINT_RADIUS_M = 0.035;
 const BONE_RADIUS_M = 0.016;
 const UNKNOWN_COLOR = 0x9aa3ad;  // poses without confidence (deterministic variants)
+// Tracker axes: X, Y, Z of each device pose (OpenXR: the HMD looks along -Z, a grip's -Z runs
+// through the closed fingers), tones kept apart from the confidence colours.
+const AXIS_COLORS = [0xff4040, 0x40ff40, 0x4080ff];
+const AXIS_LENGTH_M = 0.1;
+const AXIS_RADIUS_SCALE = 0.5;  // of a bone's radius
+const MAX_DEVICES = 3;
 
 // --- confidence colours (sRGB hex) -------------------------------------------------------
 let trackedDeg = 15;
@@ -83,6 +91,7 @@ const jointGeometry = new THREE.SphereGeometry(JOINT_RADIUS_M, 16, 12);
 const boneGeometry = new THREE.CylinderGeometry(BONE_RADIUS_M, BONE_RADIUS_M, 1, 10);
 boneGeometry.translate(0, 0.5, 0);  // spans y = 0..1, scaled to the bone's length
 const Y_AXIS = new THREE.Vector3(0, 1, 0);
+const UNIT_AXES = [new THREE.Vector3(1, 0, 0), Y_AXIS, new THREE.Vector3(0, 0, 1)];
 const LABEL_LIFT = new THREE.Vector3(0, 0.22, 0);
 // Scratch objects for the per-pose and per-frame updates (no allocation on those paths).
 const scratch = { m: new THREE.Matrix4(), q: new THREE.Quaternion(), s: new THREE.Vector3(),
@@ -100,7 +109,14 @@ class Skeleton {
     const n = parents.length;
     this.joints = new THREE.InstancedMesh(jointGeometry, new THREE.MeshBasicMaterial(), n);
     this.bones = new THREE.InstancedMesh(boneGeometry, new THREE.MeshBasicMaterial(), n);
-    for (const m of [this.joints, this.bones]) {
+    // One instance per device axis; hidden (zero size) until the pose names the device.
+    this.axes = new THREE.InstancedMesh(boneGeometry, new THREE.MeshBasicMaterial(), 3 * MAX_DEVICES);
+    this.axes.visible = showTrackers;
+    for (let i = 0; i < 3 * MAX_DEVICES; ++i) {
+      this.axes.setMatrixAt(i, new THREE.Matrix4().makeScale(0, 0, 0));
+      this.axes.setColorAt(i, new THREE.Color(AXIS_COLORS[i % 3]));
+    }
+    for (const m of [this.joints, this.bones, this.axes]) {
       m.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
       m.frustumCulled = false;
       this.group.add(m);
@@ -108,6 +124,10 @@ class Skeleton {
     this.positions = Array.from({ length: n }, () => new THREE.Vector3());
     this.colors = new Array(n).fill(UNKNOWN_COLOR);
     this.errors = new Array(n).fill(null);
+    // Device poses as drawn, HMD first; the pose names deviceCount of them.
+    this.devices = Array.from({ length: MAX_DEVICES },
+                              () => ({ position: new THREE.Vector3(), orientation: new THREE.Quaternion() }));
+    this.deviceCount = 0;
     this.arrivals = [];    // receive times (ms) over the last second, for fps
     this.latencies = [];   // last 60 server latencies (ms)
     this.endToEnd = [];    // last 60 daemon receive -> page receive (ms, wall clocks)
@@ -128,6 +148,14 @@ class Skeleton {
     const shift = layout === 'side-by-side' ? -(this.slot - (sessions.size - 1) / 2) * SPACING_M : 0;
     for (let j = 0; j < n; ++j)
       this.positions[j].set(p[3 * j] - ox + shift, p[3 * j + 1], p[3 * j + 2] - oz);
+    this.deviceCount = 0;
+    for (const d of Array.isArray(msg.dev) ? msg.dev : []) {
+      if (this.deviceCount === MAX_DEVICES || !Array.isArray(d) || d.length !== 7 ||
+          !d.every(Number.isFinite)) continue;
+      const k = this.devices[this.deviceCount++];
+      k.position.set(d[0] - ox + shift, d[1], d[2] - oz);
+      k.orientation.set(d[3], d[4], d[5], d[6]).normalize();
+    }
     for (let j = 0; j < n; ++j) {
       this.errors[j] = msg.e ? msg.e[j] : null;
       this.colors[j] = confidenceHex(this.errors[j]);
@@ -162,10 +190,18 @@ class Skeleton {
       this.bones.setMatrixAt(j, m);
       this.bones.setColorAt(j, color.setHex(this.colors[j]));  // a bone shows its child joint
     }
-    for (const mesh of [this.joints, this.bones]) {
-      mesh.instanceMatrix.needsUpdate = true;
-      mesh.instanceColor.needsUpdate = true;
+    for (let i = 0; i < 3 * MAX_DEVICES; ++i) {
+      const k = Math.floor(i / 3), d = this.devices[k];
+      if (k >= this.deviceCount) {
+        m.makeScale(0, 0, 0);
+      } else {  // the unit cylinder spans +Y: turn it onto the device's axis
+        q.setFromUnitVectors(Y_AXIS, UNIT_AXES[i % 3]).premultiply(d.orientation);
+        m.compose(d.position, q, s.set(AXIS_RADIUS_SCALE, AXIS_LENGTH_M, AXIS_RADIUS_SCALE));
+      }
+      this.axes.setMatrixAt(i, m);
     }
+    for (const mesh of [this.joints, this.bones, this.axes]) mesh.instanceMatrix.needsUpdate = true;
+    for (const mesh of [this.joints, this.bones]) mesh.instanceColor.needsUpdate = true;
   }
 
   fps() { return this.arrivals.length; }
@@ -182,10 +218,10 @@ class Skeleton {
   }
   dispose() {
     scene.remove(this.group);
-    this.joints.material.dispose();
-    this.bones.material.dispose();
-    this.joints.dispose();
-    this.bones.dispose();
+    for (const mesh of [this.joints, this.bones, this.axes]) {
+      mesh.material.dispose();
+      mesh.dispose();
+    }
     this.label.remove();
   }
 }
@@ -334,13 +370,33 @@ function probes() {
   return out;
 }
 
+// Screen position of the middle of every tracker axis drawn and its colour, for the same check.
+function trackerProbes() {
+  const rect = renderer.domElement.getBoundingClientRect();
+  const v = new THREE.Vector3();
+  const out = [];
+  if (!showTrackers) return out;
+  for (const s of sessions.values()) {
+    s.devices.slice(0, s.deviceCount).forEach((d, k) => {
+      for (let a = 0; a < 3; ++a) {
+        v.copy(UNIT_AXES[a]).applyQuaternion(d.orientation).multiplyScalar(AXIS_LENGTH_M / 2)
+          .add(d.position).project(camera);
+        out.push({ session: s.id, device: k, axis: 'xyz'[a], x: rect.left + (v.x + 1) / 2 * rect.width,
+                   y: rect.top + (1 - v.y) / 2 * rect.height, rgb: hexToRgb(AXIS_COLORS[a]) });
+      }
+    });
+  }
+  return out;
+}
+
 window.fpViewer = {
   stats,
   sessions: () => [...sessions.values()].map((s) => ({
     id: s.id, fps: s.fps(), latencyMs: s.medianLatency(), endToEndMs: s.medianEndToEnd(),
-    frames: s.frames, meanError: s.meanError() })),
+    frames: s.frames, meanError: s.meanError(), devices: s.deviceCount })),
   freeze: (on) => { frozen = !!on; },
   probes,
+  trackerProbes,
   confidenceHex,
 };
 

@@ -13,7 +13,10 @@ WORKDIR /src
 COPY deploy/scripts/install-deps deploy/scripts/install-deps
 RUN bash deploy/scripts/install-deps
 COPY . .
-RUN rm -rf build && BUILD_TYPE=Release bash deploy/scripts/build && bash deploy/scripts/stage-install /opt/prefix
+# Only what ships: the program and the web viewer's files (the tests run outside the image).
+RUN rm -rf build && BUILD_TYPE=Release CMAKE_ARGS=-DFISHERPOSER_BUILD_TESTS=OFF \
+      BUILD_TARGETS="fisherposer fisherposer_web_viewer" bash deploy/scripts/build \
+    && bash deploy/scripts/stage-install /opt/prefix
 
 FROM debian:12-slim AS runtime-base
 RUN apt-get update -q && apt-get install -y -q --no-install-recommends \

@@ -6,7 +6,8 @@
 // this replica never saw, or evicted, is rebuilt from its window. The pose history of each
 // frame is the prediction the session fed back for the frame before (ModelWindow), so the
 // daemon computes what `fisherposer eval` computes. The only place where the server meets
-// LibTorch; exceptions from LibTorch are caught by the caller at this edge.
+// LibTorch (the PoseModel the daemon wires); exceptions from LibTorch are caught by the
+// worker at this edge.
 #pragma once
 
 #include <cstdint>
@@ -16,11 +17,12 @@
 
 #include "model/fisherposer_network.h"
 #include "model/pose_streamer.h"
+#include "server/inference/pose_model.h"
 #include "server/session/model_window.h"
 
 namespace fisherposer::server {
 
-class PoseSolver {
+class PoseSolver final : public PoseModel {
  public:
   // The network is moved to `device` (cpu or cuda); inputs are built on the CPU. At most
   // max_sessions streams are kept; beyond that the least recently solved is evicted (and
@@ -28,14 +30,10 @@ class PoseSolver {
   explicit PoseSolver(FisherPoserNetwork network, torch::Device device = torch::kCPU,
                       int64_t max_sessions = 256);
 
-  struct Request {
-    std::string session;
-    const ModelWindow* window = nullptr;  // non-empty; its newest frame awaits a pose
-  };
   // One prediction per request, in order (sessions distinct).
-  std::vector<PosePrediction> Solve(const std::vector<Request>& requests);
+  std::vector<PosePrediction> Solve(const std::vector<Request>& requests) override;
   // Forgets a session (closed or reaped): frees its stream.
-  void Release(const std::string& session);
+  void Release(const std::string& session) override;
   size_t sessions() const { return sessions_.size(); }
   const ModelConfig& config() const { return network_->config(); }
 

@@ -1,15 +1,15 @@
 #include "server/inference/worker_pool.h"
 
 #include <spdlog/spdlog.h>
-#include <torch/torch.h>
+
+#include <stdexcept>
 
 #include "server/inference/pose_result_builder.h"
-#include "server/inference/pose_solver.h"
 
 namespace fisherposer::server {
 
 WorkerPool::WorkerPool(const WorkerPoolOptions& options,
-                       const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
+                       const PoseModelFactory& make_replica, const Clock& clock,
                        MetricsRegistry& metrics, PublishFn publish, StallMonitor* monitor)
     : options_(options),
       clock_(clock),
@@ -30,9 +30,9 @@ WorkerPool::WorkerPool(const WorkerPoolOptions& options,
       refine_time_(metrics.GetHistogram("fisherposer_refine_seconds",
                                         "Tracker-anchored solve wall time per session-frame",
                                         {25e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 5e-3})) {
-  const torch::Device device(options.device);
   for (int w = 0; w < std::max(1, options.workers); ++w) {
-    replicas_.push_back(std::make_unique<PoseSolver>(make_replica(), device, options.max_streams));
+    replicas_.push_back(make_replica());
+    if (!replicas_.back()) throw std::invalid_argument("WorkerPool: the model factory made no replica");
     batchers_.push_back(std::make_unique<DynamicBatcher<LiveSessionHandle>>(options.batcher));
   }
   released_.resize(replicas_.size());
@@ -129,7 +129,7 @@ void WorkerPool::SolveBatch(size_t worker,
     });
   }
   if (items.empty()) return;
-  std::vector<PoseSolver::Request> requests;
+  std::vector<PoseModel::Request> requests;
   for (const auto& it : items) requests.push_back({it.session->info.id, &it.window});
 
   const uint64_t start = clock_.NowNs();

@@ -1,7 +1,7 @@
-// The inference workers: N threads, each with its own replica of the network (cpu or cuda)
+// The inference workers: N threads, each with its own replica of the network (a PoseModel)
 // and its own dynamic batcher. A session is pinned to one worker (by its id, as Triton's
 // sequence batcher pins a sequence to a model instance), whose replica keeps the session's
-// stream state (PoseSolver). A worker takes a batch of its sessions whose newest window frame
+// stream state. A worker takes a batch of its sessions whose newest window frame
 // awaits a pose, copies their windows under each session's lock, solves them in one network
 // step without any lock held, then records the predictions, publishes the poses and
 // resubmits sessions that have another frame pending.
@@ -15,10 +15,9 @@
 #include <thread>
 #include <vector>
 
-#include "model/fisherposer_network.h"
 #include "server/health/stall_monitor.h"
 #include "server/inference/dynamic_batcher.h"
-#include "server/inference/pose_solver.h"
+#include "server/inference/pose_model.h"
 #include "server/metrics/drop_reason.h"
 #include "server/metrics/metrics_registry.h"
 #include "server/publish/pose_result.h"
@@ -29,10 +28,8 @@ namespace fisherposer::server {
 
 struct WorkerPoolOptions {
   int workers = 1;
-  std::string device = "cpu";  // cpu or cuda (cuda:N)
   BatcherOptions batcher;
   ConfidenceThresholds thresholds;
-  int64_t max_streams = 256;  // per worker: sessions whose stream state a replica keeps
 };
 
 class WorkerPool {
@@ -41,7 +38,7 @@ class WorkerPool {
   // make_replica is called once per worker (each gets its own copy of the weights). Each
   // batch is a unit of work on `monitor` (may be null), under "worker".
   WorkerPool(const WorkerPoolOptions& options,
-             const std::function<FisherPoserNetwork()>& make_replica, const Clock& clock,
+             const PoseModelFactory& make_replica, const Clock& clock,
              MetricsRegistry& metrics, PublishFn publish, StallMonitor* monitor = nullptr);
   ~WorkerPool();
 
@@ -67,7 +64,7 @@ class WorkerPool {
   const Clock& clock_;
   PublishFn publish_;
   std::vector<std::unique_ptr<DynamicBatcher<LiveSessionHandle>>> batchers_;  // one per worker
-  std::vector<std::unique_ptr<PoseSolver>> replicas_;
+  std::vector<std::unique_ptr<PoseModel>> replicas_;
   std::mutex released_mu_;
   std::vector<std::vector<std::string>> released_;  // per worker, under released_mu_
   std::vector<std::thread> threads_;

@@ -28,6 +28,11 @@ struct JointConfidenceSummary {
   uint32_t flags = 0;
 };
 
+struct TrackedDevicePose {
+  Eigen::Vector3f position = Eigen::Vector3f::Zero();
+  Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
+};
+
 struct PoseResult {
   std::string session_id;
   std::string room;
@@ -43,8 +48,11 @@ struct PoseResult {
   std::array<Eigen::Vector3f, kBodyJoints> joint_positions;  // OpenXR world
   std::array<JointConfidenceSummary, kBodyJoints> confidence;
   bool has_confidence = false;
-  Eigen::Vector3f head_position = Eigen::Vector3f::Zero();  // head joint the solve used (OpenXR)
-  Eigen::Quaternionf head_orientation = Eigen::Quaternionf::Identity();
+  // The device poses the solve was anchored to, in tracker order (HMD view pose, left grip,
+  // right grip), OpenXR world at the user's scale. `devices_known` of them are filled: all 3
+  // when this daemon solved it, 1 (the HMD: PoseFrame.head_used) when it came over the wire.
+  std::array<TrackedDevicePose, 3> devices;
+  int devices_known = 0;
   uint64_t received_ns = 0, inference_start_ns = 0, inference_end_ns = 0,
            published_ns = 0;  // server clock
 };

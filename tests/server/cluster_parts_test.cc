@@ -1,10 +1,11 @@
 // The cluster's pure parts: subject names, the directory's bookkeeping, the hub's interest
-// listener and its filters (local-only, end markers).
+// listener and its filters (local-only, end markers), what a pose keeps on the wire.
 #include <gtest/gtest.h>
 
 #include "server/cluster/cluster_directory.h"
 #include "server/cluster/subject_names.h"
 #include "server/config/daemon_config.h"
+#include "server/edge/wire/proto_conversion.h"
 #include "server/publish/pose_hub.h"
 
 namespace fisherposer::server::cluster {
@@ -190,6 +191,33 @@ TEST(ClusterConfig, ChecksItsSettingsAndRedactsTheToken) {
   no_url.Set("cluster.token", "t");
   EXPECT_THROW(no_url.Validate(), ConfigError);
   EXPECT_THROW(no_url.Set("cluster.heartbeat_s", "fast"), ConfigError);
+}
+
+// A pose from another daemon arrives as a PoseFrame: it keeps the HMD the solve used
+// (head_used), not the grips, and says so; an unknown head stays unknown.
+TEST(PoseOnTheWire, KeepsTheHmdOnly) {
+  PoseResult solved;
+  solved.session_id = "s1";
+  for (int d = 0; d < 3; ++d)
+    solved.devices[static_cast<size_t>(d)] = {
+        Eigen::Vector3f(0.1f * static_cast<float>(d), 1.6f, -0.3f),
+        Eigen::Quaternionf(Eigen::AngleAxisf(0.3f * static_cast<float>(d + 1),
+                                             Eigen::Vector3f::UnitY()))};
+  solved.devices_known = 3;
+  v1::PoseFrame frame;
+  ToProto(solved, &frame);
+  PoseResult received;
+  ASSERT_TRUE(FromProto(frame, &received));
+  EXPECT_EQ(received.devices_known, 1);
+  EXPECT_TRUE(received.devices[0].position.isApprox(solved.devices[0].position));
+  EXPECT_TRUE(received.devices[0].orientation.isApprox(solved.devices[0].orientation));
+
+  solved.devices_known = 0;
+  v1::PoseFrame no_head;
+  ToProto(solved, &no_head);
+  EXPECT_FALSE(no_head.has_head_used());
+  ASSERT_TRUE(FromProto(no_head, &received));
+  EXPECT_EQ(received.devices_known, 0);
 }
 
 }  // namespace

@@ -143,14 +143,17 @@ TEST(ViewerFeed, HelloThenTheRoomsPosesOnly) {
       << messages[0];
   EXPECT_EQ(room_a.sessions(), std::set<std::string>{in_a.ticket.id});
   EXPECT_EQ(everyone.sessions(), (std::set<std::string>{in_a.ticket.id, in_b.ticket.id}));
-  // Every pose carries 22 positions and 22 expected errors.
+  // Every pose carries 22 positions, the 3 devices and 22 expected errors.
   const std::string& pose = messages.back();
-  const auto p = pose.find("\"p\":["), e = pose.find("\"e\":[");
+  const auto p = pose.find("\"p\":["), dev = pose.find("\"dev\":[["), e = pose.find("\"e\":[");
   ASSERT_NE(p, std::string::npos);
+  ASSERT_NE(dev, std::string::npos) << pose;
   ASSERT_NE(e, std::string::npos) << pose;
-  EXPECT_EQ(
-      std::count(pose.begin() + static_cast<long>(p), pose.begin() + static_cast<long>(e), ','),
-      22 * 3);  // 65 between numbers + the one before "e"
+  const auto commas = [&](size_t from, size_t to) {
+    return std::count(pose.begin() + static_cast<long>(from), pose.begin() + static_cast<long>(to), ',');
+  };
+  EXPECT_EQ(commas(p, dev), 22 * 3);  // 65 between numbers + the one before "dev"
+  EXPECT_EQ(commas(dev, e), 3 * 6 + 2 + 1) << pose;  // 3 x 7 numbers, 2 between, 1 before "e"
   EXPECT_EQ(std::count(pose.begin() + static_cast<long>(e), pose.end(), ','), 21);
   EXPECT_GE(d->metrics().CounterValue("fisherposer_viewer_connections_total"), 2u);
 }

@@ -121,6 +121,26 @@ TEST(ViewerMessages, PoseCarriesPositionsErrorsAndTimes) {
       << json;
   EXPECT_NE(json.find("\"e\":[0.0,1.0,2.0,"), std::string::npos);
   EXPECT_EQ(json.substr(json.size() - 7), ",21.0]}");
+  // No device known: an empty list, the page draws no tracker.
+  EXPECT_NE(json.find("],\"dev\":[],\"e\":["), std::string::npos) << json;
+  // The HMD and both grips as [x, y, z, qx, qy, qz, qw], in tracker order.
+  p.devices[0] = {Eigen::Vector3f(0, 1.7f, 0), Eigen::Quaternionf::Identity()};
+  p.devices[1] = {Eigen::Vector3f(0.3f, 1, -0.2f),
+                  Eigen::Quaternionf(Eigen::AngleAxisf(static_cast<float>(M_PI) / 2,
+                                                       Eigen::Vector3f::UnitY()))};
+  p.devices[2] = {Eigen::Vector3f(-0.3f, 1, -0.2f), Eigen::Quaternionf::Identity()};
+  p.devices_known = 3;
+  json = ViewerPoseJson(p, 0);
+  EXPECT_NE(json.find("\"dev\":[[0.0000,1.7000,0.0000,0.0000,0.0000,0.0000,1.0000],"
+                      "[0.3000,1.0000,-0.2000,0.0000,0.7071,0.0000,0.7071],"
+                      "[-0.3000,1.0000,-0.2000,0.0000,0.0000,0.0000,1.0000]],\"e\":["),
+            std::string::npos)
+      << json;
+  p.devices_known = 1;  // a pose from another daemon: only the HMD
+  json = ViewerPoseJson(p, 0);
+  EXPECT_NE(json.find("\"dev\":[[0.0000,1.7000,0.0000,0.0000,0.0000,0.0000,1.0000]],"),
+            std::string::npos)
+      << json;
   // A NaN never reaches the page as a bare token JSON.parse would reject.
   p.joint_positions[3].x() = std::nanf("");
   p.has_confidence = false;

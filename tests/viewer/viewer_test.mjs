@@ -4,6 +4,7 @@
 //   - before any session: no skeleton-coloured pixel in the scene;
 //   - with sessions: exactly the room's two skeletons, fps and latency readouts filled in,
 //     and at the screen position of each drawn joint the colour its confidence calls for;
+//   - the three trackers of each session (HMD, grips) drawn as axes in their colours;
 //   - on SIGTERM the page shows it lost the daemon.
 // Usage: node viewer_test.mjs --bin build/bin/fisherposer [--model CKPT] [--screenshot OUT.png]
 //        [--seconds 30]
@@ -166,6 +167,23 @@ log(`joints on screen: ${matched}/${considered} drawn in their confidence colour
     `expected error ${Math.min(...errors).toFixed(1)}..${Math.max(...errors).toFixed(1)} deg`);
 if (considered < 30) fail(`only ${considered} joints on screen outside the HUD`);
 if (matched < 0.7 * considered) fail(`only ${matched} of ${considered} joints show their colour`);
+// Trackers: each session names its HMD and both grips; an axis is thin (a few pixels), so its
+// colour is looked for around the middle of it, and a hand may hide some axes.
+const devices = (await page.evaluate(() => window.fpViewer.sessions())).map((s) => s.devices);
+if (!devices.every((n) => n === 3)) fail(`tracker count per session: ${devices}`);
+const axisProbes = await page.evaluate(() => window.fpViewer.trackerProbes());
+let axesConsidered = 0, axesMatched = 0;
+for (const p of axisProbes) {
+  if (p.x < 4 || p.y < 4 || p.x > shot.width - 5 || p.y > shot.height - 5 || inRects(p.x, p.y, rects)) continue;
+  axesConsidered += 1;
+  let found = false;
+  for (let dy = -2; dy <= 2 && !found; ++dy)
+    for (let dx = -2; dx <= 2 && !found; ++dx) found = near(pixel(shot, p.x + dx, p.y + dy), p.rgb, 50);
+  if (found) axesMatched += 1;
+}
+log(`tracker axes on screen: ${axesMatched}/${axesConsidered} drawn in their colour`);
+if (axesConsidered < 9) fail(`only ${axesConsidered} tracker axes on screen outside the HUD`);
+if (axesMatched < 0.6 * axesConsidered) fail(`only ${axesMatched} of ${axesConsidered} tracker axes show their colour`);
 await page.evaluate(() => window.fpViewer.freeze(false));
 
 const stats = await page.evaluate(() => window.fpViewer.stats);

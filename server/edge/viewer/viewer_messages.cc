@@ -128,6 +128,22 @@ std::string ViewerPoseJson(const PoseResult& pose, int64_t steady_to_unix_ns) {
       if (j || a) out += ',';
       AppendNumber(out, pose.joint_positions[j][a], "%.4f");
     }
+  // Devices as [x, y, z, qx, qy, qz, qw]: the HMD first, then the grips when known.
+  out += "],\"dev\":[";
+  for (int d = 0; d < pose.devices_known && d < static_cast<int>(pose.devices.size()); ++d) {
+    const auto& device = pose.devices[static_cast<size_t>(d)];
+    out += d ? ",[" : "[";
+    for (int a = 0; a < 3; ++a) {
+      if (a) out += ',';
+      AppendNumber(out, device.position[a], "%.4f");
+    }
+    for (const float c : {device.orientation.x(), device.orientation.y(), device.orientation.z(),
+                          device.orientation.w()}) {
+      out += ',';
+      AppendNumber(out, c, "%.4f");
+    }
+    out += ']';
+  }
   out += "],\"e\":";
   if (!pose.has_confidence) {
     out += "null}";

@@ -77,8 +77,10 @@ void ToProto(const PoseResult& p, v1::PoseFrame* out) {
       c->set_flags(p.confidence[j].flags);
     }
   }
-  SetVec(p.head_position, out->mutable_head_used()->mutable_position());
-  SetQuat(p.head_orientation, out->mutable_head_used()->mutable_orientation());
+  if (p.devices_known > 0) {
+    SetVec(p.devices[0].position, out->mutable_head_used()->mutable_position());
+    SetQuat(p.devices[0].orientation, out->mutable_head_used()->mutable_orientation());
+  }
   auto* t = out->mutable_times();
   t->set_received_ns(p.received_ns);
   t->set_inference_start_ns(p.inference_start_ns);
@@ -115,8 +117,12 @@ bool FromProto(const v1::PoseFrame& f, PoseResult* out) {
       out->confidence[j].flags = c.flags();
     }
   }
-  out->head_position = vec(f.head_used().position());
-  out->head_orientation = quat(f.head_used().orientation());
+  out->devices_known = 0;
+  if (f.has_head_used()) {
+    out->devices[0].position = vec(f.head_used().position());
+    out->devices[0].orientation = quat(f.head_used().orientation());
+    out->devices_known = 1;
+  }
   return true;
 }
 
