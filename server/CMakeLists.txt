@@ -39,7 +39,7 @@ fisherposer_target_defaults(fisherposer_server_inference)
 
 # The LibTorch PoseModel (the FisherPoser network through model/'s streaming path).
 add_library(fisherposer_torch_pose_model inference/pose_solver.cc)
-target_link_libraries(fisherposer_torch_pose_model PUBLIC fisherposer_server_inference fisherposer_model)
+target_link_libraries(fisherposer_torch_pose_model PUBLIC fisherposer_server_inference fisherposer_network)
 fisherposer_target_defaults(fisherposer_torch_pose_model)
 
 # The wire conversions (protobuf <-> core), shared by the server edge and the client tools.

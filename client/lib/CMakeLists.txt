@@ -7,5 +7,5 @@ add_library(fisherposer_client
   resilient_session.cc
 )
 target_include_directories(fisherposer_client PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fisherposer_client PUBLIC fisherposer_wire fisherposer_model Boost::boost)
+target_link_libraries(fisherposer_client PUBLIC fisherposer_wire fisherposer_motion_data Boost::boost)
 fisherposer_target_defaults(fisherposer_client)

@@ -8,6 +8,9 @@
 # directory stage-install wrote, holding `prefix/`), for CI speed: the host's build/ output
 # is built on the same Debian 12 libraries.
 FROM debian:12 AS build
+# npm's CA file, when the registry is reached through a TLS-intercepting proxy (container-test
+# passes the host's bundle); unset: npm's own CAs.
+ARG NPM_CONFIG_CAFILE
 RUN apt-get update -q && apt-get install -y -q --no-install-recommends sudo ca-certificates && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY deploy/scripts/install-deps deploy/scripts/install-deps

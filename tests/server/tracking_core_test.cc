@@ -66,6 +66,15 @@ class TrackingCoreTest : public ::testing::Test {
     core->Start();
     return core;
   }
+  // A subscriber to every session of `core`.
+  static std::shared_ptr<CollectingSink> Watch(TrackingCore& core, bool end_markers = false) {
+    auto sink = std::make_shared<CollectingSink>();
+    SubscriptionFilter everyone;
+    everyone.everyone = true;
+    everyone.end_markers = end_markers;
+    core.hub().Add(everyone, sink);
+    return sink;
+  }
   // Feeds samples [from, to) of a standing user, as fast as ingest takes them.
   void Feed(TrackingCore& core, const LiveSessionHandle& s, uint64_t from, uint64_t to) {
     for (uint64_t k = from; k < to; ++k) core.Ingest(s, Standing(k), clock_.NowNs());
@@ -79,10 +88,7 @@ class TrackingCoreTest : public ::testing::Test {
 
 TEST_F(TrackingCoreTest, PublishesPosesWithTheDevicesTheSolveWasAnchoredTo) {
   auto core = MakeCore();
-  auto sink = std::make_shared<CollectingSink>();
-  SubscriptionFilter everyone;
-  everyone.everyone = true;
-  core->hub().Add(everyone, sink);
+  auto sink = Watch(*core);
   auto session = core->Open("lobby", 0.0f);
   ASSERT_TRUE(session);
   const int64_t frames = 60;
@@ -122,11 +128,7 @@ TEST_F(TrackingCoreTest, PublishesPosesWithTheDevicesTheSolveWasAnchoredTo) {
 TEST_F(TrackingCoreTest, AClosedSessionEndsAndItsStreamIsReleased) {
   auto core = MakeCore();
   const int64_t warm_up_releases = counters_->releases;
-  auto sink = std::make_shared<CollectingSink>();
-  SubscriptionFilter everyone;
-  everyone.everyone = true;
-  everyone.end_markers = true;
-  core->hub().Add(everyone, sink);
+  auto sink = Watch(*core, /*end_markers=*/true);
   auto session = core->Open("lobby", 0.0f);
   Feed(*core, session, 0, 20);
   ASSERT_TRUE(WaitFor([&] { return !sink->poses().empty(); }));
@@ -139,10 +141,7 @@ TEST_F(TrackingCoreTest, AClosedSessionEndsAndItsStreamIsReleased) {
 
 TEST_F(TrackingCoreTest, AFailingModelIsCountedAndTheSessionRecovers) {
   auto core = MakeCore();
-  auto sink = std::make_shared<CollectingSink>();
-  SubscriptionFilter everyone;
-  everyone.everyone = true;
-  core->hub().Add(everyone, sink);
+  auto sink = Watch(*core);
   auto session = core->Open("lobby", 0.0f);
   Feed(*core, session, 0, 10);  // calibration, first poses
   ASSERT_TRUE(WaitFor([&] { return !sink->poses().empty(); }));
