@@ -87,6 +87,11 @@ size_t TrackingCore::ReapIdle() {
 
 void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
   released_.Inc();
+  // First under the session's lock: a worker publishes a solved frame only under that lock
+  // and only while the session has not ended, so no pose follows the end marker.
+  h->WithState([](std::unique_ptr<LiveSession>& s) {
+    if (s) s->MarkEnded();
+  });
   workers_.Release(h->info.id);
   if (on_release_) on_release_(h->info.id);
   // Subscribers (here and, through the cluster bus, elsewhere) learn that it ended.

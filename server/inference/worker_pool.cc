@@ -125,7 +125,8 @@ void WorkerPool::SolveBatch(size_t worker,
   items.reserve(batch.size());
   for (auto& [id, h] : batch) {
     h->WithState([&](std::unique_ptr<LiveSession>& s) {
-      if (s && s->in_flight()) items.push_back({h, s->window(), s->calibration(), s->SolverForFrame()});
+      if (s && s->in_flight() && !s->ended())
+        items.push_back({h, s->window(), s->calibration(), s->SolverForFrame()});
     });
   }
   if (items.empty()) return;
@@ -167,15 +168,22 @@ void WorkerPool::SolveBatch(size_t worker,
       result->inference_end_ns = end;
     }
     uint64_t skipped = 0;
+    // Published under the session's lock, unless it ended meanwhile: the end marker
+    // (TrackingCore::Release) is then the session's last word. Sinks never block.
     h->WithState([&](std::unique_ptr<LiveSession>& s) {
-      resubmit = result ? s->Complete(history, items[i].solver) : s->Abandon();
       skipped = s->TakeSkipped();
+      if (s->ended()) {
+        s->CancelInFlight();
+        resubmit = false;
+        return;
+      }
+      resubmit = result ? s->Complete(history, items[i].solver) : s->Abandon();
+      if (result) {
+        result->published_ns = clock_.NowNs();
+        publish_(result);
+      }
     });
     drops_.Count(DropReason::kOverload, skipped);
-    if (result) {
-      result->published_ns = clock_.NowNs();
-      publish_(result);
-    }
     if (resubmit) Submit(h);
   }
 }

@@ -28,6 +28,8 @@ std::string_view DropReasonLabel(DropReason reason) {
       return "not_tracked";
     case DropReason::kShuttingDown:
       return "shutting_down";
+    case DropReason::kSessionEnded:
+      return "session_ended";
     case DropReason::kOverload:
       return "overload";
     case DropReason::kStalled:

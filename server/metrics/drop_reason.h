@@ -25,6 +25,7 @@ enum class DropReason : uint8_t {
   kDuplicateSequence,   // sequence number not after the last accepted one
   kNotTracked,          // a device reported lost tracking
   kShuttingDown,
+  kSessionEnded,  // the session was closed or reaped (a stream still held its handle)
   // model frames
   kOverload,   // skipped: the session fell behind by more than max_pending_frames
   kStalled,    // pending frames discarded by a stalled pipeline

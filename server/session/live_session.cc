@@ -32,6 +32,10 @@ LiveSession::LiveSession(const LiveSessionOptions& options, float user_height_m)
 
 LiveSession::IngestResult LiveSession::Ingest(TrackerSample sample, uint64_t received_ns) {
   IngestResult r;
+  if (ended_) {
+    r.drop_reason = DropReason::kSessionEnded;
+    return r;
+  }
   if (!rate_limiter_.Allow(received_ns)) {
     r.drop_reason = DropReason::kRateLimited;
     return r;

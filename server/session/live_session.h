@@ -88,6 +88,10 @@ class LiveSession {
   // Times the session's timeline started afresh after a clock restart, since the last call.
   uint64_t TakeNewTimelines() { return std::exchange(new_timelines_, 0); }
   bool in_flight() const { return in_flight_; }
+  // The session was closed or reaped (its end marker is about to go out): later samples are
+  // dropped as session_ended and a frame in flight is not published.
+  void MarkEnded() { ended_ = true; }
+  bool ended() const { return ended_; }
   // Frames skipped under overload since the last call.
   uint64_t TakeSkipped() { return std::exchange(skipped_, 0); }
   uint64_t restarts() const { return window_.restarts(); }
@@ -108,6 +112,7 @@ class LiveSession {
   ModelWindow window_;
   std::deque<ModelFrame> pending_;
   bool in_flight_ = false;
+  bool ended_ = false;
   int consecutive_off_timeline_ = 0;
   uint64_t new_timelines_ = 0;
   uint64_t skipped_ = 0;

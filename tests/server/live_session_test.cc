@@ -75,6 +75,16 @@ TEST(LiveSession, GivenHeightSkipsEstimationAndRateLimitCounts) {
       s.Ingest(Standing(6), 5'000'000'000ull + 20'000'000ull).drop_reason);  // tokens refilled
 }
 
+TEST(LiveSession, AnEndedSessionDropsLaterSamples) {
+  LiveSession s(LiveSessionOptions{}, 1.70f);
+  EXPECT_FALSE(s.Ingest(Standing(0), 0).drop_reason);
+  s.MarkEnded();
+  const auto r = s.Ingest(Standing(1), 20'000'000);
+  EXPECT_EQ(r.drop_reason, DropReason::kSessionEnded);
+  EXPECT_FALSE(r.submit);
+  EXPECT_EQ(DropReasonLabel(DropReason::kSessionEnded), "session_ended");
+}
+
 TEST(LiveSession, OverloadSkipsOlderFramesButKeepsTheWindowContinuous) {
   LiveSessionOptions o;
   o.window = 40;

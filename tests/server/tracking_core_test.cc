@@ -1,13 +1,17 @@
 // The tracking core and its workers with a fake model (tests/support/fake_pose_model.h):
 // this target links no LibTorch, so it also shows that the core, the workers and the model
 // interface build without it. Poses flow and carry the devices the solve was anchored to, a
-// closed session's stream is released, a failing model is counted and recovered from.
+// closed session's stream is released, a failing model is counted and recovered from, and
+// many threads at once keep each session's order (the TSan run: deploy/scripts/sanitize tsan).
 #include <gtest/gtest.h>
 #include <spdlog/sinks/null_sink.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <cmath>
+#include <map>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 #include "server/session/openxr_conversion.h"
@@ -30,6 +34,12 @@ class CollectingSink final : public PoseSink {
   std::vector<SharedPoseResult> poses() const {
     std::lock_guard<std::mutex> lock(mu_);
     return poses_;
+  }
+  bool HasPoseOf(const std::string& session) const {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& p : poses_)
+      if (p->session_id == session && !p->session_ended) return true;
+    return false;
   }
 
  private:
@@ -164,6 +174,74 @@ TEST_F(TrackingCoreTest, AFailingModelIsCountedAndTheSessionRecovers) {
   ASSERT_TRUE(feed_until([&] { return sink->poses().size() >= before + 5; }))
       << "no poses after the model recovered";
   core->Stop();
+}
+
+// Two workers, four ingest threads with two sessions each, subscribers coming and going and
+// sessions closed while their frames are in flight: every session's poses stay in frame
+// order, none follows its end marker, and every session opened is released once.
+TEST_F(TrackingCoreTest, ManyThreadsKeepEachSessionsOrder) {
+  options_.workers.workers = 2;
+  options_.workers.batcher.max_batch = 4;
+  auto core = MakeCore();
+  auto sink = Watch(*core, /*end_markers=*/true);
+  std::atomic<bool> churning{true};
+  std::thread churn([&] {
+    SubscriptionFilter room;
+    room.room = "lobby";
+    while (churning) {
+      const auto token = core->hub().Add(room, std::make_shared<CollectingSink>());
+      std::this_thread::yield();
+      core->hub().Remove(token);
+    }
+  });
+  std::vector<std::thread> clients;
+  std::mutex ids_mu;
+  std::vector<std::string> ids;
+  for (int c = 0; c < 4; ++c) {
+    clients.emplace_back([&, c] {
+      LiveSessionHandle mine[2] = {core->Open("lobby", 0.0f), core->Open("lobby", 0.0f)};
+      {
+        std::lock_guard<std::mutex> lock(ids_mu);
+        for (const auto& h : mine) ids.push_back(h->info.id);
+      }
+      for (uint64_t k = 0; k < 120; ++k) {
+        for (const auto& h : mine) core->Ingest(h, Standing(k), clock_.NowNs());
+        if (k % 8 == 0) std::this_thread::yield();
+      }
+      // One closed at once, frames maybe still in flight (after its first pose, so that each
+      // session has poses to check).
+      WaitFor([&] { return sink->HasPoseOf(mine[c % 2]->info.id); });
+      core->Close(mine[c % 2]->info.id);
+      for (uint64_t k = 120; k < 160; ++k) core->Ingest(mine[1 - c % 2], Standing(k), clock_.NowNs());
+      WaitFor([&] { return sink->HasPoseOf(mine[1 - c % 2]->info.id); });
+      core->Close(mine[1 - c % 2]->info.id);
+    });
+  }
+  for (auto& t : clients) t.join();
+  churning = false;
+  churn.join();
+  core->Stop();
+
+  std::map<std::string, uint64_t> last_frame;
+  std::map<std::string, int> ended;
+  for (const auto& p : sink->poses()) {
+    EXPECT_EQ(ended[p->session_id], 0) << "a pose after the end marker of " << p->session_id;
+    if (p->session_ended) {
+      ++ended[p->session_id];
+      continue;
+    }
+    const auto it = last_frame.find(p->session_id);
+    if (it != last_frame.end()) {
+      EXPECT_GT(p->model_frame, it->second) << p->session_id;
+    }
+    last_frame[p->session_id] = p->model_frame;
+  }
+  ASSERT_EQ(ids.size(), 8u);
+  for (const auto& id : ids) {
+    EXPECT_EQ(ended[id], 1) << id;
+    EXPECT_GT(last_frame.count(id), 0u) << "no pose for " << id;
+  }
+  EXPECT_EQ(metrics_.GetCounter("fisherposer_sessions_released_total", "").value(), 8u);
 }
 
 }  // namespace
