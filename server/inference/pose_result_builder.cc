@@ -68,11 +68,11 @@ PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& predic
     r.joint_positions[j] = XrFromModel() * (body.positions[j] * inv_scale);
   }
   r.root_translation = r.joint_positions[0];
-  for (int d = 0; d < kNumDevicePoses; ++d) {
+  for (int d = 0; d < kNumDevices; ++d) {
     r.devices[d].position = XrFromModel() * (frame.position[d] * inv_scale);
     r.devices[d].orientation = Eigen::Quaternionf(XrFromModel() * frame.rotation[d]).normalized();
   }
-  r.devices_known = kNumDevicePoses;
+  r.devices_known = kNumDevices;
   r.has_confidence = prediction.has_concentration;
   if (r.has_confidence) {
     for (int j = 0; j < kBodyJoints; ++j) {

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "server/session/model_window.h"
+#include "server/session/tracker_sample.h"
 
 namespace fisherposer::server {
 
@@ -51,7 +52,7 @@ struct PoseResult {
   // The device poses the solve was anchored to, in tracker order (HMD view pose, left grip,
   // right grip), OpenXR world at the user's scale. `devices_known` of them are filled: all 3
   // when this daemon solved it, 1 (the HMD: PoseFrame.head_used) when it came over the wire.
-  std::array<TrackedDevicePose, 3> devices;
+  std::array<TrackedDevicePose, kNumDevices> devices;
   int devices_known = 0;
   uint64_t received_ns = 0, inference_start_ns = 0, inference_end_ns = 0,
            published_ns = 0;  // server clock
