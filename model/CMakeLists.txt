@@ -43,6 +43,7 @@ fisherposer_model_part(fisherposer_network
   causal_transformer.cc
   stream_cache.cc
   fisherposer_network.cc
+  checkpoint_file.cc
   checkpoint.cc
   pose_streamer.cc
   torch_threads.cc
@@ -56,6 +57,8 @@ fisherposer_model_part(fisherposer_motion_data
   source_motion.cc
   bvh_loader.cc
   asf_amc_loader.cc
+  npz_archive.cc
+  amass_arrays.cc
   amass_loader.cc
   joint_map.cc
   smpl_motion.cc

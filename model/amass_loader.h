@@ -1,5 +1,5 @@
 // AMASS .npz reader (SMPL-H poses): `poses` [F,156] axis-angle (root + 21 body joints first),
-// `trans` [F,3], `mocap_framerate`; Z-up world. Read with libzip and a small .npy parser.
+// `trans` [F,3], `mocap_framerate`; Z-up world. The arrays come from model/amass_arrays.h.
 #pragma once
 
 #include <string>

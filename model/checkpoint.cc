@@ -3,7 +3,6 @@
 #include "model/confidence_calibration.h"
 
 #include <torch/serialize.h>
-#include <zlib.h>
 
 #include <cstdio>
 #include <fstream>
@@ -12,13 +11,6 @@
 
 namespace fisherposer {
 namespace {
-
-uint32_t Crc32(const std::string& a, const std::string& b) {
-  uLong crc = crc32(0L, Z_NULL, 0);
-  crc = crc32(crc, reinterpret_cast<const Bytef*>(a.data()), static_cast<uInt>(a.size()));
-  crc = crc32(crc, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(b.size()));
-  return static_cast<uint32_t>(crc);
-}
 
 [[noreturn]] void Fail(const std::string& path, const std::string& what) {
   throw CheckpointError("checkpoint '" + path + "': " + what);
@@ -41,21 +33,17 @@ void DeserializeModule(const std::string& bytes, torch::nn::Module& module) {
 }
 
 void SaveCheckpoint(const std::string& path, FisherPoserNetwork& network) {
-  const std::string config = network->config().ToText();
+  CheckpointSections sections;
+  sections.config = network->config().ToText();
   const auto& cal = network->confidence_calibration();
-  const std::string calibration = cal && !cal->empty() ? cal->ToText() : std::string();
-  const std::string payload = SerializeModule(*network);
-  char crc_hex[16];
-  std::snprintf(crc_hex, sizeof(crc_hex), "%08x", Crc32(config + calibration, payload));
+  if (cal && !cal->empty()) sections.calibration = cal->ToText();
+  sections.payload = SerializeModule(*network);
+  const std::string bytes = EncodeCheckpointFile(sections);
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) Fail(path, "cannot open '" + tmp + "' for writing");
-    out << "FISHERPOSER-CHECKPOINT " << kCheckpointFormatVersion << "\n"
-        << "config-bytes " << config.size() << "\n"
-        << "calibration-bytes " << calibration.size() << "\n"
-        << "payload-bytes " << payload.size() << " crc32 " << crc_hex << "\n"
-        << config << calibration << payload;
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     out.flush();
     if (!out) Fail(path, "write failed (disk full?)");
   }
@@ -65,41 +53,10 @@ void SaveCheckpoint(const std::string& path, FisherPoserNetwork& network) {
 LoadedModel LoadCheckpoint(const std::string& path, bool weights_only_of_old_convention) {
   std::ifstream in(path, std::ios::binary);
   if (!in) Fail(path, "cannot open (missing or unreadable)");
-  std::string magic, key1, key2, key3, key_cal, crc_hex;
-  int version = 0;
-  size_t config_bytes = 0, calibration_bytes = 0, payload_bytes = 0;
-  if (!(in >> magic) || magic != "FISHERPOSER-CHECKPOINT") Fail(path, "not a FisherPoser checkpoint");
-  if (!(in >> version)) Fail(path, "unreadable format version");
-  if (version > kCheckpointFormatVersion) {
-    Fail(path, "format version " + std::to_string(version) + " is newer than this program's (" +
-                   std::to_string(kCheckpointFormatVersion) + "); upgrade fisherposer");
-  }
-  if (version < 1) Fail(path, "invalid format version " + std::to_string(version));
-  if (version == 1 && !weights_only_of_old_convention)
-    Fail(path, "format version 1: a model of the old tracker convention (head and wrist joint frames, "
-               "before the device convention of version 2); retrain it with this fisherposer");
-  if (!(in >> key1 >> config_bytes) || key1 != "config-bytes" ||
-      (version >= 3 && (!(in >> key_cal >> calibration_bytes) || key_cal != "calibration-bytes")) ||
-      !(in >> key2 >> payload_bytes >> key3 >> crc_hex) || key2 != "payload-bytes" ||
-      key3 != "crc32") {
-    Fail(path, "damaged header");
-  }
-  if (in.get() != '\n') Fail(path, "damaged header");
-  constexpr size_t kMaxBytes = size_t{1} << 31;
-  if (config_bytes > (1u << 20) || calibration_bytes > (1u << 20) || payload_bytes > kMaxBytes)
-    Fail(path, "implausible sizes in header");
-  std::string config_text(config_bytes, '\0'), calibration_text(calibration_bytes, '\0'), payload(payload_bytes, '\0');
-  in.read(config_text.data(), static_cast<std::streamsize>(config_bytes));
-  in.read(calibration_text.data(), static_cast<std::streamsize>(calibration_bytes));
-  in.read(payload.data(), static_cast<std::streamsize>(payload_bytes));
-  if (static_cast<size_t>(in.gcount()) != payload_bytes || !in) {
-    Fail(path, "truncated (expected " + std::to_string(config_bytes + calibration_bytes + payload_bytes) +
-                   " bytes after the header)");
-  }
-  if (in.peek() != std::ifstream::traits_type::eof()) Fail(path, "trailing bytes after payload");
-  char expected[16];
-  std::snprintf(expected, sizeof(expected), "%08x", Crc32(config_text + calibration_text, payload));
-  if (crc_hex != expected) Fail(path, "CRC mismatch (file corrupted): header " + crc_hex + ", data " + expected);
+  const CheckpointSections sections = DecodeCheckpointFile(in, path, weights_only_of_old_convention);
+  const std::string& config_text = sections.config;
+  const std::string& calibration_text = sections.calibration;
+  const std::string& payload = sections.payload;
 
   LoadedModel loaded;
   try {

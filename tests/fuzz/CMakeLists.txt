@@ -17,6 +17,9 @@ find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Boost 1.74 REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 
 set(SAN -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_compile_options(-g -O1 ${SAN} -fsanitize=fuzzer-no-link)
@@ -55,12 +58,17 @@ add_library(fuzz_under_test STATIC
   ${ROOT}/model/source_motion.cc
   ${ROOT}/model/bvh_loader.cc
   ${ROOT}/model/asf_amc_loader.cc
+  ${ROOT}/model/npz_archive.cc
+  ${ROOT}/model/amass_arrays.cc
+  ${ROOT}/model/checkpoint_file.cc
+  ${ROOT}/model/model_config.cc
   ${ROOT}/adapters/hid/report_layout.cc)
 target_include_directories(fuzz_under_test PUBLIC ${ROOT} SYSTEM PUBLIC ${GEN})
 target_link_libraries(fuzz_under_test PUBLIC protobuf::libprotobuf OpenSSL::Crypto yaml-cpp
-                      spdlog::spdlog Eigen3::Eigen Boost::boost)
+                      spdlog::spdlog Eigen3::Eigen Boost::boost ZLIB::ZLIB PkgConfig::LIBZIP)
 
-foreach(target udp_datagram ingest bvh asf_amc daemon_config hid_layout http_target)
+foreach(target udp_datagram ingest bvh asf_amc daemon_config hid_layout http_target amass_npz
+               checkpoint)
   add_executable(fuzz_${target} ${target}_fuzz.cc)
   target_link_libraries(fuzz_${target} PRIVATE fuzz_under_test)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)

@@ -9,6 +9,7 @@
 #include <map>
 
 #include "model/amass_loader.h"
+#include "model/npz_archive.h"
 #include "model/motion_loader.h"
 #include "model/skeleton.h"
 
@@ -81,6 +82,76 @@ TEST(AmassLoader, ReadsSmplhPosesIntoOurYUpWorld) {
   }
   std::ofstream((dir / "text.npz").string()) << "not a zip";
   EXPECT_THROW(LoadAmassNpz((dir / "text.npz").string()), MotionFileError);
+  std::filesystem::remove_all(dir);
+}
+
+// A .npy whose header says what `shape_text` says, with `payload` bytes of data.
+std::string NpyWithShape(const std::string& shape_text, size_t payload) {
+  std::string header = "{'descr': '<f8', 'fortran_order': False, 'shape': " + shape_text + ", }\n";
+  std::string out = "\x93NUMPY";
+  out += '\x01';
+  out += '\x00';
+  out += static_cast<char>(header.size() & 0xff);
+  out += static_cast<char>(header.size() >> 8);
+  return out + header + std::string(payload, '\0');
+}
+
+std::string ParseError(const std::string& npy) {
+  try {
+    ParseNpy(npy, "x.npy");
+  } catch (const MotionFileError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Found by the amass_npz fuzz target's review: shapes whose element count overflows or is
+// negative made the parser allocate or copy out of bounds.
+TEST(NpyParser, HostileShapesAreErrorsNotAllocations) {
+  EXPECT_NE(ParseError(NpyWithShape("(4611686018427387904, 4,)", 64)).find("too large"), std::string::npos);
+  EXPECT_NE(ParseError(NpyWithShape("(99999999999999999999999,)", 64)).find("too large"), std::string::npos);
+  EXPECT_NE(ParseError(NpyWithShape("(-5, 3,)", 64)).find("not a size"), std::string::npos);
+  EXPECT_NE(ParseError(NpyWithShape("(70000, 70000,)", 64)).find("too large"), std::string::npos);
+  EXPECT_NE(ParseError(NpyWithShape("3", 64)).find("not a tuple"), std::string::npos);
+  EXPECT_NE(ParseError(NpyWithShape("(9,)", 64)).find("truncated"), std::string::npos);
+  EXPECT_EQ(ParseError(NpyWithShape("(8,)", 64)), "");
+  EXPECT_EQ(ParseNpy(NpyWithShape("()", 8), "x").data.size(), 1u);  // a scalar
+}
+
+TEST(AmassLoader, NonFiniteValuesAndEmptyMotionsAreRejected) {
+  const auto dir = std::filesystem::temp_directory_path() / ("fp_amass_bad_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto error_for = [&](const std::vector<double>& poses, const std::vector<double>& trans, int frames) {
+    const auto path = (dir / "m.npz").string();
+    WriteNpz(path, {{"poses", Npy({frames, 66}, poses)}, {"trans", Npy({frames, 3}, trans)},
+                    {"mocap_framerate", Npy({}, {60.0})}});
+    try {
+      LoadAmassNpz(path);
+    } catch (const MotionFileError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  std::vector<double> poses(2 * 66, 0.0), trans(2 * 3, 0.0);
+  EXPECT_EQ(error_for(poses, trans, 2), "");
+  poses[70] = std::nan("");
+  EXPECT_NE(error_for(poses, trans, 2).find("NaN"), std::string::npos);
+  EXPECT_NE(error_for({}, {}, 0).find("no frames"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(NpzArchive, ReadsFromMemoryAsFromAFile) {
+  const auto dir = std::filesystem::temp_directory_path() / ("fp_npz_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto path = (dir / "a.npz").string();
+  WriteNpz(path, {{"x", Npy({2, 2}, {1, 2, 3, 4})}});
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto from_memory = NpzArchive::FromMemory(bytes, "a.npz").Read("x");
+  ASSERT_TRUE(from_memory.has_value());
+  EXPECT_EQ(from_memory->data, NpzArchive::Open(path).Read("x")->data);
+  EXPECT_FALSE(NpzArchive::Open(path).Read("y").has_value());
+  EXPECT_THROW(NpzArchive::FromMemory(bytes.substr(0, 20), "cut.npz"), MotionFileError);
   std::filesystem::remove_all(dir);
 }
 

@@ -157,6 +157,37 @@ TEST_F(CheckpointTest, BadFilesGiveClearErrors) {
   ExpectLoadError(Path("empty.fpck"), "not a FisherPoser checkpoint");
 }
 
+// The container alone (model/checkpoint_file.h), as the checkpoint fuzz target drives it.
+TEST(CheckpointFile, EncodesAndDecodesAndDistrustsItsHeader) {
+  CheckpointSections s;
+  s.config = "variant = full\n";
+  s.calibration = "";
+  s.payload = std::string(1000, 'w');
+  const std::string bytes = EncodeCheckpointFile(s);
+  std::istringstream good(bytes);
+  const auto back = DecodeCheckpointFile(good, "x");
+  EXPECT_EQ(back.config, s.config);
+  EXPECT_EQ(back.payload, s.payload);
+  EXPECT_EQ(back.version, kCheckpointFormatVersion);
+  auto error_for = [](const std::string& text) {
+    std::istringstream in(text);
+    try {
+      DecodeCheckpointFile(in, "x");
+    } catch (const CheckpointError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  // A header may claim up to 2 GiB of weights; the bytes are read as they come, so a short
+  // file is "truncated" at once, without first reserving what the header says.
+  const std::string big = "FISHERPOSER-CHECKPOINT 3\nconfig-bytes 2\ncalibration-bytes 0\n"
+                          "payload-bytes 2147483647 crc32 00000000\nab";
+  EXPECT_NE(error_for(big).find("truncated"), std::string::npos);
+  EXPECT_NE(error_for("FISHERPOSER-CHECKPOINT 3\nconfig-bytes -1\ncalibration-bytes 0\n"
+                      "payload-bytes 0 crc32 00000000\n").find("implausible"), std::string::npos);
+  EXPECT_NE(error_for(bytes + "x").find("trailing"), std::string::npos);
+}
+
 // Rebuilds a file with another config but the same weights (valid CRC): the weights no
 // longer fit, which must be an error naming the problem, not a crash.
 TEST_F(CheckpointTest, WeightsNotMatchingConfigAreRejected) {
