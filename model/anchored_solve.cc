@@ -13,8 +13,7 @@ namespace {
 constexpr int kVars = 3 * kNumJoints + 3;                      // rotations, then the root position
 constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 4 + 3 * 4;  // targets, floor, grounded, planted
 constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
-constexpr double kRootPositionSigma = 1.0;  // weak pull to the head-aligned root position
-constexpr int kHmd = 0;                     // device order: HMD, left grip, right grip
+constexpr int kHmd = 0;  // device order: HMD, left grip, right grip
 
 using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
@@ -96,6 +95,9 @@ struct Problem {
   double w_floor = 0, w_contact = 0;
   double grip_huber = 0;  // in grip sigmas
   std::array<bool, 4> planted{}, grounded{};
+  // Per floor joint, how much of its grounded / planted term is on (0..1; see
+  // constraint_ramp_frames): the rows' weights are scaled by the square root.
+  std::array<double, 4> ground_share{}, plant_share{};
   std::array<Vec3, 4> anchor;
   double w_ground = 0;
 };
@@ -164,14 +166,16 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
       m += 1;
     }
     if (pr.grounded[f]) {
-      position_rows(k, pr.w_ground, 1, 1);
-      r(m) = pr.w_ground * h;
+      const double w = pr.w_ground * std::sqrt(pr.ground_share[f]);
+      position_rows(k, w, 1, 1);
+      r(m) = w * h;
       cost += 0.5 * r(m) * r(m);
       m += 1;
     }
     if (pr.planted[f]) {
-      position_rows(k, pr.w_contact, 0, 3);
-      r.segment<3>(m) = pr.w_contact * (b.p[k] - pr.anchor[f]);
+      const double w = pr.w_contact * std::sqrt(pr.plant_share[f]);
+      position_rows(k, w, 0, 3);
+      r.segment<3>(m) = w * (b.p[k] - pr.anchor[f]);
       cost += 0.5 * r.segment<3>(m).squaredNorm();
       m += 3;
     }
@@ -264,6 +268,8 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
       {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
       {"smoothing", &AnchoredSolveSettings::smoothing},
+      {"root_position_m", &AnchoredSolveSettings::root_position_m},
+      {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
   };
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
@@ -332,6 +338,8 @@ void AnchoredSolver::Reset() {
   has_previous_ = false;
   for (auto& c : previous_correction_) c.setZero();
   planted_.fill(false);
+  ground_share_.fill(0.0);
+  plant_share_.fill(0.0);
 }
 
 AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
@@ -357,7 +365,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     prior_kappa[j] = kappa;
     pr.D.segment<3>(3 * j) = kappa;
   }
-  pr.D.tail<3>().setConstant(1.0 / (kRootPositionSigma * kRootPositionSigma));
+  pr.D.tail<3>().setConstant(1.0 / (s.root_position_m * s.root_position_m));
   if (has_previous_ && s.smoothing > 0) {
     // kappa x^2 + smoothing kappa (x - last)^2 = (1 + smoothing) kappa (x - last')^2 + const.
     for (int j = 0; j < kNumJoints; ++j)
@@ -408,8 +416,18 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
     }
     previous_network_[f] = p;
-    pr.grounded[f] = s.ground_feet && height < s.contact_height_m;
-    pr.planted[f] = planted_[f];
+    // Terms come in and go out over constraint_ramp_frames frames: a joint crossing the
+    // contact height does not make the pose jump.
+    const double ramp = 1.0 / std::max(1.0, s.constraint_ramp_frames);
+    auto approach = [&](double& share, bool on) {
+      share = on ? std::min(1.0, share + ramp) : std::max(0.0, share - ramp);
+    };
+    approach(ground_share_[f], s.ground_feet && height < s.contact_height_m);
+    approach(plant_share_[f], planted_[f]);
+    pr.grounded[f] = ground_share_[f] > 0;
+    pr.ground_share[f] = ground_share_[f];
+    pr.planted[f] = plant_share_[f] > 0;  // a released anchor still holds while it fades
+    pr.plant_share[f] = plant_share_[f];
     pr.anchor[f] = anchor_[f];
   }
 

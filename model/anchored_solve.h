@@ -55,11 +55,12 @@ struct AnchoredSolveSettings {
   // Planted joints (plant_feet): a joint is planted while the network's joint is within
   // contact_height_m of its floor height and moves slower than contact_speed_m_s; while
   // planted it is held to its anchor with standard deviation contact_m, and the anchor is
-  // dragged along when the network's joint is more than contact_release_m from it. Off by
-  // default: on the held-out collections it raised jitter and foot skate
-  // (docs/results/anchored-solve.md).
-  bool plant_feet = false;
-  double contact_m = 0.02;
+  // dragged along when the network's joint is more than contact_release_m from it. With the
+  // terms ramped in and out (constraint_ramp_frames) and a soft anchor, planting lowers MPJPE
+  // and jitter on 6 of the 7 held-out collections (docs/results/anchored-solve.md); switched
+  // on at once, it had doubled the jitter.
+  bool plant_feet = true;
+  double contact_m = 0.1;
   double contact_height_m = 0.03;
   double contact_speed_m_s = 0.3;
   double contact_release_m = 0.08;
@@ -68,6 +69,13 @@ struct AnchoredSolveSettings {
   // from switching between near-equal solutions frame to frame (jitter) without holding the
   // network's own motion back.
   double smoothing = 20.0;
+  // How far the root may move from where the network's pose, hung from the HMD, puts it (one
+  // standard deviation): the root is not observed, so a correction the trackers ask for comes
+  // from the joints' rotations rather than from sliding the whole body (and its feet).
+  double root_position_m = 1.0;
+  // The grounded and planted terms switch on and off over this many frames instead of at
+  // once (1: at once): a foot crossing the contact height does not make the pose jump.
+  double constraint_ramp_frames = 15.0;
   int iterations = 3;
   // Per-axis concentration assumed for models that predict none.
   double default_concentration = 200.0;
@@ -132,6 +140,7 @@ class AnchoredSolver {
   std::array<Eigen::Vector3d, kNumJoints> previous_correction_;
   std::array<Eigen::Vector3d, 4> previous_network_, anchor_;
   std::array<bool, 4> planted_{};
+  std::array<double, 4> ground_share_{}, plant_share_{};
 };
 
 }  // namespace fisherposer

@@ -178,30 +178,62 @@ TEST(AnchoredSolve, FeetDoNotSinkBelowTheFloor) {
 }
 
 TEST(AnchoredSolve, PlantedFootStaysPutWhileTheNetworkSlides) {
-  const JointRotations network = Standing();
-  AnchoredSolveSettings settings;
-  settings.plant_feet = true;
-  AnchoredSolver solver(settings);
-  std::array<Vector3f, 4> first;
-  for (int frame = 0; frame < 30; ++frame) {
-    // The whole body slides 3 mm per frame (18 cm/s, below the contact speed) with the
-    // trackers; a planted foot must not follow more than the contact's softness allows.
-    const Vector3f root = kRoot + Vector3f(0.003f * frame, 0, 0);
-    auto in = InputOf(network, DevicesOf(network, root), 100.0f);
-    const auto out = solver.Solve(in);
-    ExpectFinite(out);
-    for (int f = 0; f < 4; ++f) {
-      EXPECT_TRUE(out.planted[f]) << "frame " << frame;
-      if (frame == 0) first[f] = out.positions[kFloorJoints[f]];
-    }
-    if (frame == 20) {
-      const float network_drift = 0.003f * 20;
+  // Largest drift of a floor joint after 20 frames in which the whole body slides 3 mm per
+  // frame (18 cm/s, below the contact speed) with the trackers.
+  auto drift_after_20_frames = [](const AnchoredSolveSettings& settings) {
+    AnchoredSolver solver(settings);
+    const JointRotations network = Standing();
+    std::array<Vector3f, 4> first;
+    float largest = 0;
+    for (int frame = 0; frame <= 20; ++frame) {
+      const Vector3f root = kRoot + Vector3f(0.003f * frame, 0, 0);
+      const auto out = solver.Solve(InputOf(network, DevicesOf(network, root), 100.0f));
+      ExpectFinite(out);
       for (int f = 0; f < 4; ++f) {
-        const float drift = (out.positions[kFloorJoints[f]] - first[f]).head<1>().norm();
-        EXPECT_LT(drift, 0.5f * network_drift) << kJointNames[kFloorJoints[f]];
+        EXPECT_TRUE(out.planted[f]) << "frame " << frame;
+        if (frame == 0) first[f] = out.positions[kFloorJoints[f]];
+        if (frame == 20)
+          largest = std::max(largest, (out.positions[kFloorJoints[f]] - first[f]).head<1>().norm());
       }
     }
-  }
+    return largest;
+  };
+  const float network_drift = 0.003f * 20;
+  AnchoredSolveSettings firm;  // a firm anchor, switched on at once
+  firm.plant_feet = true;
+  firm.contact_m = 0.02;
+  firm.constraint_ramp_frames = 1;
+  EXPECT_LT(drift_after_20_frames(firm), 0.5f * network_drift);
+  // The defaults (a soft anchor ramped in, docs/results/anchored-solve.md) still hold the feet
+  // back from most of the slide.
+  EXPECT_LT(drift_after_20_frames(AnchoredSolveSettings{}), 0.8f * network_drift);
+}
+
+// A foot sinking toward the floor crosses the contact height: with the terms switched on in
+// one frame the solve pulls it to the floor at once (a visible jump); ramped over
+// constraint_ramp_frames it arrives over several frames.
+TEST(AnchoredSolve, FootTermsRampInInsteadOfJumping) {
+  auto largest_step = [](double ramp_frames) {
+    AnchoredSolveSettings settings;
+    settings.plant_feet = false;  // grounding alone
+    settings.constraint_ramp_frames = ramp_frames;
+    AnchoredSolver solver(settings);
+    const JointRotations network = Standing();
+    double largest = 0, previous = 0;
+    for (int frame = 0; frame < 60; ++frame) {
+      // The whole body, trackers included, lowers 1 mm per frame from 5 cm above its
+      // standing height: the feet cross the 3 cm contact height at frame 20.
+      const Vector3f root = kRoot + Vector3f(0, 0.05f - 0.001f * std::min(frame, 50), 0);
+      const auto out = solver.Solve(InputOf(network, DevicesOf(network, root)));
+      const double y = out.positions[kLeftFoot].y();
+      if (frame > 0) largest = std::max(largest, std::abs(y - previous));
+      previous = y;
+    }
+    return largest;
+  };
+  const double at_once = largest_step(1), ramped = largest_step(15);
+  EXPECT_GT(at_once, 0.004) << "the scenario must make the grounded term switch on";
+  EXPECT_LT(ramped, 0.5 * at_once) << "ramped " << ramped << " m, at once " << at_once << " m";
 }
 
 TEST(AnchoredSolve, DegenerateInputsGiveNoNaN) {
