@@ -362,6 +362,9 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
   auto ra = rot.accessor<float, 4>();
   auto pa = root.accessor<float, 2>();
   std::vector<std::array<Vector3d, 2>> feet(F);
+  // For the standing-posture figures: pelvis, head height and thigh-shin angle per frame.
+  std::vector<Vector3d> pelvis_at(F);
+  std::vector<double> head_y(F), knee_deg(F);
   double angle_sum = 0, angle_max = 0, limb_sum = 0;
   int angle_count = 0, limb_count = 0;
   for (int f = 0; f < F; ++f) {
@@ -404,6 +407,16 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
       angle_max = std::max(angle_max, frame_sum / frame_count);
     }
     feet[f] = {tgt.positions[kLeftFoot].cast<double>(), tgt.positions[kRightFoot].cast<double>()};
+    pelvis_at[f] = pelvis;
+    head_y[f] = tgt.positions[kHead].y();
+    knee_deg[f] = 0;
+    for (int side = 0; side < 2; ++side) {
+      const int hip = side ? kRightHip : kLeftHip, knee = side ? kRightKnee : kLeftKnee,
+                ankle = side ? kRightAnkle : kLeftAnkle;
+      const Vector3d thigh = (tgt.positions[knee] - tgt.positions[hip]).cast<double>();
+      const Vector3d shin = (tgt.positions[ankle] - tgt.positions[knee]).cast<double>();
+      knee_deg[f] += 0.5 * std::atan2(thigh.cross(shin).norm(), thigh.dot(shin)) * 180.0 / M_PI;
+    }
   }
   // Floor: the foot joints' height in the frames where a foot is in contact (slow), so
   // that in contact they sit at their T-pose height above y = 0.
@@ -443,7 +456,26 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
     }
   }
 
+  // Standing posture: frames whose pelvis and both foot joints move slower than 5 cm/s over
+  // +-5 frames (1/6 s at 60 fps).
+  const int half = std::max(1, static_cast<int>(std::lround(fps / 12.0)));
+  double standing_knee = 0, standing_head = 0;
+  int standing = 0;
+  for (int f = half; f + half < F; ++f) {
+    const double dt = 2.0 * half / fps;
+    auto still = [&](const Vector3d& from, const Vector3d& to) { return (to - from).norm() / dt < 0.05; };
+    if (!still(pelvis_at[f - half], pelvis_at[f + half]) || !still(feet[f - half][0], feet[f + half][0]) ||
+        !still(feet[f - half][1], feet[f + half][1]))
+      continue;
+    standing_knee += knee_deg[f];
+    standing_head += head_y[f] + shift;
+    ++standing;
+  }
+
   if (report) {
+    report->standing_frames = standing;
+    report->standing_knee_deg = standing ? standing_knee / standing : 0.0;
+    report->standing_head_m = standing ? standing_head / standing : 0.0;
     report->skeleton = map.name;
     report->scale = scale;
     report->frames = F;

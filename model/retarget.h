@@ -50,6 +50,11 @@ struct RetargetReport {
   // floor (cm/s; 0 for a perfect stance), and the frames that had a foot in contact.
   double foot_slide_cm_s = 0.0;
   int contact_frames = 0;
+  // Standing posture (pelvis and both foot joints slower than 5 cm/s): how many frames, their
+  // mean thigh-shin angle (deg; the canonical rest pose has 8.7) and mean head joint height
+  // above the floor (m; 1.535 in the rest pose). What "standing" looks like in this data.
+  int standing_frames = 0;
+  double standing_knee_deg = 0.0, standing_head_m = 0.0;
   int frames = 0;
 };
 

@@ -115,7 +115,7 @@ int RunRetarget(int argc, char** argv) {
   });
 
   std::vector<SmplMotion> clips;
-  double angle = 0, limb = 0, frames = 0, slide = 0, contacts = 0;
+  double angle = 0, limb = 0, frames = 0, slide = 0, contacts = 0, standing = 0, knee = 0, head = 0;
   size_t failed = 0;
   for (size_t i = 0; i < files.size(); ++i) {
     if (!results[i]) {
@@ -129,13 +129,20 @@ int RunRetarget(int argc, char** argv) {
     frames += f;
     slide += results[i]->report.foot_slide_cm_s * results[i]->report.contact_frames;
     contacts += results[i]->report.contact_frames;
+    const double n = results[i]->report.standing_frames;
+    standing += n;
+    knee += results[i]->report.standing_knee_deg * n;
+    head += results[i]->report.standing_head_m * n;
   }
   if (!clips.empty()) SaveMotionCache(out_path, clips);
   std::cout << std::fixed << std::setprecision(2) << clips.size() << " clips, " << static_cast<int64_t>(frames)
             << " frames (" << frames / 60.0 / 60.0 << " min) -> " << out_path << "; frame-weighted bone angle "
             << (frames ? angle / frames : 0) << " deg, limbs " << (frames ? limb / frames : 0)
             << " deg; foot slide in contact " << (contacts ? slide / contacts : 0) << " cm/s over "
-            << static_cast<int64_t>(contacts) << " foot-frames; " << failed << " failed\n";
+            << static_cast<int64_t>(contacts) << " foot-frames; standing (pelvis and feet still) "
+            << static_cast<int64_t>(standing) << " frames, thigh-shin " << std::setprecision(1)
+            << (standing ? knee / standing : 0) << " deg (rest pose 8.7), head joint " << std::setprecision(3)
+            << (standing ? head / standing : 0) << " m (rest pose 1.535); " << failed << " failed\n";
   return failed == 0 ? 0 : 1;
 }
 

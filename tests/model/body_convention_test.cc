@@ -15,6 +15,8 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "model/asf_amc_loader.h"
+#include "model/joint_map.h"
 #include "model/kinematics_eigen.h"
 #include "model/motion_loader.h"
 #include "model/retarget.h"
@@ -263,6 +265,42 @@ std::string GenericRigBvh(const SmplMotion& m) {
 }
 
 // Regenerates tests/data/generic_rig_walk.bvh (run with --gtest_also_run_disabled_tests).
+// retarget's standing-posture figures: a clip held still at one frame is standing throughout
+// (but the first and last 1/12 s, which have no neighbours on one side), with that frame's
+// thigh-shin angle and head height; the walk itself has no still frame.
+TEST(BodyConvention, StandingPostureIsReportedForStillFrames) {
+  const SourceMotion walk = LoadAsfAmc(Fixture("cmu_02.asf"), Fixture("cmu_02_01_walk_240.amc"));
+  const JointMap& map = DetectJointMap(walk);
+  RetargetReport walking;
+  Retarget(walk, map, &walking);
+  EXPECT_EQ(walking.standing_frames, 0);
+
+  SourceMotion still = walk;
+  for (int f = 0; f < still.num_frames(); ++f) {
+    still.local_rotations[f] = walk.local_rotations[0];
+    still.local_translations[f] = walk.local_translations[0];
+  }
+  RetargetReport standing;
+  const SmplMotion out = Retarget(still, map, &standing);
+  const int half = static_cast<int>(std::lround(still.fps / 12.0));
+  EXPECT_EQ(standing.standing_frames, still.num_frames() - 2 * half);
+  JointRotations local;
+  for (int j = 0; j < kNumJoints; ++j)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) local[j](r, c) = out.world_local_rotations[0][j][r][c].item<float>();
+  const Eigen::Vector3f root(out.root_positions[0][0].item<float>(), out.root_positions[0][1].item<float>(),
+                             out.root_positions[0][2].item<float>());
+  const auto pose = ForwardKinematicsEigen(local, root);
+  EXPECT_NEAR(standing.standing_head_m, pose.positions[kHead].y(), 1e-3);
+  double knee = 0;
+  for (int side = 0; side < 2; ++side) {
+    const Eigen::Vector3f thigh = pose.positions[side ? kRightKnee : kLeftKnee] - pose.positions[side ? kRightHip : kLeftHip];
+    const Eigen::Vector3f shin = pose.positions[side ? kRightAnkle : kLeftAnkle] - pose.positions[side ? kRightKnee : kLeftKnee];
+    knee += 0.5 * std::atan2(thigh.cross(shin).norm(), thigh.dot(shin)) * 180.0 / M_PI;
+  }
+  EXPECT_NEAR(standing.standing_knee_deg, knee, 0.1);
+}
+
 TEST(BodyConvention, DISABLED_WriteGenericRigFixture) {
   MotionLoadOptions options;
   const auto walk = LoadMotionFile(Fixture("cmu_02_01_walk_240.amc"), options).motion;
