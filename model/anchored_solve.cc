@@ -94,9 +94,8 @@ struct Problem {
   std::array<double, 4> floor_y{};
   double w_floor = 0, w_contact = 0;
   double grip_huber = 0;  // in grip sigmas
-  std::array<bool, 4> planted{}, grounded{};
   // Per floor joint, how much of its grounded / planted term is on (0..1; see
-  // constraint_ramp_frames): the rows' weights are scaled by the square root.
+  // constraint_ramp_frames; 0: no row): the rows' weights are scaled by the square root.
   std::array<double, 4> ground_share{}, plant_share{};
   std::array<Vec3, 4> anchor;
   double w_ground = 0;
@@ -165,14 +164,14 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
       cost += 0.5 * r(m) * r(m);
       m += 1;
     }
-    if (pr.grounded[f]) {
+    if (pr.ground_share[f] > 0) {
       const double w = pr.w_ground * std::sqrt(pr.ground_share[f]);
       position_rows(k, w, 1, 1);
       r(m) = w * h;
       cost += 0.5 * r(m) * r(m);
       m += 1;
     }
-    if (pr.planted[f]) {
+    if (pr.plant_share[f] > 0) {  // a released anchor still holds while it fades
       const double w = pr.w_contact * std::sqrt(pr.plant_share[f]);
       position_rows(k, w, 0, 3);
       r.segment<3>(m) = w * (b.p[k] - pr.anchor[f]);
@@ -424,9 +423,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     };
     approach(ground_share_[f], s.ground_feet && height < s.contact_height_m);
     approach(plant_share_[f], planted_[f]);
-    pr.grounded[f] = ground_share_[f] > 0;
     pr.ground_share[f] = ground_share_[f];
-    pr.planted[f] = plant_share_[f] > 0;  // a released anchor still holds while it fades
     pr.plant_share[f] = plant_share_[f];
     pr.anchor[f] = anchor_[f];
   }
@@ -480,7 +477,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   out.initial_cost = initial_cost;
   out.final_cost = cost;
   out.planted = planted_;
-  out.grounded = pr.grounded;
+  for (int f = 0; f < 4; ++f) out.grounded[f] = ground_share_[f] > 0;
   for (int j = 0; j < kNumJoints; ++j) {
     const Vec3 v = var.segment<3>(3 * j);
     const Vec3 kappa = v.cwiseMax(1.0 / kMaxKappa).cwiseInverse();

@@ -6,7 +6,6 @@
 
 #include <cstdio>
 #include <fstream>
-#include <iterator>
 #include <sstream>
 
 namespace fisherposer {
@@ -54,27 +53,24 @@ LoadedModel LoadCheckpoint(const std::string& path, bool weights_only_of_old_con
   std::ifstream in(path, std::ios::binary);
   if (!in) Fail(path, "cannot open (missing or unreadable)");
   const CheckpointSections sections = DecodeCheckpointFile(in, path, weights_only_of_old_convention);
-  const std::string& config_text = sections.config;
-  const std::string& calibration_text = sections.calibration;
-  const std::string& payload = sections.payload;
 
   LoadedModel loaded;
   try {
-    loaded.config = ModelConfig::FromText(config_text);
+    loaded.config = ModelConfig::FromText(sections.config);
   } catch (const std::invalid_argument& e) {
     Fail(path, e.what());
   }
   loaded.network = FisherPoserNetwork(loaded.config);
   try {
-    DeserializeModule(payload, *loaded.network);
+    DeserializeModule(sections.payload, *loaded.network);
   } catch (const c10::Error& e) {
     Fail(path, std::string("weights do not match its config (") + VariantName(loaded.config.variant) +
                    "): " + e.what_without_backtrace());
   }
-  if (!calibration_text.empty()) {
+  if (!sections.calibration.empty()) {
     try {
       loaded.network->SetConfidenceCalibration(
-          std::make_shared<const ConfidenceCalibration>(ConfidenceCalibration::FromText(calibration_text)));
+          std::make_shared<const ConfidenceCalibration>(ConfidenceCalibration::FromText(sections.calibration)));
     } catch (const std::invalid_argument& e) {
       Fail(path, e.what());
     }

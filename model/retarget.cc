@@ -459,10 +459,10 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
   // Standing posture: frames whose pelvis and both foot joints move slower than 5 cm/s over
   // +-5 frames (1/6 s at 60 fps).
   const int half = std::max(1, static_cast<int>(std::lround(fps / 12.0)));
+  const double dt = 2.0 * half / fps;
   double standing_knee = 0, standing_head = 0;
   int standing = 0;
   for (int f = half; f + half < F; ++f) {
-    const double dt = 2.0 * half / fps;
     auto still = [&](const Vector3d& from, const Vector3d& to) { return (to - from).norm() / dt < 0.05; };
     if (!still(pelvis_at[f - half], pelvis_at[f + half]) || !still(feet[f - half][0], feet[f + half][0]) ||
         !still(feet[f - half][1], feet[f + half][1]))
