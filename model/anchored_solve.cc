@@ -267,6 +267,7 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
       {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
       {"smoothing", &AnchoredSolveSettings::smoothing},
+      {"body_smoothing_scale", &AnchoredSolveSettings::body_smoothing_scale},
       {"root_position_m", &AnchoredSolveSettings::root_position_m},
       {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
@@ -367,9 +368,12 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   pr.D.tail<3>().setConstant(1.0 / (s.root_position_m * s.root_position_m));
   if (has_previous_ && s.smoothing > 0) {
     // kappa x^2 + smoothing kappa (x - last)^2 = (1 + smoothing) kappa (x - last')^2 + const.
-    for (int j = 0; j < kNumJoints; ++j)
-      pr.c.segment<3>(3 * j) = previous_correction_[j] * (s.smoothing / (1.0 + s.smoothing));
-    pr.D.head<3 * kNumJoints>() *= 1.0 + s.smoothing;
+    for (int j = 0; j < kNumJoints; ++j) {
+      const bool arm = j >= kLeftShoulder;  // shoulders, elbows, wrists
+      const double smoothing = arm ? s.smoothing : s.smoothing * s.body_smoothing_scale;
+      pr.c.segment<3>(3 * j) = previous_correction_[j] * (smoothing / (1.0 + smoothing));
+      pr.D.segment<3>(3 * j) *= 1.0 + smoothing;
+    }
   }
   for (int d = 0; d < kNumDevicePoses; ++d) {
     const DevicePose& dev = input.devices[d];

@@ -69,6 +69,12 @@ struct AnchoredSolveSettings {
   // from switching between near-equal solutions frame to frame (jitter) without holding the
   // network's own motion back.
   double smoothing = 20.0;
+  // The joints outside the arms (pelvis, spine, neck, head, collars, legs) get smoothing times
+  // this. A hand correction the trackers ask for changes with the network's own hand error
+  // from frame to frame; the torso takes part of it, and that is most of the jitter the solve
+  // adds (docs/results/anchored-solve.md). A larger scale leaves it to the arms: smoother
+  // slow motion, but a torso that lags fast motion (dance), so the default keeps 1.
+  double body_smoothing_scale = 1.0;
   // How far the root may move from where the network's pose, hung from the HMD, puts it (one
   // standard deviation): the root is not observed, so a correction the trackers ask for comes
   // from the joints' rotations rather than from sliding the whole body (and its feet).

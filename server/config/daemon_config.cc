@@ -216,6 +216,8 @@ const std::vector<Option>& Options() {
                    "floor height in the model world (stage space: 0 = the stage floor)"),
       FP_SOLVE_NUM("smoothing", smoothing,
                    "cost of a change of the correction from the previous frame, in concentrations"),
+      FP_SOLVE_NUM("body_smoothing_scale", body_smoothing_scale,
+                   "smoothing of the joints outside the arms, as a multiple of solve.smoothing"),
       FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
       FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
       FP_SOLVE_NUM("contact_m", contact_m, "how firmly a planted foot is held, one sigma (m)"),

@@ -236,6 +236,49 @@ TEST(AnchoredSolve, FootTermsRampInInsteadOfJumping) {
   EXPECT_LT(ramped, 0.5 * at_once) << "ramped " << ramped << " m, at once " << at_once << " m";
 }
 
+// The network's arm pose flickers by 8 deg from frame to frame while the trackers hold
+// still: the correction that keeps the hands on the grips flickers with it. With
+// body_smoothing_scale the torso leaves that correction to the arms and holds still too,
+// while the hands stay on their grips.
+TEST(AnchoredSolve, BodySmoothingKeepsTheArmsCorrectionOutOfTheTorso) {
+  struct Motion {
+    double torso_step_m = 0, hand_error_m = 0;
+  };
+  auto run = [](double scale) {
+    AnchoredSolveSettings settings;
+    settings.body_smoothing_scale = scale;
+    settings.ground_feet = settings.plant_feet = false;
+    AnchoredSolver solver(settings);
+    const JointRotations truth = Standing();
+    const auto devices = DevicesOf(truth, kRoot);
+    Motion m;
+    Vector3f previous = Vector3f::Zero();
+    for (int frame = 0; frame < 40; ++frame) {
+      JointRotations network = truth;
+      const float sign = frame % 2 ? 1.0f : -1.0f;
+      for (int j : {kLeftShoulder, kRightShoulder})
+        network[j] = network[j] * Rot(8.0f * sign, Vector3f(0.3f, 1.0f, 0.2f));
+      const auto out = solver.Solve(InputOf(network, devices, 100.0f));
+      ExpectFinite(out);
+      const Vector3f spine = out.positions[kSpine3] - out.positions[kHead];
+      if (frame >= 20) {  // after the start-up
+        m.torso_step_m = std::max(m.torso_step_m, static_cast<double>((spine - previous).norm()));
+        for (int d = 1; d < 3; ++d) m.hand_error_m = std::max(m.hand_error_m, TargetDistance(out, devices, d));
+      }
+      previous = spine;
+    }
+    return m;
+  };
+  const Motion plain = run(1.0), smooth = run(50.0);
+  EXPECT_GT(plain.torso_step_m, 1e-3) << "the scenario must move the torso";
+  EXPECT_LT(smooth.torso_step_m, 0.3 * plain.torso_step_m)
+      << "smoothed " << smooth.torso_step_m << " m, plain " << plain.torso_step_m << " m";
+  // The arms alone absorb an 8 deg shoulder flicker (a 7 cm swing of the hand) less fully
+  // than with the torso's help, but the hands stay within a few centimetres.
+  EXPECT_LT(plain.hand_error_m, 0.015);
+  EXPECT_LT(smooth.hand_error_m, 0.03) << "plain " << plain.hand_error_m << " m";
+}
+
 TEST(AnchoredSolve, DegenerateInputsGiveNoNaN) {
   const JointRotations network = Standing();
   const auto good = DevicesOf(network, kRoot);
