@@ -54,9 +54,8 @@ std::string FindAsfFor(const std::string& amc_path) {
   return found;
 }
 
-SourceMotion LoadAsfAmc(const std::string& asf_path, const std::string& amc_path, double fps) {
-  std::ifstream asf(asf_path);
-  if (!asf) throw MotionFileError(asf_path + ": cannot open");
+SourceMotion ParseAsfAmc(std::istream& asf, const std::string& asf_path, std::istream& amc,
+                         const std::string& amc_path, double fps) {
   std::vector<Bone> bones;
   Eigen::Matrix3d root_C = Eigen::Matrix3d::Identity();
   std::vector<std::string> root_order;
@@ -159,8 +158,6 @@ SourceMotion LoadAsfAmc(const std::string& asf_path, const std::string& amc_path
   }
   if (m.joints.size() != bones.size() + 1) throw MotionFileError(asf_path + ": :hierarchy does not reach every bone");
 
-  std::ifstream amc(amc_path);
-  if (!amc) throw MotionFileError(amc_path + ": cannot open");
   n = 0;
   std::vector<Eigen::Matrix3d>* rots = nullptr;
   std::vector<Eigen::Vector3d>* trans = nullptr;
@@ -212,6 +209,14 @@ SourceMotion LoadAsfAmc(const std::string& asf_path, const std::string& amc_path
   }
   if (m.local_rotations.empty()) throw MotionFileError(amc_path + ": no frames");
   return m;
+}
+
+SourceMotion LoadAsfAmc(const std::string& asf_path, const std::string& amc_path, double fps) {
+  std::ifstream asf(asf_path);
+  if (!asf) throw MotionFileError(asf_path + ": cannot open");
+  std::ifstream amc(amc_path);
+  if (!amc) throw MotionFileError(amc_path + ": cannot open");
+  return ParseAsfAmc(asf, asf_path, amc, amc_path, fps);
 }
 
 }  // namespace fisherposer

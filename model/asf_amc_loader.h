@@ -4,6 +4,7 @@
 // values; both are Rz Ry Rx (static x, then y, then z) of the listed angles.
 #pragma once
 
+#include <istream>
 #include <string>
 
 #include "model/bvh_loader.h"  // MotionFileError
@@ -13,6 +14,9 @@ namespace fisherposer {
 
 // fps: CMU's AMC files hold no frame rate; the database records at 120 fps.
 SourceMotion LoadAsfAmc(const std::string& asf_path, const std::string& amc_path, double fps = 120.0);
+// The same from open streams; the names stand in for the paths in errors and SourceMotion::path.
+SourceMotion ParseAsfAmc(std::istream& asf, const std::string& asf_name, std::istream& amc,
+                         const std::string& amc_name, double fps = 120.0);
 // The skeleton file for an AMC: <folder>/<subject>.asf for <subject>_<trial>.amc, else the
 // only .asf in the folder. Throws MotionFileError when there is none.
 std::string FindAsfFor(const std::string& amc_path);
