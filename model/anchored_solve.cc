@@ -236,6 +236,7 @@ AnchoredPose ToPose(const Body& b) {
   AnchoredPose out;
   for (int j = 0; j < kNumJoints; ++j) {
     out.rotations[j] = b.R[j].cast<float>();
+    out.history_rotations[j] = out.rotations[j];
     out.positions[j] = b.p[j].cast<float>();
   }
   out.root_position = b.t.cast<float>();
@@ -273,6 +274,11 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
   };
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
+  if (name == "history_correction") {
+    if (v < 0 || v > 1) throw std::invalid_argument("solve.history_correction must be 0..1");
+    s.history_correction = v;
+    return;
+  }
   if (name == "iterations") {
     if (v < 0 || v > 50 || v != std::floor(v))
       throw std::invalid_argument("solve.iterations must be 0..50");
@@ -498,8 +504,11 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     Reset();
     return HeadAlignedPose(input);
   }
-  for (int j = 0; j < kNumJoints; ++j)
+  const double fed = s.feed_refined_history ? s.history_correction : 0.0;
+  for (int j = 0; j < kNumJoints; ++j) {
     previous_correction_[j] = Log(pr.mode[j].transpose() * b.R[j]);
+    out.history_rotations[j] = (pr.mode[j] * Exp(fed * previous_correction_[j])).cast<float>();
+  }
   has_previous_ = true;
   return out;
 }

@@ -86,9 +86,13 @@ struct AnchoredSolveSettings {
   // Per-axis concentration assumed for models that predict none.
   double default_concentration = 200.0;
   double fps = 60.0;
-  // Which pose the next frame gets as pose history: the refined one or the network's mode.
-  // The daemon and `eval` both read this one setting (docs/results/anchored-solve.md).
-  bool feed_refined_history = false;
+  // Which pose the next frame gets as pose history: with feed_refined_history, the network's
+  // mode with history_correction of the solve's correction (per joint, on the geodesic; 1: the
+  // refined pose), else the mode. The daemon and `eval` both read these settings
+  // (docs/results/anchored-solve.md). Half the correction: the network drifts less when its
+  // history agrees with the trackers, without feeding back all of the correction's jitter.
+  bool feed_refined_history = true;
+  double history_correction = 0.5;
 };
 
 // Sets a setting by name ("grip_position_m", "iterations", "plant_feet", ...; flags 0 or 1);
@@ -116,6 +120,8 @@ inline constexpr std::array<int, 4> kFloorJoints = {kLeftAnkle, kRightAnkle, kLe
 
 struct AnchoredPose {
   JointRotations rotations;  // local, joint 0 in the world
+  // The next frame's pose history under feed_refined_history (local, joint 0 in the world).
+  JointRotations history_rotations;
   Eigen::Vector3f root_position;
   JointPositions positions;
   // Posterior concentration (MF diag s about the refined rotation) and, per joint, the

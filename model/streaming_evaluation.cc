@@ -115,9 +115,13 @@ std::vector<StreamedSequence> StreamSequences(
         if (ground_truth_history) {
           streamer.SetHistory(
               stream[b], WorldToModelRotations((*ground_truth_history)[order[first + b]][t], feats[b].yaw[t]));
-        } else if (solved && refine->feed_refined_history) {
-          const auto world = torch::from_blob(refined[b].rotations.data() + t * kNumJoints * 9,
-                                              {kNumJoints, 3, 3}).clone();
+        } else if (solved && solved->refined && refine->feed_refined_history) {
+          // The same history as the daemon's (server/inference/pose_result_builder.cc).
+          std::array<float, kNumJoints * 9> history;
+          for (int j = 0; j < kNumJoints; ++j)
+            Eigen::Map<Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(history.data() + 9 * j) =
+                solved->history_rotations[j];
+          const auto world = torch::from_blob(history.data(), {kNumJoints, 3, 3}).clone();
           streamer.SetHistory(stream[b], WorldToModelRotations(world, feats[b].yaw[t]));
         } else {
           streamer.SetHistory(stream[b], step.rotation[k]);

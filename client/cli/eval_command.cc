@@ -232,8 +232,9 @@ int RunEval(int argc, char** argv) {
       "refine", po::value(&refine)->default_value("on"),
       "tracker-anchored solve after the network: on (as the daemon by default), off, or both (one row each)")(
       "refine-history", po::value(&refine_history)->default_value(""),
-      "with --refine: pose history from the network's mode (network) or the refined pose (refined); "
-      "default: what the daemon does")(
+      "with --refine: pose history from the network's mode (network) or from the refined pose "
+      "(refined: the mode with solve.history_correction of the solve's correction); default: what "
+      "the daemon does")(
       "solve", po::value(&solve_settings)->multitoken(),
       "with --refine: solve settings NAME=VALUE (model/anchored_solve.h), e.g. grip_position_m=0.01")(
       "fit-confidence", po::value(&fit_path)->default_value(""),
@@ -355,8 +356,10 @@ int RunEval(int argc, char** argv) {
         if (streamed[i].concentration.defined())
           err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg * streamed[i].error_scale);
       }
-      score(name + ", refine on" + (solve.feed_refined_history && history == "own" ? ", refined history)" : ")"), rot,
-            pos, err);
+      std::ostringstream fed;
+      fed << ", refined history " << solve.history_correction << ")";
+      score(name + ", refine on" + (solve.feed_refined_history && history == "own" ? fed.str() : ")"), rot, pos,
+            err);
     };
     if (!fit_path.empty()) {
       FitConfidence(loaded, stream(name + ", uncalibrated)", false), clips, trackers, fit_path);

@@ -225,6 +225,9 @@ const std::vector<Option>& Options() {
                    "frames over which the grounded and planted foot terms come in and go out"),
       FP_SOLVE_BOOL("feed_refined_history", feed_refined_history,
                     "pose history from the refined pose instead of the network's mode"),
+      FP_SOLVE_NUM("history_correction", history_correction,
+                   "with feed_refined_history: the fraction of the solve's correction fed back "
+                   "(1: the refined pose)"),
       FP_NUM("confidence.tracked_deg", confidence_tracked_deg,
              "expected error up to which a joint is flagged VALID|TRACKED"),
       FP_NUM("confidence.valid_deg", confidence_valid_deg,

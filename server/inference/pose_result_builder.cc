@@ -47,9 +47,9 @@ PosePrediction HistoryFor(const ModelFrame& frame, const PosePrediction& predict
                           const AnchoredPose& body, const AnchoredSolveSettings& settings) {
   if (!settings.feed_refined_history || !body.refined) return prediction;
   PosePrediction h = prediction;
-  for (int j = 0; j < kBodyJoints; ++j) h.model_rotations[j] = body.rotations[j];
+  for (int j = 0; j < kBodyJoints; ++j) h.model_rotations[j] = body.history_rotations[j];
   h.model_rotations[0] =
-      YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])).transpose() * body.rotations[0];
+      YawMatrix(HeadingYaw(frame.rotation[kHeadDevice])).transpose() * body.history_rotations[0];
   return h;
 }
 

@@ -279,6 +279,40 @@ TEST(AnchoredSolve, BodySmoothingKeepsTheArmsCorrectionOutOfTheTorso) {
   EXPECT_LT(smooth.hand_error_m, 0.03) << "plain " << plain.hand_error_m << " m";
 }
 
+// The pose history the next frame gets: the network's mode with history_correction of the
+// solve's correction, per joint on the geodesic (0: the mode, 1: the refined pose); the mode
+// when feed_refined_history is off.
+TEST(AnchoredSolve, HistoryCarriesTheChosenShareOfTheCorrection) {
+  JointRotations truth = Standing();
+  truth[kRightShoulder] = truth[kRightShoulder] * Rot(30.0f, Vector3f(0.2f, 1.0f, 0.4f));
+  const auto devices = DevicesOf(truth, kRoot);
+  const JointRotations network = Standing();
+  auto history_of = [&](bool feed, double share) {
+    AnchoredSolveSettings settings;
+    settings.feed_refined_history = feed;
+    settings.history_correction = share;
+    AnchoredSolver solver(settings);
+    return solver.Solve(InputOf(network, devices, 30.0f));
+  };
+  const auto full = history_of(true, 1.0), half = history_of(true, 0.5);
+  const auto none = history_of(true, 0.0), off = history_of(false, 0.5);
+  const double corrected = AngleDeg(full.rotations[kRightShoulder], network[kRightShoulder]);
+  EXPECT_GT(corrected, 5.0) << "the scenario must correct the shoulder";
+  for (int j = 0; j < kNumJoints; ++j) {
+    EXPECT_LT(AngleDeg(full.history_rotations[j], full.rotations[j]), 1e-3) << kJointNames[j];
+    EXPECT_LT(AngleDeg(none.history_rotations[j], network[j]), 1e-3) << kJointNames[j];
+    EXPECT_LT(AngleDeg(off.history_rotations[j], network[j]), 1e-3) << kJointNames[j];
+    const double to_mode = AngleDeg(half.history_rotations[j], network[j]);
+    const double whole = AngleDeg(half.rotations[j], network[j]);
+    EXPECT_NEAR(to_mode, 0.5 * whole, 1e-2) << kJointNames[j];
+    EXPECT_NEAR(AngleDeg(half.history_rotations[j], half.rotations[j]), 0.5 * whole, 1e-2);
+  }
+  AnchoredSolveSettings settings;
+  EXPECT_THROW(SetAnchoredSolveSetting(settings, "history_correction", 1.5), std::invalid_argument);
+  SetAnchoredSolveSetting(settings, "history_correction", 0.0);
+  EXPECT_EQ(settings.history_correction, 0.0);
+}
+
 TEST(AnchoredSolve, DegenerateInputsGiveNoNaN) {
   const JointRotations network = Standing();
   const auto good = DevicesOf(network, kRoot);
