@@ -18,6 +18,11 @@ namespace {
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 
+// The angle between two vectors (degrees), stable near 0 and 180.
+double AngleBetweenDeg(const Vector3d& a, const Vector3d& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI;
+}
+
 Matrix3d UpAxisChange(char up) {
   if (up == 'z') {  // +Z up -> +Y up, +Y -> -Z
     Matrix3d W;
@@ -392,7 +397,7 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
         const Vector3d bt = (tgt.positions[d] - tgt.positions[j]).cast<double>();
         const Vector3d bs = W * (pose.positions[a.sidx[d]] - pose.positions[a.sidx[j]]);
         if (bt.norm() < 1e-9 || bs.norm() < 1e-9) continue;
-        const double angle = std::atan2(bt.cross(bs).norm(), bt.dot(bs)) * 180.0 / M_PI;
+        const double angle = AngleBetweenDeg(bt, bs);
         frame_sum += angle;
         ++frame_count;
         if (a.descendants[j].size() == 1) {
@@ -415,7 +420,7 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
                 ankle = side ? kRightAnkle : kLeftAnkle;
       const Vector3d thigh = (tgt.positions[knee] - tgt.positions[hip]).cast<double>();
       const Vector3d shin = (tgt.positions[ankle] - tgt.positions[knee]).cast<double>();
-      knee_deg[f] += 0.5 * std::atan2(thigh.cross(shin).norm(), thigh.dot(shin)) * 180.0 / M_PI;
+      knee_deg[f] += 0.5 * AngleBetweenDeg(thigh, shin);
     }
   }
   // Floor: the foot joints' height in the frames where a foot is in contact (slow), so

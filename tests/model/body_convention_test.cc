@@ -296,7 +296,7 @@ TEST(BodyConvention, StandingPostureIsReportedForStillFrames) {
   for (int side = 0; side < 2; ++side) {
     const Eigen::Vector3f thigh = pose.positions[side ? kRightKnee : kLeftKnee] - pose.positions[side ? kRightHip : kLeftHip];
     const Eigen::Vector3f shin = pose.positions[side ? kRightAnkle : kLeftAnkle] - pose.positions[side ? kRightKnee : kLeftKnee];
-    knee += 0.5 * std::atan2(thigh.cross(shin).norm(), thigh.dot(shin)) * 180.0 / M_PI;
+    knee += 0.5 * AngleDeg(thigh.cast<double>(), shin.cast<double>());
   }
   EXPECT_NEAR(standing.standing_knee_deg, knee, 0.1);
 }
