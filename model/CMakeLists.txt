@@ -40,6 +40,7 @@ target_link_libraries(fisherposer_geometry PUBLIC fisherposer_body ${TORCH_LIBRA
 # streaming path (PoseStreamer) and LibTorch's thread settings. What the daemon links.
 fisherposer_model_part(fisherposer_network
   model_config.cc
+  matmul_precision.cc
   causal_transformer.cc
   stream_cache.cc
   fisherposer_network.cc

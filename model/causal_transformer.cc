@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "model/matmul_precision.h"
+
 namespace fisherposer {
 
 CausalEncoderLayerImpl::CausalEncoderLayerImpl(int model_dim, int heads, int feedforward_dim,
@@ -61,8 +63,8 @@ torch::Tensor CausalEncoderLayerImpl::Attend(const torch::Tensor& q_in, const to
   return out_proj(out);
 }
 
-torch::Tensor CausalEncoderLayerImpl::FeedForwardBlock(const torch::Tensor& x) {
-  return linear2(ff_dropout(torch::gelu(linear1(x))));
+torch::Tensor CausalEncoderLayerImpl::FeedForwardBlock(const torch::Tensor& x, const BFloat16Linears* bf16) {
+  return ApplyLinear(*linear2, ff_dropout(torch::gelu(ApplyLinear(*linear1, x, bf16))), bf16);
 }
 
 torch::Tensor CausalEncoderLayerImpl::forward(const torch::Tensor& x) {
@@ -88,9 +90,9 @@ torch::Tensor CausalEncoderLayerImpl::ForwardAt(const torch::Tensor& x,
 
 torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
                                                  LayerCache& cache, const torch::Tensor& column,
-                                                 const torch::Tensor& valid) {
+                                                 const torch::Tensor& valid, const BFloat16Linears* bf16) {
   const int64_t B = x.size(0), D = x.size(1), dh = D / num_heads;
-  const auto qkv = in_proj(x).view({B, 3, num_heads, dh});
+  const auto qkv = ApplyLinear(*in_proj, x, bf16).view({B, 3, num_heads, dh});
   auto q = qkv.select(1, 0), k = qkv.select(1, 1);  // [B,H,dh]
   const auto v = qkv.select(1, 2);
   if (attention.rotary) {
@@ -107,8 +109,8 @@ torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const t
   scores = scores.masked_fill(valid.logical_not().view({B, 1, 1, -1}),
                               -std::numeric_limits<float>::infinity());
   const auto out = torch::matmul(torch::softmax(scores, -1), cache.values).view({B, D});
-  const auto h = norm1(x + out_proj(out));
-  return norm2(h + FeedForwardBlock(h));
+  const auto h = norm1(x + ApplyLinear(*out_proj, out, bf16));
+  return norm2(h + FeedForwardBlock(h, bf16));
 }
 
 CausalTransformerImpl::CausalTransformerImpl(int num_layers, int model_dim, int num_heads,
@@ -136,11 +138,12 @@ torch::Tensor CausalTransformerImpl::ForwardLast(const torch::Tensor& x,
 
 torch::Tensor CausalTransformerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
                                                 std::vector<LayerCache>& caches,
-                                                const torch::Tensor& column, const torch::Tensor& valid) {
+                                                const torch::Tensor& column, const torch::Tensor& valid,
+                                                const BFloat16Linears* bf16) {
   TORCH_CHECK(caches.size() == layers->size(), "one cache per layer");
   auto h = x;
   for (size_t l = 0; l < layers->size(); ++l)
-    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid);
+    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid, bf16);
   return h;
 }
 

@@ -11,6 +11,8 @@
 
 namespace fisherposer {
 
+class BFloat16Linears;
+
 struct AttentionOptions {
   bool rotary = false;  // rotary relative positions on queries and keys (v2)
   int band = 0;         // > 0: frame t attends to frames t-band+1..t only; 0: all of <= t
@@ -33,8 +35,10 @@ struct CausalEncoderLayerImpl : torch::nn::Module {
   // One new frame per row: x [B,D] at frame `position` [B] (long). Writes its key and value
   // into ring column `column` [B] of `cache`, attends to the columns marked in `valid` [B,W]
   // (which must include `column`) and returns the layer output [B,D].
+  // With bf16 set, the layer's four projections run in bfloat16 (model/matmul_precision.h).
   torch::Tensor StepCached(const torch::Tensor& x, const torch::Tensor& position, LayerCache& cache,
-                           const torch::Tensor& column, const torch::Tensor& valid);
+                           const torch::Tensor& column, const torch::Tensor& valid,
+                           const BFloat16Linears* bf16 = nullptr);
 
   int num_heads;
   AttentionOptions attention;
@@ -46,7 +50,7 @@ struct CausalEncoderLayerImpl : torch::nn::Module {
  private:
   torch::Tensor Attend(const torch::Tensor& q_in, const torch::Tensor& q_pos,
                        const torch::Tensor& kv_in, const torch::Tensor& mask);
-  torch::Tensor FeedForwardBlock(const torch::Tensor& x);
+  torch::Tensor FeedForwardBlock(const torch::Tensor& x, const BFloat16Linears* bf16 = nullptr);
   torch::Tensor rotary_inv_freq_;  // RotaryFrequencies(dh) when rotary, not a parameter
 };
 TORCH_MODULE(CausalEncoderLayer);
@@ -61,7 +65,7 @@ struct CausalTransformerImpl : torch::nn::Module {
   // caches[l] is layer l's.
   torch::Tensor StepCached(const torch::Tensor& x, const torch::Tensor& position,
                            std::vector<LayerCache>& caches, const torch::Tensor& column,
-                           const torch::Tensor& valid);
+                           const torch::Tensor& valid, const BFloat16Linears* bf16 = nullptr);
 
   torch::nn::ModuleList layers;
 };

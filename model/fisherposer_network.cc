@@ -96,6 +96,15 @@ FisherPoserNetworkImpl::FisherPoserNetworkImpl(const ModelConfig& config) : conf
   }
 }
 
+void FisherPoserNetworkImpl::SetMatmulPrecision(MatmulPrecision precision) {
+  bf16_ = precision == MatmulPrecision::kBFloat16 ? std::make_shared<const BFloat16Linears>(*this) : nullptr;
+  stacked_refine_version_ = -1;  // restack, with or without the bfloat16 copies
+}
+
+const BFloat16Linears* FisherPoserNetworkImpl::InferenceLinears() const {
+  return bf16_ && !is_training() && !torch::GradMode::is_enabled() ? bf16_.get() : nullptr;
+}
+
 int64_t FisherPoserNetworkImpl::ParameterCount() const {
   int64_t n = 0;
   for (const auto& p : parameters()) n += p.numel();
@@ -157,9 +166,10 @@ PoseOutput FisherPoserNetworkImpl::StepIncremental(StreamCache& cache, const std
               "p must be [B,198], got ", p.sizes());
   TORCH_CHECK(cache.window() == config_.window, "the cache was made for another network");
   torch::NoGradGuard no_grad;
+  const auto* bf16 = InferenceLinears();
   auto batch = cache.Begin(slots);
-  const auto z = encoder->StepCached(x_embed(x) + p_embed(p), batch.position, batch.layers,
-                                     batch.column, batch.valid);
+  const auto z = encoder->StepCached(ApplyLinear(*x_embed, x, bf16) + ApplyLinear(*p_embed, p, bf16), batch.position,
+                                     batch.layers, batch.column, batch.valid, bf16);
   cache.Commit(batch);
   if (!heads) return {};
   auto out = Heads(z, x, p);
@@ -182,24 +192,25 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
                                          const torch::Tensor& p) {
   const int64_t N = z.size(0);
   const auto eye9 = FlatIdentity(z.options());
+  const auto* bf16 = InferenceLinears();
   switch (config_.variant) {
     case ModelVariant::kAr: {
       PoseOutput out;
-      const auto raw = global_rotation_head->forward(z).view({N, kNumJoints, 9}) + eye9;
+      const auto raw = ApplyMlp(*global_rotation_head, z, bf16).view({N, kNumJoints, 9}) + eye9;
       out.rotation = SpecialOrthogonalize(raw.unflatten(-1, {3, 3}));
       return out;
     }
     case ModelVariant::kArGaussian: {
       PoseOutput out;
-      out.axis_angle_mean = global_rotation_head->forward(z).view({N, kNumJoints, 3});
+      out.axis_angle_mean = ApplyMlp(*global_rotation_head, z, bf16).view({N, kNumJoints, 3});
       out.axis_angle_log_var =
-          global_concentration_head->forward(z).view({N, kNumJoints, 3}).clamp(-12.0, 6.0);
+          ApplyMlp(*global_concentration_head, z, bf16).view({N, kNumJoints, 3}).clamp(-12.0, 6.0);
       out.rotation = AxisAngleToMatrix(out.axis_angle_mean);
       return out;
     }
     case ModelVariant::kFisher:
-      return FisherFromRaw(global_rotation_head->forward(z).view({N, kNumJoints, 9}) + eye9,
-                           global_concentration_head->forward(z).view({N, kNumJoints, 3}));
+      return FisherFromRaw(ApplyMlp(*global_rotation_head, z, bf16).view({N, kNumJoints, 9}) + eye9,
+                           ApplyMlp(*global_concentration_head, z, bf16).view({N, kNumJoints, 3}));
     case ModelVariant::kFisherPart:
     case ModelVariant::kFull:
       break;
@@ -207,23 +218,24 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
 
   // Region tokens: attention-pool each region's joint features with a query built from
   // [z_t, region anchor, region embedding].
-  const auto jf = joint_embed(p.view({N, kNumJoints, 9}));  // [N,22,64]
+  const auto jf = ApplyLinear(*joint_embed, p.view({N, kNumJoints, 9}), bf16);  // [N,22,64]
   const auto anchors = ComputeRegionAnchors(x);
   std::vector<torch::Tensor> a;
   for (int r = 0; r < kNumRegions; ++r) {
     const auto in = r < 3 ? anchors.torso_and_arms.select(1, r) : anchors.legs;
-    a.push_back(anchor_proj[r]->as<torch::nn::Linear>()->forward(in));
+    a.push_back(ApplyLinear(*anchor_proj[r]->as<torch::nn::Linear>(), in, bf16));
   }
   const auto anchor = torch::stack(a, 1);  // [N,5,A]
   const auto emb = region_embedding->weight.unsqueeze(0).expand({N, kNumRegions, -1});
-  const auto query = pool_query(torch::cat({z.unsqueeze(1).expand({N, kNumRegions, -1}), anchor, emb}, -1));
-  const auto keys = pool_key(jf), values = pool_value(jf);  // [N,22,P]
+  const auto query =
+      ApplyLinear(*pool_query, torch::cat({z.unsqueeze(1).expand({N, kNumRegions, -1}), anchor, emb}, -1), bf16);
+  const auto keys = ApplyLinear(*pool_key, jf, bf16), values = ApplyLinear(*pool_value, jf, bf16);  // [N,22,P]
   auto scores = torch::matmul(query, keys.transpose(1, 2)) /
                 std::sqrt(static_cast<double>(config_.pooled_dim));  // [N,5,22]
   const auto mask = region_mask_.to(z.device()).unsqueeze(0);
   scores = scores.masked_fill(mask.logical_not(), -std::numeric_limits<float>::infinity());
   const auto pooled = torch::matmul(torch::softmax(scores, -1), values);  // [N,5,P]
-  const auto tokens = token_mlp->forward(pooled);                          // [N,5,Tk]
+  const auto tokens = ApplyMlp(*token_mlp, pooled, bf16);                        // [N,5,Tk]
 
   // Region heads: direct per-joint F (9) and u (3) from [z_t, T_t^(r)].
   std::vector<torch::Tensor> F(kNumJoints), u(kNumJoints);
@@ -231,9 +243,8 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
     const auto in = torch::cat({z, tokens.select(1, r)}, -1);
     const auto joints = RegionJoints(r);
     const auto n = static_cast<int64_t>(joints.size());
-    const auto Fr = region_rotation_heads[r]->as<torch::nn::Sequential>()->forward(in).view({N, n, 9});
-    const auto ur =
-        region_concentration_heads[r]->as<torch::nn::Sequential>()->forward(in).view({N, n, 3});
+    const auto Fr = ApplyMlp(*region_rotation_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 9});
+    const auto ur = ApplyMlp(*region_concentration_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 3});
     for (int64_t i = 0; i < n; ++i) {
       F[joints[i]] = Fr.select(1, i) + eye9;
       u[joints[i]] = ur.select(1, i);
@@ -261,8 +272,16 @@ void FisherPoserNetworkImpl::StackRefineWeights() {
       w2.push_back(second->weight.t());
       b2.push_back(second->bias.unsqueeze(0));
     }
-    stacked_refine_.push_back({torch::stack(w1).contiguous(), torch::stack(b1), torch::stack(w2).contiguous(),
-                               torch::stack(b2)});
+    StackedRefine st;
+    st.w1 = torch::stack(w1).contiguous();
+    st.b1 = torch::stack(b1);
+    st.w2 = torch::stack(w2).contiguous();
+    st.b2 = torch::stack(b2);
+    if (bf16_) {
+      st.w1_bf16 = st.w1.to(torch::kBFloat16);
+      st.b1_bf16 = st.b1.to(torch::kBFloat16);
+    }
+    stacked_refine_.push_back(std::move(st));
   }
   stacked_refine_version_ = version;
 }
@@ -294,7 +313,12 @@ void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Te
       in.push_back(torch::cat({z, tokens.select(1, kJointRegion[child]), F[parent], u[parent]}, -1));
     }
     const auto& w = stacked_refine_[i - 1];
-    const auto hidden = torch::gelu(torch::baddbmm(w.b1, torch::stack(in), w.w1));
+    // With bfloat16 products the wide first layer runs in bfloat16; the 12 outputs stay float32
+    // (model/matmul_precision.h).
+    const auto hidden =
+        InferenceLinears() && w.w1_bf16.defined()
+            ? torch::gelu(torch::baddbmm(w.b1_bf16, torch::stack(in).to(torch::kBFloat16), w.w1_bf16).to(torch::kFloat32))
+            : torch::gelu(torch::baddbmm(w.b1, torch::stack(in), w.w1));
     const auto prop = torch::baddbmm(w.b2, hidden, w.w2);  // [4,N,12]
     for (size_t c = 0; c < kLimbChains.size(); ++c) {
       const int child = kLimbChains[c][i];

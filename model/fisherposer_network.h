@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "model/causal_transformer.h"
+#include "model/matmul_precision.h"
 #include "model/model_config.h"
 
 namespace fisherposer {
@@ -48,6 +49,10 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // saved with the checkpoint; null: the concentrations as trained.
   void SetConfidenceCalibration(std::shared_ptr<const ConfidenceCalibration> c) { calibration_ = std::move(c); }
   const std::shared_ptr<const ConfidenceCalibration>& confidence_calibration() const { return calibration_; }
+  // The precision of the live paths' matrix products (model/matmul_precision.h); float32
+  // unless set. bfloat16 takes copies of the weights as they are now: set it after loading.
+  void SetMatmulPrecision(MatmulPrecision precision);
+  MatmulPrecision matmul_precision() const { return bf16_ ? MatmulPrecision::kBFloat16 : MatmulPrecision::kFloat32; }
 
   const ModelConfig& config() const { return config_; }
   // Facts saved with the checkpoint (training steps, data, metrics); not architecture.
@@ -65,6 +70,8 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   void RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens, std::vector<torch::Tensor>& F,
                    std::vector<torch::Tensor>& u);
   void StackRefineWeights();
+  // The bfloat16 weights when set and the network infers (eval mode, no autograd); else null.
+  const BFloat16Linears* InferenceLinears() const;
 
   ModelConfig config_;
   torch::nn::Linear x_embed{nullptr}, p_embed{nullptr};
@@ -83,10 +90,12 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // Per chain depth: refine MLP weights of the 4 chains stacked for bmm; not parameters.
   struct StackedRefine {
     torch::Tensor w1, b1, w2, b2;  // [4,in,h], [4,1,h], [4,h,12], [4,1,12]
+    torch::Tensor w1_bf16, b1_bf16;  // the first layer in bfloat16, when bf16_ is set
   };
   std::vector<StackedRefine> stacked_refine_;
   int64_t stacked_refine_version_ = -1;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
+  std::shared_ptr<const BFloat16Linears> bf16_;
 };
 TORCH_MODULE(FisherPoserNetwork);
 

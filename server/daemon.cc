@@ -143,18 +143,26 @@ void Daemon::Start() {
   o.workers.batcher.max_batch = static_cast<size_t>(config_.batch_max);
   o.workers.batcher.max_queue_delay = std::chrono::microseconds(config_.batch_max_queue_delay_us);
   o.workers.batcher.max_queue = static_cast<size_t>(config_.batch_max_queue);
+  o.workers.overlap_finish = config_.batch_overlap_finish;
   o.workers.thresholds.tracked_deg = static_cast<float>(config_.confidence_tracked_deg);
   o.workers.thresholds.valid_deg = static_cast<float>(config_.confidence_valid_deg);
   o.max_sessions = static_cast<size_t>(config_.sessions_max);
   o.idle_timeout_s = config_.sessions_idle_timeout_s;
   // The LibTorch replicas: the model behind its interface (server/inference/pose_model.h).
   const torch::Device device(config_.model_device);
+  // auto: bfloat16 only on a CPU that multiplies it natively (model/matmul_precision.h).
+  const MatmulPrecision precision = config_.model_matmul_precision == "auto" && !device.is_cpu()
+                                        ? MatmulPrecision::kFloat32
+                                        : ParseMatmulPrecision(config_.model_matmul_precision);
+  model_description_ += std::string(", matrix products in ") + MatmulPrecisionName(precision);
+  log->info("model matrix products in {} (model.matmul_precision {})", MatmulPrecisionName(precision),
+            config_.model_matmul_precision);
   const int64_t max_streams = std::clamp<int64_t>(config_.sessions_max, 1, 1024);  // beyond: LRU, rebuilt
   bool first = true;
   PoseModelFactory make_replica = [&]() -> std::unique_ptr<PoseModel> {
     auto network = first ? loaded.network : LoadCheckpoint(path).network;
     first = false;
-    return std::make_unique<PoseSolver>(std::move(network), device, max_streams);
+    return std::make_unique<PoseSolver>(std::move(network), device, max_streams, precision);
   };
   o.max_sessions_per_owner = static_cast<size_t>(config_.sessions_max_per_client);
   core_ = std::make_unique<TrackingCore>(o, make_replica, clock_, metrics_, &monitor_);

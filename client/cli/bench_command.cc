@@ -52,6 +52,7 @@ struct Trial {
 int RunBench(int argc, char** argv) {
   client::ClientOptions conn;
   std::string sessions_list, model;
+  std::vector<std::string> sets;
   bool search = false, external = false;
   double seconds = 8, p99_limit = 20;
   int max_sessions = 64, workers = 1, delay_us = 1000, threads = 1;
@@ -69,8 +70,10 @@ int RunBench(int argc, char** argv) {
       "threads", po::value(&threads)->default_value(1),
       "in-process daemon: BLAS threads (0: one per core; 1: the daemon's default)")(
       "max-queue-delay-us", po::value(&delay_us)->default_value(1000),
-      "in-process daemon: batcher delay")("external", po::bool_switch(&external),
-                                          "use --target instead of an in-process daemon");
+      "in-process daemon: batcher delay")(
+      "set", po::value(&sets)->composing(),
+      "in-process daemon: any other option, as serve's --set section.name=value (repeatable)")(
+      "external", po::bool_switch(&external), "use --target instead of an in-process daemon");
   AddConnectionOptions(opts, &conn);
   if (!ParseOptions(argc, argv, opts)) return 0;
 
@@ -89,6 +92,12 @@ int RunBench(int argc, char** argv) {
     c.subscribers_max_per_connection = 4096;
     c.grpc_max_concurrent_streams = 4096;
     c.log_level = "warn";
+    for (const auto& kv : sets) {
+      const auto eq = kv.find('=');
+      if (eq == std::string::npos) throw std::invalid_argument("--set expects section.name=value, got '" + kv + "'");
+      c.Set(kv.substr(0, eq), kv.substr(eq + 1));
+    }
+    c.Validate();
     daemon = std::make_unique<server::Daemon>(c, DefaultModelPath());
     daemon->Start();
     conn.target = "127.0.0.1:" + std::to_string(daemon->grpc_port());

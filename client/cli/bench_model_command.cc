@@ -105,6 +105,20 @@ double PeakFlops(std::string* how) {
   return cores * mhz * 1e6 * per_cycle;
 }
 
+// What this machine's float32 GEMM reaches with the threads as configured: a check on the
+// estimate above, which takes the clock from /proc/cpuinfo and so misses turbo clocks.
+double MeasuredGemmFlops() {
+  torch::NoGradGuard no_grad;
+  const int64_t n = 1024;
+  const auto a = torch::randn({n, n}), b = torch::randn({n, n});
+  for (int i = 0; i < 3; ++i) torch::mm(a, b);
+  const int reps = 10;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < reps; ++i) torch::mm(a, b);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return 2.0 * n * n * n * reps / s;
+}
+
 double Percentile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
@@ -124,7 +138,7 @@ std::vector<int64_t> ParseList(const std::string& s) {
 }  // namespace
 
 int RunBenchModel(int argc, char** argv) {
-  std::string model_path, batches_text, variant;
+  std::string model_path, batches_text, variant, precision;
   int threads = 0, iterations = 0, model_version = 0;
   bool calibration = true;
   po::options_description opts("fisherposer bench-model [options]");
@@ -139,7 +153,10 @@ int RunBenchModel(int argc, char** argv) {
       "apply the checkpoint's confidence recalibration in the step, as the daemon does")(
       "batches", po::value(&batches_text)->default_value("1,8,32,64,128"), "comma-separated batch sizes")(
       "iterations", po::value(&iterations)->default_value(30), "timed steps per batch size")(
-      "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)");
+      "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)")(
+      "matmul-precision", po::value(&precision)->default_value("float32"),
+      "precision of the step's matrix products, as the daemon's model.matmul_precision: float32, "
+      "bfloat16, auto (bfloat16 where the CPU has it natively)");
   if (!ParseOptions(argc, argv, opts)) return 0;
   if (iterations < 1) throw std::invalid_argument("--iterations must be >= 1");
 
@@ -160,8 +177,11 @@ int RunBenchModel(int argc, char** argv) {
   }
   if (!calibration) net->SetConfidenceCalibration(nullptr);
   net->eval();
+  net->SetMatmulPrecision(ParseMatmulPrecision(precision));
   std::string peak_how;
-  const double peak = PeakFlops(&peak_how), flops = StepFlops(net);
+  const double estimate = PeakFlops(&peak_how), gemm = MeasuredGemmFlops(), flops = StepFlops(net);
+  // "of peak" is against the larger: a measured GEMM above the estimate means the clock is higher.
+  const double peak = std::max(estimate, gemm);
   const auto& cfg = net->config();
   const int64_t W = cfg.window;
   std::cout << "model: " << source << "\n"
@@ -170,9 +190,12 @@ int RunBenchModel(int argc, char** argv) {
             << "confidence recalibration: " << (net->confidence_calibration() ? "on" : "off") << "\n"
             << "model_version: " << cfg.model_version
             << (cfg.model_version == 2 ? " (incremental step over cached keys/values)" : " (window recomputed)") << "\n"
-            << "torch: " << DescribeTorchThreads() << ", device cpu, float32, window " << W << "\n"
+            << "torch: " << DescribeTorchThreads() << ", device cpu, float32, matrix products in "
+            << MatmulPrecisionName(net->matmul_precision()) << ", window " << W << "\n"
             << "work: " << std::fixed << std::setprecision(1) << flops / 1e6 << " MFLOP per session-frame; peak "
-            << std::setprecision(0) << peak / 1e9 << " GFLOP/s = " << peak_how << "\n\n"
+            << std::setprecision(0) << estimate / 1e9 << " GFLOP/s = " << peak_how << "\n"
+            << "float32 GEMM (1024^3, these threads) measured: " << gemm / 1e9 << " GFLOP/s; \"of peak\" below is "
+            << "against " << peak / 1e9 << " GFLOP/s\n\n"
             << std::left << std::setw(8) << "batch" << std::setw(12) << "mean ms" << std::setw(12)
             << "p50 ms" << std::setw(12) << "p95 ms" << std::setw(16) << "us/session" << std::setw(10)
             << "GFLOP/s" << std::setw(10) << "of peak"

@@ -20,6 +20,7 @@
 #include "model/losses.h"
 #include "model/data_split.h"
 #include "model/matrix_fisher.h"
+#include "model/matmul_precision.h"
 #include "model/metrics.h"
 #include "model/motion_loader.h"
 #include "model/rotations.h"
@@ -213,7 +214,8 @@ void FitConfidence(LoadedModel& loaded, const std::vector<StreamedSequence>& str
 
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
-  std::string json_path, markdown_path, plot_path, map_arg, split, history, refine, refine_history, fit_path;
+  std::string json_path, markdown_path, plot_path, map_arg, split, history, refine, refine_history, fit_path,
+      matmul_precision;
   double fps_override = 0;
   std::vector<std::string> holdout = DefaultHoldoutPatterns();
   int threads = 0, max_sequences = 0;
@@ -250,9 +252,14 @@ int RunEval(int argc, char** argv) {
       "json", po::value(&json_path)->default_value(""), "write metrics as JSON")(
       "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
       "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
-      "threads", po::value(&threads)->default_value(0), "CPU threads (0 = one per core)");
+      "threads", po::value(&threads)->default_value(0), "CPU threads (0 = one per core)")(
+      "matmul-precision", po::value(&matmul_precision)->default_value("float32"),
+      "precision of the network's matrix products, as the daemon's model.matmul_precision: "
+      "float32, bfloat16, auto (bfloat16 on a CPU with native bfloat16)");
   if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
+  const MatmulPrecision precision = ParseMatmulPrecision(matmul_precision);
+  std::cout << "matrix products in " << MatmulPrecisionName(precision) << std::endl;
   if (models.empty()) models.push_back(DefaultModelPath());
   if (history != "own" && history != "ground-truth") throw std::invalid_argument("--history must be own or ground-truth");
   if (refine != "off" && refine != "on" && refine != "both") throw std::invalid_argument("--refine must be off, on or both");
@@ -314,6 +321,7 @@ int RunEval(int argc, char** argv) {
   if (!refine_history.empty()) solve.feed_refined_history = refine_history == "refined";
   for (const auto& path : models) {
     auto loaded = LoadCheckpoint(path);
+    loaded.network->SetMatmulPrecision(precision);
     if (!fit_path.empty()) loaded.network->SetConfidenceCalibration(nullptr);  // fit to the raw output
     const std::string name = fs::path(path).stem().string() + " (" + VariantName(loaded.config.variant) +
                              (history == "own" ? "" : ", ground-truth history");

@@ -165,11 +165,19 @@ const std::vector<Option>& Options() {
       FP_STR("model.path", model_path,
              "checkpoint to serve (empty: the shipped model/weights/fisherposer-default.fpck)"),
       FP_STR("model.device", model_device, "cpu or cuda (cuda:N)"),
+      FP_STR("model.matmul_precision", model_matmul_precision,
+             "precision of the network's wide matrix products: float32, bfloat16 (on a CPU with "
+             "native bfloat16, AVX512-BF16 or AMX, a faster step and more sessions per box, for "
+             "more jitter: docs/performance.md) or auto (bfloat16 where native, else float32)"),
       FP_INT("model.workers", model_workers, "inference workers, each with its own model replica"),
       FP_INT("model.threads", model_threads,
              "CPU threads for the BLAS (0: one per core); LibTorch ops run on the worker thread. 1 "
              "(the default) leaves the other cores to gRPC, ingest and the solve: OpenBLAS's idle "
              "threads spin against them (docs/performance.md)"),
+      FP_BOOL("batch.overlap_finish", batch_overlap_finish,
+              "each worker finishes its network steps (anchored solve, publishing) on a second "
+              "thread, overlapping the next step; off by default: on 2 cores it splits batches "
+              "and holds fewer sessions (docs/performance.md)"),
       FP_INT("batch.max", batch_max, "most sessions solved in one network step"),
       FP_INT("batch.max_queue_delay_us", batch_max_queue_delay_us,
              "longest a worker waits for a batch to fill (microseconds)"),
@@ -430,6 +438,9 @@ void DaemonConfig::Validate() const {
        {std::pair<const char*, int64_t>{"udp.port", udp_port}, {"metrics.port", metrics_port}})
     if (port < 0 || port > 65535) throw ConfigError(std::string(name) + " must be 0..65535");
   if (model_workers < 1 || model_workers > 64) throw ConfigError("model.workers must be 1..64");
+  if (model_matmul_precision != "auto" && model_matmul_precision != "float32" &&
+      model_matmul_precision != "bfloat16")
+    throw ConfigError("model.matmul_precision must be auto, float32 or bfloat16");
   if (!vmc_target.empty() && vmc_room.empty() && vmc_session.empty())
     throw ConfigError("vmc.target needs vmc.room or vmc.session (which avatar to drive)");
   static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};

@@ -48,11 +48,13 @@ struct DaemonConfig {
   std::vector<std::string> auth_tokens;
   std::string model_path;  // empty: the shipped model
   std::string model_device = "cpu";
+  std::string model_matmul_precision = "float32";  // float32, bfloat16, auto
   int64_t model_workers = 1;
   int64_t model_threads = 1;
   int64_t batch_max = 32;
   int64_t batch_max_queue_delay_us = 1000;
   int64_t batch_max_queue = 1024;
+  bool batch_overlap_finish = false;
   int64_t sessions_max = 256;
   int64_t sessions_max_per_client = 64;  // per client address
   double sessions_idle_timeout_s = 30;

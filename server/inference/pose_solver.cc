@@ -32,10 +32,12 @@ void CopyFrame(const ModelWindow::Entry& e, float* pos, float* rot) {
 
 }  // namespace
 
-PoseSolver::PoseSolver(FisherPoserNetwork network, torch::Device device, int64_t max_sessions)
+PoseSolver::PoseSolver(FisherPoserNetwork network, torch::Device device, int64_t max_sessions,
+                       MatmulPrecision precision)
     : network_(std::move(network)),
       device_(device),
-      streamer_((network_->to(device_), network_->eval(), network_), max_sessions) {}
+      streamer_((network_->to(device_), network_->eval(), network_->SetMatmulPrecision(precision), network_),
+                max_sessions) {}
 
 PoseSolver::SessionStream& PoseSolver::StreamFor(const std::string& session,
                                                  const std::vector<Request>& batch) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "model/fisherposer_network.h"
+#include "model/matmul_precision.h"
 #include "model/pose_streamer.h"
 #include "server/inference/pose_model.h"
 #include "server/session/model_window.h"
@@ -27,8 +28,10 @@ class PoseSolver final : public PoseModel {
   // The network is moved to `device` (cpu or cuda); inputs are built on the CPU. At most
   // max_sessions streams are kept; beyond that the least recently solved is evicted (and
   // rebuilt from its window should it come back).
+  // precision: of the network's matrix products (model/matmul_precision.h), set on the
+  // network once it is on `device`.
   explicit PoseSolver(FisherPoserNetwork network, torch::Device device = torch::kCPU,
-                      int64_t max_sessions = 256);
+                      int64_t max_sessions = 256, MatmulPrecision precision = MatmulPrecision::kFloat32);
 
   // One prediction per request, in order (sessions distinct).
   std::vector<PosePrediction> Solve(const std::vector<Request>& requests) override;

@@ -81,7 +81,13 @@ void WorkerPool::DrainReleases(size_t worker) {
 }
 
 void WorkerPool::Start() {
-  for (size_t w = 0; w < replicas_.size(); ++w) threads_.emplace_back([this, w] { Run(w); });
+  for (size_t w = 0; w < replicas_.size(); ++w) {
+    if (options_.overlap_finish) {
+      finish_queues_.push_back(std::make_unique<FinishQueue>());
+      finishers_.emplace_back([this, w] { RunFinisher(w); });
+    }
+    threads_.emplace_back([this, w] { Run(w); });
+  }
 }
 
 bool WorkerPool::Submit(const LiveSessionHandle& session) {
@@ -101,6 +107,16 @@ void WorkerPool::Stop() {
   for (auto& t : threads_)
     if (t.joinable()) t.join();
   threads_.clear();
+  // The workers are gone: the finishers finish what was handed to them, then end.
+  for (auto& q : finish_queues_) {
+    std::lock_guard<std::mutex> lock(q->mu);
+    q->closed = true;
+    q->cv.notify_all();
+  }
+  for (auto& t : finishers_)
+    if (t.joinable()) t.join();
+  finishers_.clear();
+  finish_queues_.clear();
 }
 
 void WorkerPool::Run(size_t worker) {
@@ -108,20 +124,43 @@ void WorkerPool::Run(size_t worker) {
     auto batch = batchers_[worker]->NextBatch();
     DrainReleases(worker);
     if (batch.empty()) return;  // closed and drained
-    StallMonitor::Busy busy(monitor_, "worker");
-    SolveBatch(worker, batch);
+    SteppedBatch stepped;
+    {
+      StallMonitor::Busy busy(monitor_, "worker");
+      stepped = StepBatch(worker, batch);
+      if (stepped.items.empty()) continue;
+      if (finish_queues_.empty()) {
+        FinishBatch(stepped);
+        continue;
+      }
+    }
+    auto& q = *finish_queues_[worker];
+    std::lock_guard<std::mutex> lock(q.mu);
+    q.batches.push_back(std::move(stepped));
+    q.cv.notify_one();
   }
 }
 
-void WorkerPool::SolveBatch(size_t worker,
-                            std::vector<std::pair<std::string, LiveSessionHandle>>& batch) {
-  struct Item {
-    LiveSessionHandle session;
-    ModelWindow window{1};
-    XrCalibration calibration;
-    std::optional<AnchoredSolver> solver;  // the session's, refined with outside its lock
-  };
-  std::vector<Item> items;
+void WorkerPool::RunFinisher(size_t worker) {
+  auto& q = *finish_queues_[worker];
+  for (;;) {
+    SteppedBatch stepped;
+    {
+      std::unique_lock<std::mutex> lock(q.mu);
+      q.cv.wait(lock, [&] { return q.closed || !q.batches.empty(); });
+      if (q.batches.empty()) return;  // closed and drained
+      stepped = std::move(q.batches.front());
+      q.batches.pop_front();
+    }
+    StallMonitor::Busy busy(monitor_, "finisher");
+    FinishBatch(stepped);
+  }
+}
+
+WorkerPool::SteppedBatch WorkerPool::StepBatch(size_t worker,
+                                               std::vector<std::pair<std::string, LiveSessionHandle>>& batch) {
+  SteppedBatch stepped;
+  auto& items = stepped.items;
   items.reserve(batch.size());
   for (auto& [id, h] : batch) {
     h->WithState([&](std::unique_ptr<LiveSession>& s) {
@@ -129,24 +168,29 @@ void WorkerPool::SolveBatch(size_t worker,
         items.push_back({h, s->window(), s->calibration(), s->SolverForFrame()});
     });
   }
-  if (items.empty()) return;
+  if (items.empty()) return stepped;
   std::vector<PoseModel::Request> requests;
   for (const auto& it : items) requests.push_back({it.session->info.id, &it.window});
 
-  const uint64_t start = clock_.NowNs();
-  std::vector<PosePrediction> predictions;
+  stepped.start_ns = clock_.NowNs();
   try {
-    predictions = replicas_[worker]->Solve(requests);
+    stepped.predictions = replicas_[worker]->Solve(requests);
   } catch (const std::exception& e) {
     failures_.Inc();
     spdlog::get("inference")
         ->error("network step failed for {} sessions: {}", items.size(), e.what());
   }
-  const uint64_t end = clock_.NowNs();
+  stepped.end_ns = clock_.NowNs();
   batches_.Inc();
   batch_size_.Observe(static_cast<double>(items.size()));
-  inference_time_.Observe((end - start) * 1e-9);
+  inference_time_.Observe((stepped.end_ns - stepped.start_ns) * 1e-9);
+  return stepped;
+}
 
+void WorkerPool::FinishBatch(SteppedBatch& stepped) {
+  auto& items = stepped.items;
+  const auto& predictions = stepped.predictions;
+  const uint64_t start = stepped.start_ns, end = stepped.end_ns;
   for (size_t i = 0; i < items.size(); ++i) {
     auto& h = items[i].session;
     const ModelFrame& frame = items[i].window.entries().back().frame;

@@ -3,14 +3,21 @@
 // sequence batcher pins a sequence to a model instance), whose replica keeps the session's
 // stream state. A worker takes a batch of its sessions whose newest window frame
 // awaits a pose, copies their windows under each session's lock, solves them in one network
-// step without any lock held, then records the predictions, publishes the poses and
-// resubmits sessions that have another frame pending.
+// step without any lock held, then finishes the batch: the anchored solve, recording the
+// predictions, publishing the poses and resubmitting sessions that have another frame
+// pending. With overlap_finish each worker hands its finished steps to a second thread of its
+// own, so the next network step overlaps the last one's solve and publishing (on another
+// core); a session stays in flight until its frame is finished, so it is never in two stages
+// at once.
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -28,6 +35,7 @@ namespace fisherposer::server {
 
 struct WorkerPoolOptions {
   int workers = 1;
+  bool overlap_finish = false;  // a finishing thread per worker (above); false: the worker finishes
   BatcherOptions batcher;
   ConfidenceThresholds thresholds;
 };
@@ -55,8 +63,29 @@ class WorkerPool {
   void Stop();
 
  private:
+  // One network step's sessions and outputs, between the step and its finishing.
+  struct SteppedBatch {
+    struct Item {
+      LiveSessionHandle session;
+      ModelWindow window{1};
+      XrCalibration calibration;
+      std::optional<AnchoredSolver> solver;  // the session's, refined with outside its lock
+    };
+    std::vector<Item> items;
+    std::vector<PosePrediction> predictions;  // empty: the step failed
+    uint64_t start_ns = 0, end_ns = 0;
+  };
+  // Hands a worker's stepped batches to its finishing thread, in order.
+  struct FinishQueue {
+    std::mutex mu;
+    std::condition_variable cv;
+    std::deque<SteppedBatch> batches;
+    bool closed = false;
+  };
   void Run(size_t worker);
-  void SolveBatch(size_t worker, std::vector<std::pair<std::string, LiveSessionHandle>>& batch);
+  void RunFinisher(size_t worker);
+  SteppedBatch StepBatch(size_t worker, std::vector<std::pair<std::string, LiveSessionHandle>>& batch);
+  void FinishBatch(SteppedBatch& stepped);
   size_t WorkerOf(const std::string& session) const;
   void DrainReleases(size_t worker);
 
@@ -67,7 +96,8 @@ class WorkerPool {
   std::vector<std::unique_ptr<PoseModel>> replicas_;
   std::mutex released_mu_;
   std::vector<std::vector<std::string>> released_;  // per worker, under released_mu_
-  std::vector<std::thread> threads_;
+  std::vector<std::unique_ptr<FinishQueue>> finish_queues_;  // one per worker, with overlap_finish
+  std::vector<std::thread> threads_, finishers_;
   StallMonitor* monitor_;
   DropCounters drops_;
   Counter &batches_, &failures_;

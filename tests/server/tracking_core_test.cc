@@ -179,9 +179,14 @@ TEST_F(TrackingCoreTest, AFailingModelIsCountedAndTheSessionRecovers) {
 // Two workers, four ingest threads with two sessions each, subscribers coming and going and
 // sessions closed while their frames are in flight: every session's poses stay in frame
 // order, none follows its end marker, and every session opened is released once.
-TEST_F(TrackingCoreTest, ManyThreadsKeepEachSessionsOrder) {
+// Both ways of finishing a step: on each worker's finishing thread (overlapping the next
+// step) and on the worker itself.
+class ManyThreadsTest : public TrackingCoreTest, public ::testing::WithParamInterface<bool> {};
+
+TEST_P(ManyThreadsTest, KeepEachSessionsOrder) {
   options_.workers.workers = 2;
   options_.workers.batcher.max_batch = 4;
+  options_.workers.overlap_finish = GetParam();
   auto core = MakeCore();
   auto sink = Watch(*core, /*end_markers=*/true);
   std::atomic<bool> churning{true};
@@ -243,6 +248,11 @@ TEST_F(TrackingCoreTest, ManyThreadsKeepEachSessionsOrder) {
   }
   EXPECT_EQ(metrics_.GetCounter("fisherposer_sessions_released_total", "").value(), 8u);
 }
+
+INSTANTIATE_TEST_SUITE_P(FinishingThread, ManyThreadsTest, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& param) {
+                           return param.param ? std::string("Overlapped") : std::string("OnTheWorker");
+                         });
 
 }  // namespace
 }  // namespace fisherposer::server

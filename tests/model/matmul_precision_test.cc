@@ -1,0 +1,123 @@
+// bfloat16 matrix products at inference (model/matmul_precision.h): the live step really runs
+// them in bfloat16 and stays close to float32; training, autograd and float32 stay exact.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <ATen/Context.h>
+
+#include <cmath>
+
+#include "model/fisherposer_network.h"
+#include "model/matmul_precision.h"
+#include "model/rotations.h"
+#include "model/stream_cache.h"
+#include "model/tracker_features.h"
+#include "tests/support/small_model_config.h"
+
+namespace fisherposer {
+namespace {
+
+ModelConfig V2Config() {
+  auto c = testing::SmallModelConfig(ModelVariant::kFull, 32, 8);
+  c.model_version = 2;
+  return c;
+}
+
+// Two sessions streamed for `frames` frames through the incremental step; the outputs of
+// every frame, concatenated.
+PoseOutput StreamTwoSessions(FisherPoserNetwork& net, const torch::Tensor& x, const torch::Tensor& p) {
+  torch::NoGradGuard no_grad;
+  StreamCache cache(net->config(), 2);
+  std::vector<torch::Tensor> rotation, concentration;
+  for (int64_t t = 0; t < x.size(0); ++t) {
+    auto out = net->StepIncremental(cache, {0, 1}, x[t], p[t]);
+    rotation.push_back(out.rotation);
+    concentration.push_back(out.concentration);
+  }
+  return {torch::stack(rotation), torch::stack(concentration), {}, {}};
+}
+
+TEST(MatmulPrecision, ParsesItsNamesAndRefusesOthers) {
+  EXPECT_EQ(ParseMatmulPrecision("float32"), MatmulPrecision::kFloat32);
+  EXPECT_EQ(ParseMatmulPrecision("bfloat16"), MatmulPrecision::kBFloat16);
+  EXPECT_EQ(ParseMatmulPrecision("auto"), at::hasMKLDNN() && CpuHasNativeBFloat16() ? MatmulPrecision::kBFloat16
+                                                                                     : MatmulPrecision::kFloat32);
+  EXPECT_THROW(ParseMatmulPrecision("fp16"), std::invalid_argument);
+  EXPECT_THROW(ParseMatmulPrecision(""), std::invalid_argument);
+  EXPECT_STREQ(MatmulPrecisionName(MatmulPrecision::kBFloat16), "bfloat16");
+}
+
+TEST(MatmulPrecision, BFloat16StepRunsInBFloat16AndStaysCloseToFloat32) {
+  torch::manual_seed(5);
+  FisherPoserNetwork net(V2Config());
+  net->eval();
+  const auto x = torch::randn({60, 2, kTrackerFeatureDim}), p = torch::randn({60, 2, kPoseHistoryDim}) * 0.5;
+  const auto reference = StreamTwoSessions(net, x, p);
+
+  net->SetMatmulPrecision(MatmulPrecision::kBFloat16);
+  EXPECT_EQ(net->matmul_precision(), MatmulPrecision::kBFloat16);
+  const auto low = StreamTwoSessions(net, x, p);
+  // Not the float32 numbers (the products did run in bfloat16) ...
+  EXPECT_GT((low.rotation - reference.rotation).abs().max().item<double>(), 1e-5);
+  // ... but close: bfloat16 keeps 8 bits of mantissa, about 0.4 % per product.
+  const auto angle_deg = GeodesicDistance(low.rotation, reference.rotation) * (180.0 / M_PI);
+  EXPECT_LT(angle_deg.max().item<double>(), 2.0);
+  EXPECT_LT(angle_deg.mean().item<double>(), 0.3);
+  const auto log_ratio = (low.concentration.log() - reference.concentration.log()).abs();
+  EXPECT_LT(log_ratio.max().item<double>(), 0.1);
+  EXPECT_FALSE(torch::isnan(low.rotation).any().item<bool>());
+
+  // Back to float32: the float32 numbers exactly.
+  net->SetMatmulPrecision(MatmulPrecision::kFloat32);
+  const auto again = StreamTwoSessions(net, x, p);
+  EXPECT_TRUE(torch::equal(again.rotation, reference.rotation));
+  EXPECT_TRUE(torch::equal(again.concentration, reference.concentration));
+}
+
+TEST(MatmulPrecision, TrainingAndAutogradStayFloat32) {
+  torch::manual_seed(6);
+  FisherPoserNetwork net(V2Config());
+  const auto x = torch::randn({1, 20, kTrackerFeatureDim}), p = torch::randn({1, 20, kPoseHistoryDim}) * 0.5;
+  net->eval();
+  const auto reference = net->forward(x, p);  // autograd on
+  net->SetMatmulPrecision(MatmulPrecision::kBFloat16);
+  const auto with_grad = net->forward(x, p);
+  EXPECT_TRUE(torch::equal(with_grad.rotation, reference.rotation));
+  EXPECT_TRUE(with_grad.rotation.requires_grad());
+  net->train();
+  {
+    torch::NoGradGuard no_grad;  // training mode: float32 even without autograd
+    torch::manual_seed(7);
+    const auto a = net->forward(x, p);
+    net->SetMatmulPrecision(MatmulPrecision::kFloat32);
+    torch::manual_seed(7);
+    const auto b = net->forward(x, p);
+    EXPECT_TRUE(torch::equal(a.rotation, b.rotation));
+  }
+}
+
+TEST(BFloat16Linears, CoversTheWideLinearLayersOnlyAndRefusesUnknownMlpLayers) {
+  FisherPoserNetwork net(V2Config());
+  int64_t wide = 0, narrow = 0;
+  for (const auto& m : net->modules()) {
+    if (const auto* l = dynamic_cast<const torch::nn::LinearImpl*>(m.get()))
+      ++(l->weight.size(0) >= BFloat16Linears::kMinOutputs ? wide : narrow);
+  }
+  ASSERT_GT(wide, 0);
+  ASSERT_GT(narrow, 0);
+  BFloat16Linears bf16(*net);
+  EXPECT_EQ(static_cast<int64_t>(bf16.layers()), wide);
+  // A narrow layer goes through float32: exactly its own output.
+  torch::nn::Linear head(128, 12);
+  BFloat16Linears head_bf16(*head);
+  EXPECT_EQ(head_bf16.layers(), 0u);
+  torch::NoGradGuard no_grad_head;
+  const auto h = torch::randn({3, 128});
+  EXPECT_TRUE(torch::equal(head_bf16.Linear(*head, h), head->forward(h)));
+  torch::nn::Sequential odd(torch::nn::Linear(4, 4), torch::nn::ReLU());
+  BFloat16Linears odd_bf16(*odd);
+  EXPECT_THROW(odd_bf16.Mlp(*odd, torch::randn({2, 4})), std::logic_error);
+}
+
+}  // namespace
+}  // namespace fisherposer
