@@ -315,10 +315,24 @@ void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Te
     const auto& w = stacked_refine_[i - 1];
     // With bfloat16 products the wide first layer runs in bfloat16; the 12 outputs stay float32
     // (model/matmul_precision.h).
-    const auto hidden =
-        InferenceLinears() && w.w1_bf16.defined()
-            ? torch::gelu(torch::baddbmm(w.b1_bf16, torch::stack(in).to(torch::kBFloat16), w.w1_bf16).to(torch::kFloat32))
-            : torch::gelu(torch::baddbmm(w.b1, torch::stack(in), w.w1));
+    // With one to three frames the products run as matrix-vector products, as in
+    // model/matmul_precision.cc: a batched GEMM would pack each weight matrix first.
+    torch::Tensor hidden;
+    const auto stacked = torch::stack(in);  // [4,N,in]
+    if (InferenceLinears() && w.w1_bf16.defined()) {
+      hidden = torch::gelu(torch::baddbmm(w.b1_bf16, stacked.to(torch::kBFloat16), w.w1_bf16).to(torch::kFloat32));
+    } else if (stacked.size(1) >= 1 && stacked.size(1) <= 3 && stacked.device().is_cpu()) {
+      std::vector<torch::Tensor> chains;
+      for (int64_t c = 0; c < stacked.size(0); ++c) {
+        std::vector<torch::Tensor> rows;
+        for (int64_t n = 0; n < stacked.size(1); ++n)
+          rows.push_back(torch::addmv(w.b1[c][0], w.w1[c].t(), stacked[c][n]));
+        chains.push_back(torch::stack(rows));
+      }
+      hidden = torch::gelu(torch::stack(chains));
+    } else {
+      hidden = torch::gelu(torch::baddbmm(w.b1, stacked, w.w1));
+    }
     const auto prop = torch::baddbmm(w.b2, hidden, w.w2);  // [4,N,12]
     for (size_t c = 0; c < kLimbChains.size(); ++c) {
       const int child = kLimbChains[c][i];

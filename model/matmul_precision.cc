@@ -7,6 +7,29 @@
 #include <stdexcept>
 
 namespace fisherposer {
+namespace {
+
+// A float32 product of at most kMaxVectorRows rows runs as matrix-vector products: OpenBLAS's
+// GEMM first copies (packs) the whole weight matrix, which with one row to multiply is most
+// of a one-session step (docs/performance.md).
+constexpr int64_t kMaxVectorRows = 3;
+
+torch::Tensor Float32Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) {
+  if (torch::GradMode::is_enabled() || x.dim() < 1 || x.scalar_type() != torch::kFloat32 || !x.device().is_cpu() ||
+      layer.weight.scalar_type() != torch::kFloat32 || !layer.weight.device().is_cpu())
+    return layer.forward(x);
+  const auto rows = x.reshape({-1, x.size(-1)});
+  if (rows.size(0) < 1 || rows.size(0) > kMaxVectorRows) return layer.forward(x);
+  std::vector<torch::Tensor> out;
+  for (int64_t r = 0; r < rows.size(0); ++r)
+    out.push_back(layer.bias.defined() ? torch::addmv(layer.bias, layer.weight, rows[r])
+                                       : torch::mv(layer.weight, rows[r]));
+  auto shape = x.sizes().vec();
+  shape.back() = layer.weight.size(0);
+  return torch::stack(out).view(shape);
+}
+
+}  // namespace
 
 MatmulPrecision ParseMatmulPrecision(const std::string& name) {
   if (name == "float32") return MatmulPrecision::kFloat32;
@@ -55,7 +78,7 @@ const BFloat16Linears::Weights* BFloat16Linears::Find(const torch::nn::Module* l
 
 torch::Tensor BFloat16Linears::Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const {
   const auto* w = Find(&layer);
-  if (!w) return layer.forward(x);
+  if (!w) return Float32Linear(layer, x);
   auto rows = x.reshape({-1, x.size(-1)}).to(torch::kBFloat16);
   auto y = w->bias.defined() ? torch::addmm(w->bias, rows, w->weight_t) : torch::mm(rows, w->weight_t);
   auto shape = x.sizes().vec();
@@ -64,24 +87,25 @@ torch::Tensor BFloat16Linears::Linear(torch::nn::LinearImpl& layer, const torch:
 }
 
 torch::Tensor BFloat16Linears::Mlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x) const {
-  auto h = x;
-  for (const auto& m : mlp.children()) {
-    if (auto* linear = dynamic_cast<torch::nn::LinearImpl*>(m.get()))
-      h = Linear(*linear, h);
-    else if (dynamic_cast<torch::nn::GELUImpl*>(m.get()))
-      h = torch::gelu(h);
-    else
-      throw std::logic_error("BFloat16Linears::Mlp: only Linear and GELU layers, got " + m->name());
-  }
-  return h;
+  return ApplyMlp(mlp, x, this);
 }
 
 torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const BFloat16Linears* bf16) {
-  return bf16 ? bf16->Linear(layer, x) : layer.forward(x);
+  return bf16 ? bf16->Linear(layer, x) : Float32Linear(layer, x);
 }
 
 torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const BFloat16Linears* bf16) {
-  return bf16 ? bf16->Mlp(mlp, x) : mlp.forward(x);
+  if (torch::GradMode::is_enabled()) return mlp.forward(x);
+  auto h = x;
+  for (const auto& m : mlp.children()) {
+    if (auto* linear = dynamic_cast<torch::nn::LinearImpl*>(m.get()))
+      h = ApplyLinear(*linear, h, bf16);
+    else if (dynamic_cast<torch::nn::GELUImpl*>(m.get()))
+      h = torch::gelu(h);
+    else
+      throw std::logic_error("ApplyMlp: only Linear and GELU layers, got " + m->name());
+  }
+  return h;
 }
 
 }  // namespace fisherposer

@@ -51,8 +51,9 @@ class BFloat16Linears {
   std::unordered_map<const torch::nn::Module*, Weights> layers_;
 };
 
-// The call sites' one switch: through `bf16` when it is set (and autograd is off), else the
-// layer's own float32 forward.
+// The call sites' one switch: through `bf16` when it is set (and autograd is off), else in
+// float32, where without autograd one to three rows run as matrix-vector products (OpenBLAS's
+// GEMM would pack the whole weight matrix for them).
 torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const BFloat16Linears* bf16);
 torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const BFloat16Linears* bf16);
 

@@ -107,13 +107,19 @@ TEST(BFloat16Linears, CoversTheWideLinearLayersOnlyAndRefusesUnknownMlpLayers) {
   ASSERT_GT(narrow, 0);
   BFloat16Linears bf16(*net);
   EXPECT_EQ(static_cast<int64_t>(bf16.layers()), wide);
-  // A narrow layer goes through float32: exactly its own output.
+  // A narrow layer goes through float32: its own output, as matrix-vector products for up to
+  // three rows (the same numbers up to summation order), exactly for more.
   torch::nn::Linear head(128, 12);
   BFloat16Linears head_bf16(*head);
   EXPECT_EQ(head_bf16.layers(), 0u);
   torch::NoGradGuard no_grad_head;
-  const auto h = torch::randn({3, 128});
-  EXPECT_TRUE(torch::equal(head_bf16.Linear(*head, h), head->forward(h)));
+  for (int64_t rows : {1, 2, 3}) {
+    const auto h = torch::randn({rows, 128});
+    EXPECT_TRUE(torch::allclose(head_bf16.Linear(*head, h), head->forward(h), 1e-5, 1e-6)) << rows;
+    EXPECT_TRUE(torch::allclose(ApplyLinear(*head, h, nullptr), head->forward(h), 1e-5, 1e-6)) << rows;
+  }
+  const auto many = torch::randn({2, 4, 128});
+  EXPECT_TRUE(torch::equal(ApplyLinear(*head, many, nullptr), head->forward(many)));
   torch::nn::Sequential odd(torch::nn::Linear(4, 4), torch::nn::ReLU());
   BFloat16Linears odd_bf16(*odd);
   EXPECT_THROW(odd_bf16.Mlp(*odd, torch::randn({2, 4})), std::logic_error);
