@@ -92,11 +92,7 @@ int RunBench(int argc, char** argv) {
     c.subscribers_max_per_connection = 4096;
     c.grpc_max_concurrent_streams = 4096;
     c.log_level = "warn";
-    for (const auto& kv : sets) {
-      const auto eq = kv.find('=');
-      if (eq == std::string::npos) throw std::invalid_argument("--set expects section.name=value, got '" + kv + "'");
-      c.Set(kv.substr(0, eq), kv.substr(eq + 1));
-    }
+    for (const auto& kv : sets) c.SetAssignment(kv);
     c.Validate();
     daemon = std::make_unique<server::Daemon>(c, DefaultModelPath());
     daemon->Start();

@@ -49,12 +49,7 @@ int RunServe(int argc, char** argv) {
     return 0;
   }
   if (!config_file.empty()) config.LoadYamlFile(config_file);
-  for (const auto& s : sets) {
-    const auto eq = s.find('=');
-    if (eq == std::string::npos)
-      throw server::ConfigError("--set expects key=value, got '" + s + "'");
-    config.Set(s.substr(0, eq), s.substr(eq + 1));
-  }
+  for (const auto& s : sets) config.SetAssignment(s);
   if (!listen.empty()) config.grpc_listen = listen;
   if (udp_port >= 0) config.udp_port = udp_port;
   if (metrics_port >= 0) config.metrics_port = metrics_port;

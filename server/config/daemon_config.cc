@@ -451,6 +451,12 @@ void DaemonConfig::Validate() const {
         "logging.level must be one of trace, debug, info, warn, error, critical, off");
 }
 
+void DaemonConfig::SetAssignment(const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos) throw ConfigError("--set expects key=value, got '" + assignment + "'");
+  Set(assignment.substr(0, eq), assignment.substr(eq + 1));
+}
+
 std::string DaemonConfig::ToYaml() const {
   std::ostringstream out;
   std::string section;

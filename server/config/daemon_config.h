@@ -83,6 +83,8 @@ struct DaemonConfig {
 
   // Sets one option from text ("section.name", value); throws ConfigError naming the key.
   void Set(const std::string& key, const std::string& value);
+  // One `key=value` assignment, as `--set` takes it; ConfigError when there is no '='.
+  void SetAssignment(const std::string& assignment);
   // Loads a YAML file over the current values; throws ConfigError with file and key.
   void LoadYamlFile(const std::string& path);
   void LoadYamlText(const std::string& text, const std::string& origin = "<text>");
