@@ -47,6 +47,7 @@ fisherposer_model_part(fisherposer_network
   checkpoint_file.cc
   checkpoint.cc
   pose_streamer.cc
+  cpu_features.cc
   torch_threads.cc
 )
 target_link_libraries(fisherposer_network PUBLIC fisherposer_geometry PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "model/matmul_precision.h"
 
@@ -28,14 +29,24 @@ torch::Tensor RotaryFrequencies(int64_t dh) {
   return torch::exp(torch::arange(0, dh, 2, torch::kFloat64) * (-std::log(10000.0) / static_cast<double>(dh)));
 }
 
-torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position, const torch::Tensor& inv_freq) {
-  const int64_t dh = t.size(-1);
-  TORCH_CHECK(inv_freq.size(0) * 2 == dh, "rotary frequencies for another head dimension");
+RotaryAngles ComputeRotaryAngles(const torch::Tensor& position, const torch::Tensor& inv_freq,
+                                 torch::ScalarType dtype) {
   const auto angle = position.to(torch::kFloat64).unsqueeze(-1) * inv_freq.to(position.device());
-  const auto c = torch::cos(angle).to(t.scalar_type()), s = torch::sin(angle).to(t.scalar_type());
+  return {torch::cos(angle).to(dtype), torch::sin(angle).to(dtype)};
+}
+
+torch::Tensor ApplyRotary(const torch::Tensor& t, const RotaryAngles& angles) {
+  const int64_t dh = t.size(-1);
+  TORCH_CHECK(angles.cos.size(-1) * 2 == dh, "rotary angles for another head dimension");
   const auto pairs = t.unflatten(-1, {dh / 2, 2});
   const auto a = pairs.select(-1, 0), b = pairs.select(-1, 1);
+  const auto &c = angles.cos, &s = angles.sin;
   return torch::stack({a * c - b * s, a * s + b * c}, -1).flatten(-2);
+}
+
+torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position, const torch::Tensor& inv_freq) {
+  TORCH_CHECK(inv_freq.size(0) * 2 == t.size(-1), "rotary frequencies for another head dimension");
+  return ApplyRotary(t, ComputeRotaryAngles(position, inv_freq, t.scalar_type()));
 }
 
 // q_in [B,Tq,D] at positions q_pos (broadcastable to [B,1,Tq]; only used with rotary),
@@ -88,27 +99,30 @@ torch::Tensor CausalEncoderLayerImpl::ForwardAt(const torch::Tensor& x,
   return norm2(h + dropout2(FeedForwardBlock(h))).squeeze(1);
 }
 
+RotaryAngles CausalEncoderLayerImpl::StepRotaryAngles(const torch::Tensor& position, torch::ScalarType dtype) const {
+  return ComputeRotaryAngles(position.view({-1, 1, 1}), rotary_inv_freq_, dtype);  // [B,1,1,dh/2]
+}
+
 torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
                                                  LayerCache& cache, const torch::Tensor& column,
-                                                 const torch::Tensor& valid, const BFloat16Linears* bf16) {
+                                                 const torch::Tensor& valid, const BFloat16Linears* bf16,
+                                                 const RotaryAngles* rotary) {
   const int64_t B = x.size(0), D = x.size(1), dh = D / num_heads;
   const auto qkv = ApplyLinear(*in_proj, x, bf16).view({B, 3, num_heads, dh});
-  auto q = qkv.select(1, 0), k = qkv.select(1, 1);  // [B,H,dh]
+  auto qk = qkv.narrow(1, 0, 2);  // [B,2,H,dh]: queries and keys, turned together
+  if (attention.rotary) qk = ApplyRotary(qk, rotary ? *rotary : StepRotaryAngles(position, qk.scalar_type()));
+  const auto q = qk.select(1, 0), k = qk.select(1, 1);  // [B,H,dh]
   const auto v = qkv.select(1, 2);
-  if (attention.rotary) {
-    const auto pos = position.view({B, 1});
-    q = ApplyRotary(q, pos, rotary_inv_freq_);
-    k = ApplyRotary(k, pos, rotary_inv_freq_);
-  }
   using torch::indexing::Slice;
   const auto rows = torch::arange(B, column.options());
   cache.keys.index_put_({rows, Slice(), column}, k);
   cache.values.index_put_({rows, Slice(), column}, v);
-  auto scores = torch::matmul(q.unsqueeze(2), cache.keys.transpose(-1, -2)) /
-                std::sqrt(static_cast<double>(dh));  // [B,H,1,W]
-  scores = scores.masked_fill(valid.logical_not().view({B, 1, 1, -1}),
-                              -std::numeric_limits<float>::infinity());
-  const auto out = torch::matmul(torch::softmax(scores, -1), cache.values).view({B, D});
+  // One query per row and head against W cached keys: as a matmul that is B*H separate tiny
+  // GEMMs (a BLAS call each); a broadcast product and a sum is one pass (batch 32, one
+  // thread: 329 -> 119 us per layer for both products).
+  auto scores = (cache.keys * q.unsqueeze(2)).sum(-1) / std::sqrt(static_cast<double>(dh));  // [B,H,W]
+  scores = scores.masked_fill(valid.logical_not().view({B, 1, -1}), -std::numeric_limits<float>::infinity());
+  const auto out = (torch::softmax(scores, -1).unsqueeze(-1) * cache.values).sum(2).view({B, D});
   const auto h = norm1(x + ApplyLinear(*out_proj, out, bf16));
   return norm2(h + FeedForwardBlock(h, bf16));
 }
@@ -142,8 +156,13 @@ torch::Tensor CausalTransformerImpl::StepCached(const torch::Tensor& x, const to
                                                 const BFloat16Linears* bf16) {
   TORCH_CHECK(caches.size() == layers->size(), "one cache per layer");
   auto h = x;
+  // Every layer turns its queries and keys by the same angles (one head dimension).
+  const auto first = layers[0]->as<CausalEncoderLayer>();
+  std::optional<RotaryAngles> rotary;
+  if (first->attention.rotary) rotary = first->StepRotaryAngles(position, x.scalar_type());
   for (size_t l = 0; l < layers->size(); ++l)
-    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid, bf16);
+    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid, bf16,
+                                                        rotary ? &*rotary : nullptr);
   return h;
 }
 

@@ -24,6 +24,12 @@ struct LayerCache {
   torch::Tensor keys, values;
 };
 
+// cos and sin of the rotary angles position * inv_freq [..., dh/2] in the tensors' dtype;
+// computed once per step and shared by every layer's queries and keys.
+struct RotaryAngles {
+  torch::Tensor cos, sin;
+};
+
 struct CausalEncoderLayerImpl : torch::nn::Module {
   CausalEncoderLayerImpl(int model_dim, int num_heads, int feedforward_dim, double dropout,
                          AttentionOptions attention = {});
@@ -36,9 +42,12 @@ struct CausalEncoderLayerImpl : torch::nn::Module {
   // into ring column `column` [B] of `cache`, attends to the columns marked in `valid` [B,W]
   // (which must include `column`) and returns the layer output [B,D].
   // With bf16 set, the layer's four projections run in bfloat16 (model/matmul_precision.h).
+  // `rotary`: the angles of `position` shaped [B,1,1,dh/2] (StepRotaryAngles), else computed here.
   torch::Tensor StepCached(const torch::Tensor& x, const torch::Tensor& position, LayerCache& cache,
                            const torch::Tensor& column, const torch::Tensor& valid,
-                           const BFloat16Linears* bf16 = nullptr);
+                           const BFloat16Linears* bf16 = nullptr, const RotaryAngles* rotary = nullptr);
+  // The rotary angles StepCached uses for one new frame per row at `position` [B].
+  RotaryAngles StepRotaryAngles(const torch::Tensor& position, torch::ScalarType dtype) const;
 
   int num_heads;
   AttentionOptions attention;
@@ -79,6 +88,10 @@ torch::Tensor SinusoidalEncoding(int64_t length, int64_t dim, torch::TensorOptio
 // (2i, 2i+1) is turned by position * inv_freq[i], inv_freq = RotaryFrequencies(dh).
 torch::Tensor ApplyRotary(const torch::Tensor& t, const torch::Tensor& position,
                           const torch::Tensor& inv_freq);
+// The same with the angles computed already (broadcastable to t's [..., dh/2]).
+torch::Tensor ApplyRotary(const torch::Tensor& t, const RotaryAngles& angles);
+RotaryAngles ComputeRotaryAngles(const torch::Tensor& position, const torch::Tensor& inv_freq,
+                                 torch::ScalarType dtype);
 torch::Tensor RotaryFrequencies(int64_t dh);  // 10000^(-2i/dh), [dh/2] double
 
 }  // namespace fisherposer

@@ -91,6 +91,23 @@ FisherPoserNetworkImpl::FisherPoserNetworkImpl(const ModelConfig& config) : conf
       }
       region_mask_ = torch::zeros({kNumRegions, kNumJoints}, torch::kBool);
       for (int j = 0; j < kNumJoints; ++j) region_mask_[kJointRegion[j]][j] = true;
+      // Index tensors for the heads (not parameters): where each joint sits when the regions'
+      // outputs are concatenated, the chain joints per depth, and the limb regions.
+      std::vector<int64_t> gather(kNumJoints), chain_region;
+      int64_t offset = 0;
+      for (int r = 0; r < kNumRegions; ++r)
+        for (const int j : RegionJoints(r)) gather[j] = offset++;
+      region_to_joint_order_ = torch::tensor(gather, torch::kLong);
+      std::vector<int64_t> refined;
+      for (int i = 0; i < kChainLength; ++i) {
+        std::vector<int64_t> joints;
+        for (const auto& chain : kLimbChains) joints.push_back(chain[i]);
+        chain_joints_.push_back(torch::tensor(joints, torch::kLong));
+        if (i > 0) refined.insert(refined.end(), joints.begin(), joints.end());
+      }
+      refined_joints_ = torch::tensor(refined, torch::kLong);
+      for (const auto& chain : kLimbChains) chain_region.push_back(kJointRegion[chain[1]]);
+      chain_region_ = torch::tensor(chain_region, torch::kLong);
       break;
     }
   }
@@ -237,110 +254,143 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
   const auto pooled = torch::matmul(torch::softmax(scores, -1), values);  // [N,5,P]
   const auto tokens = ApplyMlp(*token_mlp, pooled, bf16);                        // [N,5,Tk]
 
-  // Region heads: direct per-joint F (9) and u (3) from [z_t, T_t^(r)].
-  std::vector<torch::Tensor> F(kNumJoints), u(kNumJoints);
+  // Region heads: direct per-joint F (9) and u (3) from [z_t, T_t^(r)], in region order,
+  // then gathered into joint order (two ops instead of one per joint).
+  std::vector<torch::Tensor> Fr, ur;
   for (int r = 0; r < kNumRegions; ++r) {
     const auto in = torch::cat({z, tokens.select(1, r)}, -1);
-    const auto joints = RegionJoints(r);
-    const auto n = static_cast<int64_t>(joints.size());
-    const auto Fr = ApplyMlp(*region_rotation_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 9});
-    const auto ur = ApplyMlp(*region_concentration_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 3});
-    for (int64_t i = 0; i < n; ++i) {
-      F[joints[i]] = Fr.select(1, i) + eye9;
-      u[joints[i]] = ur.select(1, i);
-    }
+    const auto n = static_cast<int64_t>(RegionJoints(r).size());
+    Fr.push_back(ApplyMlp(*region_rotation_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 9}));
+    ur.push_back(ApplyMlp(*region_concentration_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 3}));
   }
+  const auto gather = region_to_joint_order_.to(z.device());
+  auto F = torch::cat(Fr, 1).index_select(1, gather) + eye9;  // [N,22,9]
+  auto u = torch::cat(ur, 1).index_select(1, gather);         // [N,22,3]
 
   if (config_.variant == ModelVariant::kFull) RefineLimbs(z, tokens, F, u);
-  return FisherFromRaw(torch::stack(F, 1), torch::stack(u, 1));
+  return FisherFromRaw(F, u);
 }
 
 void FisherPoserNetworkImpl::StackRefineWeights() {
+  // Listing the parameters through the modules each frame cost 3 % of a step (perf); the
+  // list is taken once (again if the tensors were replaced, as in a copy of the module), the
+  // versions are read every call.
+  const auto& first_weight = (*refine_mlps[0]->as<torch::nn::Sequential>())[0]->as<torch::nn::Linear>()->weight;
+  if (refine_parameters_.empty() || !refine_parameters_[0].is_same(first_weight)) {
+    refine_parameters_.clear();
+    for (const auto& m : *refine_mlps)
+      for (const auto& t : m->parameters()) refine_parameters_.push_back(t);
+    stacked_refine_version_ = -1;
+  }
   int64_t version = 0;
-  for (const auto& m : *refine_mlps)
-    for (const auto& t : m->parameters()) version += t._version();
-  if (version == stacked_refine_version_ && !stacked_refine_.empty()) return;
+  for (const auto& t : refine_parameters_) version += t._version();
+  if (version == stacked_refine_version_ && stacked_refine_.w1_context.defined()) return;
   torch::NoGradGuard no_grad;
-  stacked_refine_.clear();
+  // The first layer's input is [z, token, F_parent, u_parent]; its [z, token] rows are the
+  // same at every depth of a chain, so those rows of all four depths form one product.
+  const int64_t context = config_.model_dim + config_.region_token_dim;
+  std::vector<torch::Tensor> w_context, b_context;  // per chain: [context, 4h], [1, 4h]
+  StackedRefine st;
+  for (size_t c = 0; c < kLimbChains.size(); ++c) {
+    std::vector<torch::Tensor> wc, bc;
+    for (int i = 1; i < kChainLength; ++i) {
+      auto& mlp = *refine_mlps[c * (kChainLength - 1) + (i - 1)]->as<torch::nn::Sequential>();
+      const auto first = mlp[0]->as<torch::nn::Linear>();
+      wc.push_back(first->weight.t().narrow(0, 0, context));
+      bc.push_back(first->bias.unsqueeze(0));
+    }
+    w_context.push_back(torch::cat(wc, 1));
+    b_context.push_back(torch::cat(bc, 1));
+  }
+  st.w1_context = torch::stack(w_context).contiguous();  // [4, context, 4h], depth-major columns
+  st.b1_context = torch::stack(b_context);               // [4, 1, 4h]
   for (int i = 1; i < kChainLength; ++i) {
-    std::vector<torch::Tensor> w1, b1, w2, b2;
+    std::vector<torch::Tensor> w1, w2, b2;
     for (size_t c = 0; c < kLimbChains.size(); ++c) {
       auto& mlp = *refine_mlps[c * (kChainLength - 1) + (i - 1)]->as<torch::nn::Sequential>();
       const auto first = mlp[0]->as<torch::nn::Linear>(), second = mlp[2]->as<torch::nn::Linear>();
-      w1.push_back(first->weight.t());
-      b1.push_back(first->bias.unsqueeze(0));
+      w1.push_back(first->weight.t().narrow(0, context, first->weight.size(1) - context));
       w2.push_back(second->weight.t());
       b2.push_back(second->bias.unsqueeze(0));
     }
-    StackedRefine st;
-    st.w1 = torch::stack(w1).contiguous();
-    st.b1 = torch::stack(b1);
-    st.w2 = torch::stack(w2).contiguous();
-    st.b2 = torch::stack(b2);
-    if (bf16_) {
-      st.w1_bf16 = st.w1.to(torch::kBFloat16);
-      st.b1_bf16 = st.b1.to(torch::kBFloat16);
-    }
-    stacked_refine_.push_back(std::move(st));
+    st.w1_parent.push_back(torch::stack(w1).contiguous());  // [4, 12, h]
+    st.w2.push_back(torch::stack(w2).contiguous());         // [4, h, 12]
+    st.b2.push_back(torch::stack(b2));                      // [4, 1, 12]
   }
+  if (bf16_) {
+    st.w1_context_bf16 = st.w1_context.to(torch::kBFloat16);
+    st.b1_context_bf16 = st.b1_context.to(torch::kBFloat16);
+  }
+  stacked_refine_ = std::move(st);
   stacked_refine_version_ = version;
 }
 
-void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens,
-                                         std::vector<torch::Tensor>& F, std::vector<torch::Tensor>& u) {
+void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens, torch::Tensor& F,
+                                         torch::Tensor& u) {
   // Hierarchical limb refinement, parent to child along each chain, using the parent's final
   // (already refined) parameters; torso joints keep their region prediction.
   const double lambda = config_.refine_lambda;
   const auto eye9 = FlatIdentity(z.options());
   if (is_training() || torch::GradMode::is_enabled()) {
+    auto Fj = F.unbind(1), uj = u.unbind(1);
     size_t k = 0;
     for (const auto& chain : kLimbChains) {
       for (int i = 1; i < kChainLength; ++i, ++k) {
         const int parent = chain[i - 1], child = chain[i];
-        const auto in = torch::cat({z, tokens.select(1, kJointRegion[child]), F[parent], u[parent]}, -1);
+        const auto in = torch::cat({z, tokens.select(1, kJointRegion[child]), Fj[parent], uj[parent]}, -1);
         const auto prop = refine_mlps[k]->as<torch::nn::Sequential>()->forward(in);
-        F[child] = (1.0 - lambda) * F[child] + lambda * (prop.narrow(-1, 0, 9) + eye9);
-        u[child] = (1.0 - lambda) * u[child] + lambda * prop.narrow(-1, 9, 3);
+        Fj[child] = (1.0 - lambda) * Fj[child] + lambda * (prop.narrow(-1, 0, 9) + eye9);
+        uj[child] = (1.0 - lambda) * uj[child] + lambda * prop.narrow(-1, 9, 3);
       }
     }
+    F = torch::stack(Fj, 1);
+    u = torch::stack(uj, 1);
     return;
   }
+  // Inference: the four chains side by side ([4,N,...] batched products), the [z, token] part
+  // of every depth's first layer in one product up front, then per depth only the parent's 12
+  // parameters (model/fisherposer_network.h, StackedRefine).
   StackRefineWeights();
-  for (int i = 1; i < kChainLength; ++i) {
-    std::vector<torch::Tensor> in;
-    for (const auto& chain : kLimbChains) {
-      const int parent = chain[i - 1], child = chain[i];
-      in.push_back(torch::cat({z, tokens.select(1, kJointRegion[child]), F[parent], u[parent]}, -1));
+  const auto& w = stacked_refine_;
+  const int64_t N = z.size(0), D = z.size(1), h = config_.refine_hidden_dim, chains = kLimbChains.size();
+  const auto dev = z.device();
+  const auto context =
+      torch::cat({z.unsqueeze(0).expand({chains, N, D}), tokens.index_select(1, chain_region_.to(dev)).transpose(0, 1)},
+                 -1);  // [4,N,D+Tk]
+  torch::Tensor pre;  // [4,N,4h]
+  if (InferenceLinears() && w.w1_context_bf16.defined()) {
+    // bfloat16 for the wide product (model/matmul_precision.h); the parents' part stays float32.
+    pre = torch::baddbmm(w.b1_context_bf16, context.to(torch::kBFloat16), w.w1_context_bf16).to(torch::kFloat32);
+  } else if (N <= 3 && dev.is_cpu()) {
+    // Matrix-vector products for one to three frames, as in model/matmul_precision.cc: a
+    // batched GEMM would pack each weight matrix first.
+    std::vector<torch::Tensor> per_chain;
+    for (int64_t c = 0; c < chains; ++c) {
+      std::vector<torch::Tensor> rows;
+      for (int64_t n = 0; n < N; ++n) rows.push_back(torch::addmv(w.b1_context[c][0], w.w1_context[c].t(), context[c][n]));
+      per_chain.push_back(torch::stack(rows));
     }
-    const auto& w = stacked_refine_[i - 1];
-    // With bfloat16 products the wide first layer runs in bfloat16; the 12 outputs stay float32
-    // (model/matmul_precision.h).
-    // With one to three frames the products run as matrix-vector products, as in
-    // model/matmul_precision.cc: a batched GEMM would pack each weight matrix first.
-    torch::Tensor hidden;
-    const auto stacked = torch::stack(in);  // [4,N,in]
-    if (InferenceLinears() && w.w1_bf16.defined()) {
-      hidden = torch::gelu(torch::baddbmm(w.b1_bf16, stacked.to(torch::kBFloat16), w.w1_bf16).to(torch::kFloat32));
-    } else if (stacked.size(1) >= 1 && stacked.size(1) <= 3 && stacked.device().is_cpu()) {
-      std::vector<torch::Tensor> chains;
-      for (int64_t c = 0; c < stacked.size(0); ++c) {
-        std::vector<torch::Tensor> rows;
-        for (int64_t n = 0; n < stacked.size(1); ++n)
-          rows.push_back(torch::addmv(w.b1[c][0], w.w1[c].t(), stacked[c][n]));
-        chains.push_back(torch::stack(rows));
-      }
-      hidden = torch::gelu(torch::stack(chains));
-    } else {
-      hidden = torch::gelu(torch::baddbmm(w.b1, stacked, w.w1));
-    }
-    const auto prop = torch::baddbmm(w.b2, hidden, w.w2);  // [4,N,12]
-    for (size_t c = 0; c < kLimbChains.size(); ++c) {
-      const int child = kLimbChains[c][i];
-      const auto pc = prop[c];
-      F[child] = (1.0 - lambda) * F[child] + lambda * (pc.narrow(-1, 0, 9) + eye9);
-      u[child] = (1.0 - lambda) * u[child] + lambda * pc.narrow(-1, 9, 3);
-    }
+    pre = torch::stack(per_chain);
+  } else {
+    pre = torch::baddbmm(w.b1_context, context, w.w1_context);
   }
+  const auto take = [&](const torch::Tensor& t, int depth) {  // chain joints at depth -> [4,N,k]
+    return t.index_select(1, chain_joints_[depth].to(dev)).transpose(0, 1);
+  };
+  auto F_parent = take(F, 0), u_parent = take(u, 0);
+  std::vector<torch::Tensor> F_children, u_children;
+  for (int i = 1; i < kChainLength; ++i) {
+    const auto hidden =
+        torch::gelu(torch::baddbmm(pre.narrow(-1, (i - 1) * h, h), torch::cat({F_parent, u_parent}, -1), w.w1_parent[i - 1]));
+    const auto prop = torch::baddbmm(w.b2[i - 1], hidden, w.w2[i - 1]);  // [4,N,12]
+    F_parent = (1.0 - lambda) * take(F, i) + lambda * (prop.narrow(-1, 0, 9) + eye9);
+    u_parent = (1.0 - lambda) * take(u, i) + lambda * prop.narrow(-1, 9, 3);
+    F_children.push_back(F_parent);
+    u_children.push_back(u_parent);
+  }
+  const auto children = refined_joints_.to(dev);  // depth-major, chain order within a depth
+  F = F.index_copy(1, children, torch::cat(F_children, 0).transpose(0, 1));
+  u = u.index_copy(1, children, torch::cat(u_children, 0).transpose(0, 1));
 }
 
 }  // namespace fisherposer

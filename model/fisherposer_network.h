@@ -67,8 +67,8 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // Limb refinement of the full variant, F/u per joint updated in place. Without autograd
   // (inference) the 16 child MLPs run as 4 batched steps, one per chain depth, on weights
   // stacked once (restacked when any of them changes).
-  void RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens, std::vector<torch::Tensor>& F,
-                   std::vector<torch::Tensor>& u);
+  // F [N,22,9] and u [N,22,3] in, the limb joints' refined values out.
+  void RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens, torch::Tensor& F, torch::Tensor& u);
   void StackRefineWeights();
   // The bfloat16 weights when set and the network infers (eval mode, no autograd); else null.
   const BFloat16Linears* InferenceLinears() const;
@@ -87,12 +87,23 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   torch::nn::ModuleList region_rotation_heads{nullptr}, region_concentration_heads{nullptr};
   torch::nn::ModuleList refine_mlps{nullptr};  // one per limb-chain child, chain order
   torch::Tensor region_mask_;                   // [5,22] bool, not a parameter
-  // Per chain depth: refine MLP weights of the 4 chains stacked for bmm; not parameters.
+  // Index tensors (not parameters): joint j's place in the regions' concatenated outputs [22];
+  // the four chains' joints at each depth [5] x [4]; the refined joints, depth-major [16]; each
+  // chain's region [4].
+  torch::Tensor region_to_joint_order_, refined_joints_, chain_region_;
+  std::vector<torch::Tensor> chain_joints_;
+  // The refine MLPs' weights, the 4 chains stacked for bmm; not parameters. The first layers'
+  // rows for [z, token] (the same input at every depth) of all depths side by side, and per
+  // depth the rows for the parent's 12 parameters, the second layers.
   struct StackedRefine {
-    torch::Tensor w1, b1, w2, b2;  // [4,in,h], [4,1,h], [4,h,12], [4,1,12]
-    torch::Tensor w1_bf16, b1_bf16;  // the first layer in bfloat16, when bf16_ is set
+    torch::Tensor w1_context, b1_context;            // [4, D+Tk, 4h], [4, 1, 4h]
+    torch::Tensor w1_context_bf16, b1_context_bf16;  // in bfloat16, when bf16_ is set
+    std::vector<torch::Tensor> w1_parent, w2, b2;    // per depth: [4, 12, h], [4, h, 12], [4, 1, 12]
   };
-  std::vector<StackedRefine> stacked_refine_;
+  StackedRefine stacked_refine_;
+  // The refine MLPs' parameters (the same tensors) and the sum of their versions when stacked:
+  // an optimizer step or a load changes a version, so the stack is rebuilt.
+  std::vector<torch::Tensor> refine_parameters_;
   int64_t stacked_refine_version_ = -1;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
   std::shared_ptr<const BFloat16Linears> bf16_;

@@ -3,8 +3,9 @@
 #include <ATen/Context.h>
 #include <torch/torch.h>
 
-#include <fstream>
 #include <stdexcept>
+
+#include "model/cpu_features.h"
 
 namespace fisherposer {
 namespace {
@@ -42,16 +43,7 @@ const char* MatmulPrecisionName(MatmulPrecision precision) {
   return precision == MatmulPrecision::kBFloat16 ? "bfloat16" : "float32";
 }
 
-bool CpuHasNativeBFloat16() {
-  std::ifstream cpuinfo("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(cpuinfo, line)) {
-    if (line.rfind("flags", 0) != 0) continue;
-    line += ' ';
-    return line.find(" avx512_bf16 ") != std::string::npos || line.find(" amx_bf16 ") != std::string::npos;
-  }
-  return false;
-}
+bool CpuHasNativeBFloat16() { return ThisCpu().Has("avx512_bf16") || ThisCpu().Has("amx_bf16"); }
 
 MatmulPrecision AutoMatmulPrecision() {
   return at::hasMKLDNN() && CpuHasNativeBFloat16() ? MatmulPrecision::kBFloat16 : MatmulPrecision::kFloat32;

@@ -4,6 +4,7 @@
 #include <dlfcn.h>
 #include <torch/torch.h>
 
+#include <cstdlib>
 #include <thread>
 
 namespace fisherposer {
@@ -18,6 +19,8 @@ SetThreads OpenBlasSet() {
 GetThreads OpenBlasGet() {
   return reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
 }
+using CoreName = char* (*)();
+CoreName OpenBlasCoreName() { return reinterpret_cast<CoreName>(dlsym(RTLD_DEFAULT, "openblas_get_corename")); }
 }  // namespace
 
 void ConfigureTorchThreads(int threads) {
@@ -39,6 +42,12 @@ std::string DescribeTorchThreads() {
   std::string s = "intra-op threads " + std::to_string(at::get_num_threads()) +
                   ", inter-op threads " + std::to_string(at::get_num_interop_threads());
   if (auto get = OpenBlasGet()) s += ", OpenBLAS threads " + std::to_string(get());
+  // The kernels bound the float32 products' speed: Debian's OpenBLAS picks them per CPU unless
+  // OPENBLAS_CORETYPE forces a choice (docs/performance.md).
+  if (auto core = OpenBlasCoreName()) {
+    s += std::string(", OpenBLAS kernels ") + core();
+    if (const char* forced = std::getenv("OPENBLAS_CORETYPE"); forced && *forced) s += " (OPENBLAS_CORETYPE)";
+  }
   return s;
 }
 

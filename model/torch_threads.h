@@ -14,7 +14,7 @@ namespace fisherposer {
 
 // threads <= 0 means "one per hardware core". Call once, before any Torch work.
 void ConfigureTorchThreads(int threads);
-// e.g. "intra-op threads 1, inter-op threads 1, OpenBLAS threads 2".
+// e.g. "intra-op threads 1, inter-op threads 1, OpenBLAS threads 2, OpenBLAS kernels Haswell".
 std::string DescribeTorchThreads();
 
 }  // namespace fisherposer

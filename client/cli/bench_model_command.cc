@@ -5,6 +5,7 @@
 // refinement's time per session-frame on one core after it. A benchmark, not a test: it
 // prints numbers.
 #include <boost/program_options.hpp>
+#include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -14,12 +15,14 @@
 #include <thread>
 #include <iomanip>
 #include <iostream>
+#include <memory>
 #include <sstream>
 
 #include "client/cli/command.h"
 #include "client/cli/options.h"
 #include "model/anchored_solve.h"
 #include "model/checkpoint.h"
+#include "model/cpu_features.h"
 #include "model/pose_streamer.h"
 #include "model/skeleton.h"
 #include "model/kinematics_eigen.h"
@@ -78,29 +81,27 @@ double StepFlops(FisherPoserNetwork& net) {
 }
 
 // Peak float32 FLOP/s of this machine's cores: cores x max clock x FLOP per cycle (FMA units
-// from the CPU flags: 2 x 256-bit FMA = 32 with AVX2, 64 with AVX-512). An estimate.
+// from the CPU flags: 2 x 256-bit FMA = 32 with AVX2, 64 with 512-bit FMA units). An estimate.
 double PeakFlops(std::string* how) {
   std::ifstream cpuinfo("/proc/cpuinfo");
-  std::string line, flags, vendor;
+  std::string line;
   double mhz = 0;
-  while (std::getline(cpuinfo, line)) {
-    if (line.rfind("flags", 0) == 0 && flags.empty()) flags = line;
-    if (line.rfind("vendor_id", 0) == 0 && vendor.empty()) vendor = line;
+  while (std::getline(cpuinfo, line))
     if (line.rfind("cpu MHz", 0) == 0) mhz = std::max(mhz, std::stod(line.substr(line.find(':') + 1)));
-  }
   std::ifstream max_freq("/sys/devices/system/cpu/cpu0/cpufreq/cpuinfo_max_freq");
   double khz = 0;
   if (max_freq >> khz && khz > 0) mhz = khz / 1000.0;
-  // Intel's AVX-512 cores have two 512-bit FMA units; AMD's Zen 4 runs AVX-512 on its two
-  // 256-bit units.
-  const bool amd = vendor.find("AuthenticAMD") != std::string::npos;
-  const bool avx512 = flags.find(" avx512f") != std::string::npos && !amd;
-  const bool fma = flags.find(" fma") != std::string::npos;
-  const double per_cycle = avx512 ? 64 : fma ? 32 : 16;
+  // Intel's AVX-512 cores have two 512-bit FMA units; AMD's Zen 4 (family 25) runs AVX-512 on
+  // its two 256-bit units, Zen 5 (family 26) has 512-bit ones.
+  const auto& cpu = ThisCpu();
+  const bool amd = cpu.vendor == "AuthenticAMD";
+  const bool wide = cpu.Has("avx512f") && (!amd || cpu.family >= 26);
+  const bool fma = cpu.Has("fma");
+  const double per_cycle = wide ? 64 : fma ? 32 : 16;
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
   std::ostringstream os;
   os << cores << " cores x " << std::fixed << std::setprecision(0) << mhz << " MHz x " << per_cycle
-     << " FLOP/cycle (" << (avx512 ? "2 x 512-bit FMA" : fma ? "2 x 256-bit FMA" : "SSE") << ")";
+     << " FLOP/cycle (" << (wide ? "2 x 512-bit FMA" : fma ? "2 x 256-bit FMA" : "SSE") << ")";
   *how = os.str();
   return cores * mhz * 1e6 * per_cycle;
 }
@@ -138,7 +139,7 @@ std::vector<int64_t> ParseList(const std::string& s) {
 }  // namespace
 
 int RunBenchModel(int argc, char** argv) {
-  std::string model_path, batches_text, variant, precision;
+  std::string model_path, batches_text, variant, precision, trace_path;
   int threads = 0, iterations = 0, model_version = 0;
   bool calibration = true;
   po::options_description opts("fisherposer bench-model [options]");
@@ -156,7 +157,11 @@ int RunBenchModel(int argc, char** argv) {
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)")(
       "matmul-precision", po::value(&precision)->default_value("float32"),
       "precision of the step's matrix products, as the daemon's model.matmul_precision: float32, "
-      "bfloat16, auto (bfloat16 where the CPU has it natively)");
+      "bfloat16, auto (bfloat16 where the CPU has it natively)")(
+      "trace", po::value(&trace_path)->default_value(""),
+      "write LibTorch's profile of the last batch size's timed steps to this file (Chrome trace "
+      "JSON, for chrome://tracing or Perfetto; every operator with its time, which the "
+      "profiler's own cost inflates)");
   if (!ParseOptions(argc, argv, opts)) return 0;
   if (iterations < 1) throw std::invalid_argument("--iterations must be >= 1");
 
@@ -219,6 +224,9 @@ int RunBenchModel(int argc, char** argv) {
     for (int64_t t = 0; t < W + 3; ++t) step(t);  // fill, then warm up
     std::vector<double> ms, refine_us;
     std::vector<AnchoredSolver> solvers(B);  // one per session, warm-started frame to frame
+    std::unique_ptr<torch::autograd::profiler::RecordProfile> trace;
+    if (!trace_path.empty() && B == ParseList(batches_text).back())
+      trace = std::make_unique<torch::autograd::profiler::RecordProfile>(trace_path);
     for (int i = 0; i < iterations; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto out = step(W + 3 + i);
@@ -244,6 +252,10 @@ int RunBenchModel(int argc, char** argv) {
         refine_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - r0).count());
         (void)refined;
       }
+    }
+    if (trace) {
+      trace.reset();  // writes the file
+      std::cout << "trace of " << iterations << " steps at batch " << B << ": " << trace_path << "\n";
     }
     std::sort(ms.begin(), ms.end());
     double mean = 0, refine_mean = 0;

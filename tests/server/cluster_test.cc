@@ -107,6 +107,9 @@ TEST(Cluster, ARoomSpansDaemonsThroughNatsRestartsAndADaemonsDeath) {
   auto b = testing::StartTestDaemon(ClusterConfig(nats.url(), "daemon-b"));
   auto c = testing::StartTestDaemon(ClusterConfig(nats.url(), "daemon-c"));
   TrackingClient cb(testing::LocalClient(*b)), cc(testing::LocalClient(*c));
+  // A unary call fails at once when its channel's first connection attempt fails, which on a
+  // loaded box happened once in 53 runs (2026-12-19): connect first, then open.
+  for (auto* client : {&ca, &cb, &cc}) ASSERT_TRUE(client->WaitForConnected(15000)) << a.Log();
 
   Streamer a1(ca, "arena"), a2(ca, "arena"), b1(cb, "arena"), b_other(cb, "other");
 
