@@ -361,15 +361,12 @@ void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Te
   if (InferenceLinears() && w.w1_context_bf16.defined()) {
     // bfloat16 for the wide product (model/matmul_precision.h); the parents' part stays float32.
     pre = torch::baddbmm(w.b1_context_bf16, context.to(torch::kBFloat16), w.w1_context_bf16).to(torch::kFloat32);
-  } else if (N <= 3 && dev.is_cpu()) {
-    // Matrix-vector products for one to three frames, as in model/matmul_precision.cc: a
-    // batched GEMM would pack each weight matrix first.
+  } else if (N <= kMaxVectorRows && dev.is_cpu()) {
+    // Matrix-vector products for one to three frames (model/matmul_precision.h): a batched
+    // GEMM would pack each weight matrix first.
     std::vector<torch::Tensor> per_chain;
-    for (int64_t c = 0; c < chains; ++c) {
-      std::vector<torch::Tensor> rows;
-      for (int64_t n = 0; n < N; ++n) rows.push_back(torch::addmv(w.b1_context[c][0], w.w1_context[c].t(), context[c][n]));
-      per_chain.push_back(torch::stack(rows));
-    }
+    for (int64_t c = 0; c < chains; ++c)
+      per_chain.push_back(VectorRowsProduct(context[c], w.w1_context[c].t(), w.b1_context[c][0]));
     pre = torch::stack(per_chain);
   } else {
     pre = torch::baddbmm(w.b1_context, context, w.w1_context);

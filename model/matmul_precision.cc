@@ -10,27 +10,25 @@
 namespace fisherposer {
 namespace {
 
-// A float32 product of at most kMaxVectorRows rows runs as matrix-vector products: OpenBLAS's
-// GEMM first copies (packs) the whole weight matrix, which with one row to multiply is most
-// of a one-session step (docs/performance.md).
-constexpr int64_t kMaxVectorRows = 3;
-
 torch::Tensor Float32Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) {
   if (torch::GradMode::is_enabled() || x.dim() < 1 || x.scalar_type() != torch::kFloat32 || !x.device().is_cpu() ||
       layer.weight.scalar_type() != torch::kFloat32 || !layer.weight.device().is_cpu())
     return layer.forward(x);
   const auto rows = x.reshape({-1, x.size(-1)});
   if (rows.size(0) < 1 || rows.size(0) > kMaxVectorRows) return layer.forward(x);
-  std::vector<torch::Tensor> out;
-  for (int64_t r = 0; r < rows.size(0); ++r)
-    out.push_back(layer.bias.defined() ? torch::addmv(layer.bias, layer.weight, rows[r])
-                                       : torch::mv(layer.weight, rows[r]));
   auto shape = x.sizes().vec();
   shape.back() = layer.weight.size(0);
-  return torch::stack(out).view(shape);
+  return VectorRowsProduct(rows, layer.weight, layer.bias).view(shape);
 }
 
 }  // namespace
+
+torch::Tensor VectorRowsProduct(const torch::Tensor& rows, const torch::Tensor& weight, const torch::Tensor& bias) {
+  std::vector<torch::Tensor> out;
+  for (int64_t r = 0; r < rows.size(0); ++r)
+    out.push_back(bias.defined() ? torch::addmv(bias, weight, rows[r]) : torch::mv(weight, rows[r]));
+  return torch::stack(out);
+}
 
 MatmulPrecision ParseMatmulPrecision(const std::string& name) {
   if (name == "float32") return MatmulPrecision::kFloat32;
@@ -76,10 +74,6 @@ torch::Tensor BFloat16Linears::Linear(torch::nn::LinearImpl& layer, const torch:
   auto shape = x.sizes().vec();
   shape.back() = w->weight_t.size(1);
   return y.to(torch::kFloat32).view(shape);
-}
-
-torch::Tensor BFloat16Linears::Mlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x) const {
-  return ApplyMlp(mlp, x, this);
 }
 
 torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const BFloat16Linears* bf16) {

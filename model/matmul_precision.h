@@ -39,8 +39,6 @@ class BFloat16Linears {
 
   // x [..., in] float32 -> [..., out] float32.
   torch::Tensor Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const;
-  // A Sequential of Linear and GELU modules (the network's MLPs).
-  torch::Tensor Mlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x) const;
   size_t layers() const { return layers_.size(); }
 
  private:
@@ -55,6 +53,15 @@ class BFloat16Linears {
 // float32, where without autograd one to three rows run as matrix-vector products (OpenBLAS's
 // GEMM would pack the whole weight matrix for them).
 torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const BFloat16Linears* bf16);
+// A Sequential of Linear and GELU modules (the network's MLPs), each Linear through ApplyLinear.
 torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const BFloat16Linears* bf16);
+
+// A float32 product of at most kMaxVectorRows rows runs as matrix-vector products: OpenBLAS's
+// GEMM first copies (packs) the whole weight matrix, which with one row to multiply is most
+// of a one-session step (docs/performance.md).
+constexpr int64_t kMaxVectorRows = 3;
+// rows [R,in] x weight [out,in]ᵀ (+ bias [out], may be undefined) -> [R,out], one addmv per
+// row; 1 <= R <= kMaxVectorRows, float32 on the CPU.
+torch::Tensor VectorRowsProduct(const torch::Tensor& rows, const torch::Tensor& weight, const torch::Tensor& bias);
 
 }  // namespace fisherposer

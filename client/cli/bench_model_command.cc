@@ -83,17 +83,10 @@ double StepFlops(FisherPoserNetwork& net) {
 // Peak float32 FLOP/s of this machine's cores: cores x max clock x FLOP per cycle (FMA units
 // from the CPU flags: 2 x 256-bit FMA = 32 with AVX2, 64 with 512-bit FMA units). An estimate.
 double PeakFlops(std::string* how) {
-  std::ifstream cpuinfo("/proc/cpuinfo");
-  std::string line;
-  double mhz = 0;
-  while (std::getline(cpuinfo, line))
-    if (line.rfind("cpu MHz", 0) == 0) mhz = std::max(mhz, std::stod(line.substr(line.find(':') + 1)));
-  std::ifstream max_freq("/sys/devices/system/cpu/cpu0/cpufreq/cpuinfo_max_freq");
-  double khz = 0;
-  if (max_freq >> khz && khz > 0) mhz = khz / 1000.0;
+  const auto& cpu = ThisCpu();
+  const double mhz = cpu.max_mhz;
   // Intel's AVX-512 cores have two 512-bit FMA units; AMD's Zen 4 (family 25) runs AVX-512 on
   // its two 256-bit units, Zen 5 (family 26) has 512-bit ones.
-  const auto& cpu = ThisCpu();
   const bool amd = cpu.vendor == "AuthenticAMD";
   const bool wide = cpu.Has("avx512f") && (!amd || cpu.family >= 26);
   const bool fma = cpu.Has("fma");
@@ -206,7 +199,8 @@ int RunBenchModel(int argc, char** argv) {
             << "GFLOP/s" << std::setw(10) << "of peak"
             << std::setw(20) << "refine us/frame" << std::setw(20) << "refine p99 us" << "\n";
   const auto devices = StandingDevices();
-  for (const int64_t B : ParseList(batches_text)) {
+  const auto batches = ParseList(batches_text);
+  for (const int64_t B : batches) {
     // B streams, W frames deep (full windows, full caches), fed back their own poses.
     PoseStreamer streamer(net, B);
     std::vector<PoseStreamer::Frame> frames(B);
@@ -225,7 +219,7 @@ int RunBenchModel(int argc, char** argv) {
     std::vector<double> ms, refine_us;
     std::vector<AnchoredSolver> solvers(B);  // one per session, warm-started frame to frame
     std::unique_ptr<torch::autograd::profiler::RecordProfile> trace;
-    if (!trace_path.empty() && B == ParseList(batches_text).back())
+    if (!trace_path.empty() && B == batches.back())
       trace = std::make_unique<torch::autograd::profiler::RecordProfile>(trace_path);
     for (int i = 0; i < iterations; ++i) {
       const auto t0 = std::chrono::steady_clock::now();

@@ -25,6 +25,15 @@ class PoseModel {
   // One prediction per request, in order (sessions distinct). May throw: the worker counts
   // the batch as failed and its sessions go on with the next frame.
   virtual std::vector<PosePrediction> Solve(const std::vector<Request>& requests) = 0;
+  // The oldest frame of `window` that the session's next Solve needs: a replica that keeps
+  // the session's stream needs only the frames it has not seen and the one before them, so the
+  // worker copies just those (ModelWindow::Tail) instead of the whole window each frame.
+  // 0: the whole window.
+  virtual uint64_t FirstFrameNeeded(const std::string& session, const ModelWindow& window) const {
+    (void)session;
+    (void)window;
+    return 0;
+  }
   // Forgets a session (closed or reaped): frees its stream state.
   virtual void Release(const std::string& session) = 0;
 };

@@ -59,6 +59,17 @@ PoseSolver::SessionStream& PoseSolver::StreamFor(const std::string& session,
   return sessions_.emplace(session, s).first->second;
 }
 
+uint64_t PoseSolver::FirstFrameNeeded(const std::string& session, const ModelWindow& window) const {
+  // The same test as Solve's for feeding only the new frames: the frame before the first new
+  // one gives its velocity and pose history.
+  const auto it = sessions_.find(session);
+  if (it == sessions_.end() || window.entries().empty()) return 0;
+  const auto& s = it->second;
+  if (streamer_.frames(s.stream) == 0 || s.restarts != window.restarts()) return 0;
+  const uint64_t oldest = window.entries().front().frame.index, newest = window.entries().back().frame.index;
+  return oldest <= s.last_fed && s.last_fed < newest ? s.last_fed : 0;
+}
+
 void PoseSolver::Release(const std::string& session) {
   const auto it = sessions_.find(session);
   if (it == sessions_.end()) return;

@@ -35,6 +35,9 @@ class PoseSolver final : public PoseModel {
 
   // One prediction per request, in order (sessions distinct).
   std::vector<PosePrediction> Solve(const std::vector<Request>& requests) override;
+  // The newest frame fed, when the session's stream is in step with `window` (same restarts,
+  // that frame still in it); else 0 (rebuilt from the whole window).
+  uint64_t FirstFrameNeeded(const std::string& session, const ModelWindow& window) const override;
   // Forgets a session (closed or reaped): frees its stream.
   void Release(const std::string& session) override;
   size_t sessions() const { return sessions_.size(); }

@@ -165,7 +165,8 @@ WorkerPool::SteppedBatch WorkerPool::StepBatch(size_t worker,
   for (auto& [id, h] : batch) {
     h->WithState([&](std::unique_ptr<LiveSession>& s) {
       if (s && s->in_flight() && !s->ended())
-        items.push_back({h, s->window(), s->calibration(), s->SolverForFrame()});
+        items.push_back({h, s->window().Tail(replicas_[worker]->FirstFrameNeeded(id, s->window())), s->calibration(),
+                         s->SolverForFrame()});
     });
   }
   if (items.empty()) return stepped;

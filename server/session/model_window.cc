@@ -1,5 +1,7 @@
 #include "server/session/model_window.h"
 
+#include <iterator>
+
 namespace fisherposer::server {
 
 void ModelWindow::Push(const ModelFrame& frame) {
@@ -14,6 +16,15 @@ void ModelWindow::Push(const ModelFrame& frame) {
 void ModelWindow::SetPrediction(const PosePrediction& prediction) {
   if (!entries_.empty() && entries_.back().frame.index == prediction.frame_index)
     entries_.back().prediction = prediction;
+}
+
+ModelWindow ModelWindow::Tail(uint64_t first_index) const {
+  ModelWindow tail(window_);
+  tail.restarts_ = restarts_;
+  auto from = entries_.begin();
+  while (from != entries_.end() && std::next(from) != entries_.end() && from->frame.index < first_index) ++from;
+  tail.entries_.assign(from, entries_.end());
+  return tail;
 }
 
 }  // namespace fisherposer::server

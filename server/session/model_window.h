@@ -45,6 +45,10 @@ class ModelWindow {
     ModelFrame frame;
     std::optional<PosePrediction> prediction;
   };
+  // A copy holding only the entries from model frame `first_index` on (all of them when it is
+  // at or before the oldest; the newest alone when it is past it), with the same window and
+  // restarts: what a replica that already has the older frames needs (PoseModel).
+  ModelWindow Tail(uint64_t first_index) const;
   // Up to window + 1 entries, oldest first; the last `window` are the network's window.
   const std::deque<Entry>& entries() const { return entries_; }
   int window() const { return window_; }

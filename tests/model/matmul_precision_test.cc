@@ -122,7 +122,7 @@ TEST(BFloat16Linears, CoversTheWideLinearLayersOnlyAndRefusesUnknownMlpLayers) {
   EXPECT_TRUE(torch::equal(ApplyLinear(*head, many, nullptr), head->forward(many)));
   torch::nn::Sequential odd(torch::nn::Linear(4, 4), torch::nn::ReLU());
   BFloat16Linears odd_bf16(*odd);
-  EXPECT_THROW(odd_bf16.Mlp(*odd, torch::randn({2, 4})), std::logic_error);
+  EXPECT_THROW(ApplyMlp(*odd, torch::randn({2, 4}), &odd_bf16), std::logic_error);
 }
 
 }  // namespace

@@ -52,7 +52,9 @@ ModelFrame ToFrame(const ModelFrameInput& in) {
   return f;
 }
 
-TEST(PipelineEquivalence, SessionCoreMatchesOfflineStreaming) {
+// tails: each request carries only the window frames the solver asks for
+// (ModelWindow::Tail of FirstFrameNeeded), as the daemon's workers copy them.
+void CheckSessionCoreMatchesOfflineStreaming(bool tails) {
   torch::manual_seed(11);
   FisherPoserNetwork net(Small());
   net->eval();
@@ -77,7 +79,17 @@ TEST(PipelineEquivalence, SessionCoreMatchesOfflineStreaming) {
       due.push_back(&b);
     }
     std::vector<PoseSolver::Request> requests;
-    for (auto* s : due) requests.push_back({s == &a ? "a" : "b", &s->window});
+    std::vector<ModelWindow> copies;
+    copies.reserve(due.size());
+    for (auto* s : due) {
+      const std::string id = s == &a ? "a" : "b";
+      copies.push_back(tails ? s->window.Tail(solver.FirstFrameNeeded(id, s->window)) : s->window);
+      // After its first frame a session's stream needs its newest frame and the one before.
+      if (tails && !s->out.empty()) {
+        EXPECT_EQ(copies.back().entries().size(), 2u) << id << " frame " << k;
+      }
+      requests.push_back({id, &copies.back()});
+    }
     const auto preds = solver.Solve(requests);
     for (size_t i = 0; i < due.size(); ++i) {
       due[i]->window.SetPrediction(preds[i]);
@@ -103,16 +115,65 @@ TEST(PipelineEquivalence, SessionCoreMatchesOfflineStreaming) {
   check(b.out, reference[1]);
 }
 
-TEST(ModelWindow, GapsRestartTheWindowAndItStaysBounded) {
-  ModelWindow w(4);
+TEST(PipelineEquivalence, SessionCoreMatchesOfflineStreaming) { CheckSessionCoreMatchesOfflineStreaming(false); }
+
+TEST(PipelineEquivalence, WindowTailsTheSolverAsksForGiveTheSamePoses) {
+  CheckSessionCoreMatchesOfflineStreaming(true);
+}
+
+// Pushes frames [from, to) with blank trackers.
+void PushFrames(ModelWindow& w, uint64_t from, uint64_t to) {
   ModelFrame f;
-  for (uint64_t k = 0; k < 10; ++k) {
+  for (uint64_t k = from; k < to; ++k) {
     f.index = k;
     w.Push(f);
   }
-  EXPECT_EQ(w.entries().size(), 5u);  // window + the one before
-  f.index = 20;
+}
+
+TEST(ModelWindow, TailKeepsTheFramesFromTheOneAskedForAndTheRestarts) {
+  ModelWindow w(4);
+  PushFrames(w, 0, 10);
+  PushFrames(w, 20, 24);  // a gap: restart
+  const auto tail = w.Tail(22);
+  ASSERT_EQ(tail.entries().size(), 2u);
+  EXPECT_EQ(tail.entries().front().frame.index, 22u);
+  EXPECT_EQ(tail.restarts(), 1u);
+  EXPECT_EQ(tail.window(), 4);
+  EXPECT_EQ(w.Tail(0).entries().size(), w.entries().size());
+  EXPECT_EQ(w.Tail(1000).entries().size(), 1u);  // never empty: the newest frame stays
+  EXPECT_EQ(w.Tail(1000).entries().back().frame.index, 23u);
+}
+
+TEST(PoseSolver, AsksForTheWholeWindowUnlessItsStreamIsInStep) {
+  torch::manual_seed(3);
+  FisherPoserNetwork net(Small());
+  net->eval();
+  PoseSolver solver(net);
+  ModelWindow w(12);
+  ModelFrame f;
+  for (auto& r : f.rotation) r.setIdentity();
+  for (auto& p : f.position) p.setZero();
+  f.position[0] = Eigen::Vector3f(0, 1.6f, 0);
+  f.index = 5;
   w.Push(f);
+  EXPECT_EQ(solver.FirstFrameNeeded("s", w), 0u);  // never seen
+  w.SetPrediction(solver.Solve({{"s", &w}})[0]);
+  EXPECT_EQ(solver.FirstFrameNeeded("s", w), 0u);  // nothing new to feed
+  f.index = 6;
+  w.Push(f);
+  EXPECT_EQ(solver.FirstFrameNeeded("s", w), 5u);  // the new frame and the one before
+  f.index = 30;
+  w.Push(f);  // a gap restarts the window: rebuilt from all of it
+  EXPECT_EQ(solver.FirstFrameNeeded("s", w), 0u);
+  solver.Release("s");
+  EXPECT_EQ(solver.FirstFrameNeeded("s", w), 0u);
+}
+
+TEST(ModelWindow, GapsRestartTheWindowAndItStaysBounded) {
+  ModelWindow w(4);
+  PushFrames(w, 0, 10);
+  EXPECT_EQ(w.entries().size(), 5u);  // window + the one before
+  PushFrames(w, 20, 21);
   EXPECT_EQ(w.entries().size(), 1u);
   EXPECT_EQ(w.restarts(), 1u);
   PosePrediction p;
