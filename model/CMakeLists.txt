@@ -41,6 +41,7 @@ target_link_libraries(fisherposer_geometry PUBLIC fisherposer_body ${TORCH_LIBRA
 fisherposer_model_part(fisherposer_network
   model_config.cc
   matmul_precision.cc
+  packed_linear.cc
   causal_transformer.cc
   stream_cache.cc
   fisherposer_network.cc

@@ -74,8 +74,8 @@ torch::Tensor CausalEncoderLayerImpl::Attend(const torch::Tensor& q_in, const to
   return out_proj(out);
 }
 
-torch::Tensor CausalEncoderLayerImpl::FeedForwardBlock(const torch::Tensor& x, const BFloat16Linears* bf16) {
-  return ApplyLinear(*linear2, ff_dropout(torch::gelu(ApplyLinear(*linear1, x, bf16))), bf16);
+torch::Tensor CausalEncoderLayerImpl::FeedForwardBlock(const torch::Tensor& x, const LinearCopies* copies) {
+  return ApplyLinear(*linear2, ff_dropout(torch::gelu(ApplyLinear(*linear1, x, copies))), copies);
 }
 
 torch::Tensor CausalEncoderLayerImpl::forward(const torch::Tensor& x) {
@@ -105,10 +105,10 @@ RotaryAngles CausalEncoderLayerImpl::StepRotaryAngles(const torch::Tensor& posit
 
 torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
                                                  LayerCache& cache, const torch::Tensor& column,
-                                                 const torch::Tensor& valid, const BFloat16Linears* bf16,
+                                                 const torch::Tensor& valid, const LinearCopies* copies,
                                                  const RotaryAngles* rotary) {
   const int64_t B = x.size(0), D = x.size(1), dh = D / num_heads;
-  const auto qkv = ApplyLinear(*in_proj, x, bf16).view({B, 3, num_heads, dh});
+  const auto qkv = ApplyLinear(*in_proj, x, copies).view({B, 3, num_heads, dh});
   auto qk = qkv.narrow(1, 0, 2);  // [B,2,H,dh]: queries and keys, turned together
   if (attention.rotary) qk = ApplyRotary(qk, rotary ? *rotary : StepRotaryAngles(position, qk.scalar_type()));
   const auto q = qk.select(1, 0), k = qk.select(1, 1);  // [B,H,dh]
@@ -123,8 +123,8 @@ torch::Tensor CausalEncoderLayerImpl::StepCached(const torch::Tensor& x, const t
   auto scores = (cache.keys * q.unsqueeze(2)).sum(-1) / std::sqrt(static_cast<double>(dh));  // [B,H,W]
   scores = scores.masked_fill(valid.logical_not().view({B, 1, -1}), -std::numeric_limits<float>::infinity());
   const auto out = (torch::softmax(scores, -1).unsqueeze(-1) * cache.values).sum(2).view({B, D});
-  const auto h = norm1(x + ApplyLinear(*out_proj, out, bf16));
-  return norm2(h + FeedForwardBlock(h, bf16));
+  const auto h = norm1(x + ApplyLinear(*out_proj, out, copies));
+  return norm2(h + FeedForwardBlock(h, copies));
 }
 
 CausalTransformerImpl::CausalTransformerImpl(int num_layers, int model_dim, int num_heads,
@@ -153,7 +153,7 @@ torch::Tensor CausalTransformerImpl::ForwardLast(const torch::Tensor& x,
 torch::Tensor CausalTransformerImpl::StepCached(const torch::Tensor& x, const torch::Tensor& position,
                                                 std::vector<LayerCache>& caches,
                                                 const torch::Tensor& column, const torch::Tensor& valid,
-                                                const BFloat16Linears* bf16) {
+                                                const LinearCopies* copies) {
   TORCH_CHECK(caches.size() == layers->size(), "one cache per layer");
   auto h = x;
   // Every layer turns its queries and keys by the same angles (one head dimension).
@@ -161,7 +161,7 @@ torch::Tensor CausalTransformerImpl::StepCached(const torch::Tensor& x, const to
   std::optional<RotaryAngles> rotary;
   if (first->attention.rotary) rotary = first->StepRotaryAngles(position, x.scalar_type());
   for (size_t l = 0; l < layers->size(); ++l)
-    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid, bf16,
+    h = layers[l]->as<CausalEncoderLayer>()->StepCached(h, position, caches[l], column, valid, copies,
                                                         rotary ? &*rotary : nullptr);
   return h;
 }

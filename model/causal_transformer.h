@@ -11,7 +11,7 @@
 
 namespace fisherposer {
 
-class BFloat16Linears;
+class LinearCopies;
 
 struct AttentionOptions {
   bool rotary = false;  // rotary relative positions on queries and keys (v2)
@@ -41,11 +41,11 @@ struct CausalEncoderLayerImpl : torch::nn::Module {
   // One new frame per row: x [B,D] at frame `position` [B] (long). Writes its key and value
   // into ring column `column` [B] of `cache`, attends to the columns marked in `valid` [B,W]
   // (which must include `column`) and returns the layer output [B,D].
-  // With bf16 set, the layer's four projections run in bfloat16 (model/matmul_precision.h).
+  // With copies set, the layer's four projections run through them (model/matmul_precision.h).
   // `rotary`: the angles of `position` shaped [B,1,1,dh/2] (StepRotaryAngles), else computed here.
   torch::Tensor StepCached(const torch::Tensor& x, const torch::Tensor& position, LayerCache& cache,
                            const torch::Tensor& column, const torch::Tensor& valid,
-                           const BFloat16Linears* bf16 = nullptr, const RotaryAngles* rotary = nullptr);
+                           const LinearCopies* copies = nullptr, const RotaryAngles* rotary = nullptr);
   // The rotary angles StepCached uses for one new frame per row at `position` [B].
   RotaryAngles StepRotaryAngles(const torch::Tensor& position, torch::ScalarType dtype) const;
 
@@ -59,7 +59,7 @@ struct CausalEncoderLayerImpl : torch::nn::Module {
  private:
   torch::Tensor Attend(const torch::Tensor& q_in, const torch::Tensor& q_pos,
                        const torch::Tensor& kv_in, const torch::Tensor& mask);
-  torch::Tensor FeedForwardBlock(const torch::Tensor& x, const BFloat16Linears* bf16 = nullptr);
+  torch::Tensor FeedForwardBlock(const torch::Tensor& x, const LinearCopies* copies = nullptr);
   torch::Tensor rotary_inv_freq_;  // RotaryFrequencies(dh) when rotary, not a parameter
 };
 TORCH_MODULE(CausalEncoderLayer);
@@ -74,7 +74,7 @@ struct CausalTransformerImpl : torch::nn::Module {
   // caches[l] is layer l's.
   torch::Tensor StepCached(const torch::Tensor& x, const torch::Tensor& position,
                            std::vector<LayerCache>& caches, const torch::Tensor& column,
-                           const torch::Tensor& valid, const BFloat16Linears* bf16 = nullptr);
+                           const torch::Tensor& valid, const LinearCopies* copies = nullptr);
 
   torch::nn::ModuleList layers;
 };

@@ -114,12 +114,13 @@ FisherPoserNetworkImpl::FisherPoserNetworkImpl(const ModelConfig& config) : conf
 }
 
 void FisherPoserNetworkImpl::SetMatmulPrecision(MatmulPrecision precision) {
-  bf16_ = precision == MatmulPrecision::kBFloat16 ? std::make_shared<const BFloat16Linears>(*this) : nullptr;
-  stacked_refine_version_ = -1;  // restack, with or without the bfloat16 copies
+  copies_ = std::make_shared<const LinearCopies>(*this, precision);
+  if (precision == MatmulPrecision::kFloat32 && copies_->layers() == 0) copies_ = nullptr;  // nothing to pack here
+  stacked_refine_version_ = -1;  // restack, with or without the copies
 }
 
-const BFloat16Linears* FisherPoserNetworkImpl::InferenceLinears() const {
-  return bf16_ && !is_training() && !torch::GradMode::is_enabled() ? bf16_.get() : nullptr;
+const LinearCopies* FisherPoserNetworkImpl::InferenceLinears() const {
+  return copies_ && !is_training() && !torch::GradMode::is_enabled() ? copies_.get() : nullptr;
 }
 
 int64_t FisherPoserNetworkImpl::ParameterCount() const {
@@ -183,10 +184,10 @@ PoseOutput FisherPoserNetworkImpl::StepIncremental(StreamCache& cache, const std
               "p must be [B,198], got ", p.sizes());
   TORCH_CHECK(cache.window() == config_.window, "the cache was made for another network");
   torch::NoGradGuard no_grad;
-  const auto* bf16 = InferenceLinears();
+  const auto* copies = InferenceLinears();
   auto batch = cache.Begin(slots);
-  const auto z = encoder->StepCached(ApplyLinear(*x_embed, x, bf16) + ApplyLinear(*p_embed, p, bf16), batch.position,
-                                     batch.layers, batch.column, batch.valid, bf16);
+  const auto z = encoder->StepCached(ApplyLinear(*x_embed, x, copies) + ApplyLinear(*p_embed, p, copies), batch.position,
+                                     batch.layers, batch.column, batch.valid, copies);
   cache.Commit(batch);
   if (!heads) return {};
   auto out = Heads(z, x, p);
@@ -209,25 +210,25 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
                                          const torch::Tensor& p) {
   const int64_t N = z.size(0);
   const auto eye9 = FlatIdentity(z.options());
-  const auto* bf16 = InferenceLinears();
+  const auto* copies = InferenceLinears();
   switch (config_.variant) {
     case ModelVariant::kAr: {
       PoseOutput out;
-      const auto raw = ApplyMlp(*global_rotation_head, z, bf16).view({N, kNumJoints, 9}) + eye9;
+      const auto raw = ApplyMlp(*global_rotation_head, z, copies).view({N, kNumJoints, 9}) + eye9;
       out.rotation = SpecialOrthogonalize(raw.unflatten(-1, {3, 3}));
       return out;
     }
     case ModelVariant::kArGaussian: {
       PoseOutput out;
-      out.axis_angle_mean = ApplyMlp(*global_rotation_head, z, bf16).view({N, kNumJoints, 3});
+      out.axis_angle_mean = ApplyMlp(*global_rotation_head, z, copies).view({N, kNumJoints, 3});
       out.axis_angle_log_var =
-          ApplyMlp(*global_concentration_head, z, bf16).view({N, kNumJoints, 3}).clamp(-12.0, 6.0);
+          ApplyMlp(*global_concentration_head, z, copies).view({N, kNumJoints, 3}).clamp(-12.0, 6.0);
       out.rotation = AxisAngleToMatrix(out.axis_angle_mean);
       return out;
     }
     case ModelVariant::kFisher:
-      return FisherFromRaw(ApplyMlp(*global_rotation_head, z, bf16).view({N, kNumJoints, 9}) + eye9,
-                           ApplyMlp(*global_concentration_head, z, bf16).view({N, kNumJoints, 3}));
+      return FisherFromRaw(ApplyMlp(*global_rotation_head, z, copies).view({N, kNumJoints, 9}) + eye9,
+                           ApplyMlp(*global_concentration_head, z, copies).view({N, kNumJoints, 3}));
     case ModelVariant::kFisherPart:
     case ModelVariant::kFull:
       break;
@@ -235,24 +236,24 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
 
   // Region tokens: attention-pool each region's joint features with a query built from
   // [z_t, region anchor, region embedding].
-  const auto jf = ApplyLinear(*joint_embed, p.view({N, kNumJoints, 9}), bf16);  // [N,22,64]
+  const auto jf = ApplyLinear(*joint_embed, p.view({N, kNumJoints, 9}), copies);  // [N,22,64]
   const auto anchors = ComputeRegionAnchors(x);
   std::vector<torch::Tensor> a;
   for (int r = 0; r < kNumRegions; ++r) {
     const auto in = r < 3 ? anchors.torso_and_arms.select(1, r) : anchors.legs;
-    a.push_back(ApplyLinear(*anchor_proj[r]->as<torch::nn::Linear>(), in, bf16));
+    a.push_back(ApplyLinear(*anchor_proj[r]->as<torch::nn::Linear>(), in, copies));
   }
   const auto anchor = torch::stack(a, 1);  // [N,5,A]
   const auto emb = region_embedding->weight.unsqueeze(0).expand({N, kNumRegions, -1});
   const auto query =
-      ApplyLinear(*pool_query, torch::cat({z.unsqueeze(1).expand({N, kNumRegions, -1}), anchor, emb}, -1), bf16);
-  const auto keys = ApplyLinear(*pool_key, jf, bf16), values = ApplyLinear(*pool_value, jf, bf16);  // [N,22,P]
+      ApplyLinear(*pool_query, torch::cat({z.unsqueeze(1).expand({N, kNumRegions, -1}), anchor, emb}, -1), copies);
+  const auto keys = ApplyLinear(*pool_key, jf, copies), values = ApplyLinear(*pool_value, jf, copies);  // [N,22,P]
   auto scores = torch::matmul(query, keys.transpose(1, 2)) /
                 std::sqrt(static_cast<double>(config_.pooled_dim));  // [N,5,22]
   const auto mask = region_mask_.to(z.device()).unsqueeze(0);
   scores = scores.masked_fill(mask.logical_not(), -std::numeric_limits<float>::infinity());
   const auto pooled = torch::matmul(torch::softmax(scores, -1), values);  // [N,5,P]
-  const auto tokens = ApplyMlp(*token_mlp, pooled, bf16);                        // [N,5,Tk]
+  const auto tokens = ApplyMlp(*token_mlp, pooled, copies);                        // [N,5,Tk]
 
   // Region heads: direct per-joint F (9) and u (3) from [z_t, T_t^(r)], in region order,
   // then gathered into joint order (two ops instead of one per joint).
@@ -260,8 +261,8 @@ PoseOutput FisherPoserNetworkImpl::Heads(const torch::Tensor& z, const torch::Te
   for (int r = 0; r < kNumRegions; ++r) {
     const auto in = torch::cat({z, tokens.select(1, r)}, -1);
     const auto n = static_cast<int64_t>(RegionJoints(r).size());
-    Fr.push_back(ApplyMlp(*region_rotation_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 9}));
-    ur.push_back(ApplyMlp(*region_concentration_heads[r]->as<torch::nn::Sequential>(), in, bf16).view({N, n, 3}));
+    Fr.push_back(ApplyMlp(*region_rotation_heads[r]->as<torch::nn::Sequential>(), in, copies).view({N, n, 9}));
+    ur.push_back(ApplyMlp(*region_concentration_heads[r]->as<torch::nn::Sequential>(), in, copies).view({N, n, 3}));
   }
   const auto gather = region_to_joint_order_.to(z.device());
   auto F = torch::cat(Fr, 1).index_select(1, gather) + eye9;  // [N,22,9]
@@ -317,9 +318,13 @@ void FisherPoserNetworkImpl::StackRefineWeights() {
     st.w2.push_back(torch::stack(w2).contiguous());         // [4, h, 12]
     st.b2.push_back(torch::stack(b2));                      // [4, 1, 12]
   }
-  if (bf16_) {
+  if (copies_ && copies_->precision() == MatmulPrecision::kBFloat16) {
     st.w1_context_bf16 = st.w1_context.to(torch::kBFloat16);
     st.b1_context_bf16 = st.b1_context.to(torch::kBFloat16);
+  } else if (copies_ && st.w1_context.device().is_cpu()) {
+    for (size_t c = 0; c < kLimbChains.size(); ++c)
+      st.w1_context_packed.push_back(std::make_shared<const PackedLinearWeights>(
+          st.w1_context[static_cast<int64_t>(c)].t(), st.b1_context[static_cast<int64_t>(c)][0]));
   }
   stacked_refine_ = std::move(st);
   stacked_refine_version_ = version;
@@ -361,6 +366,11 @@ void FisherPoserNetworkImpl::RefineLimbs(const torch::Tensor& z, const torch::Te
   if (InferenceLinears() && w.w1_context_bf16.defined()) {
     // bfloat16 for the wide product (model/matmul_precision.h); the parents' part stays float32.
     pre = torch::baddbmm(w.b1_context_bf16, context.to(torch::kBFloat16), w.w1_context_bf16).to(torch::kFloat32);
+  } else if (InferenceLinears() && !w.w1_context_packed.empty() && dev.is_cpu()) {
+    // float32 over weights packed once (model/packed_linear.h), chain by chain.
+    std::vector<torch::Tensor> per_chain;
+    for (int64_t c = 0; c < chains; ++c) per_chain.push_back(w.w1_context_packed[c]->Apply(context[c]));
+    pre = torch::stack(per_chain);
   } else if (N <= kMaxVectorRows && dev.is_cpu()) {
     // Matrix-vector products for one to three frames (model/matmul_precision.h): a batched
     // GEMM would pack each weight matrix first.

@@ -50,9 +50,10 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   void SetConfidenceCalibration(std::shared_ptr<const ConfidenceCalibration> c) { calibration_ = std::move(c); }
   const std::shared_ptr<const ConfidenceCalibration>& confidence_calibration() const { return calibration_; }
   // The precision of the live paths' matrix products (model/matmul_precision.h); float32
-  // unless set. bfloat16 takes copies of the weights as they are now: set it after loading.
+  // unless set. Setting it takes copies of the weights as they are now (bfloat16, or float32
+  // packed for AVX-512 where the CPU has it: LinearCopies): set it after loading.
   void SetMatmulPrecision(MatmulPrecision precision);
-  MatmulPrecision matmul_precision() const { return bf16_ ? MatmulPrecision::kBFloat16 : MatmulPrecision::kFloat32; }
+  MatmulPrecision matmul_precision() const { return copies_ ? copies_->precision() : MatmulPrecision::kFloat32; }
 
   const ModelConfig& config() const { return config_; }
   // Facts saved with the checkpoint (training steps, data, metrics); not architecture.
@@ -70,8 +71,9 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // F [N,22,9] and u [N,22,3] in, the limb joints' refined values out.
   void RefineLimbs(const torch::Tensor& z, const torch::Tensor& tokens, torch::Tensor& F, torch::Tensor& u);
   void StackRefineWeights();
-  // The bfloat16 weights when set and the network infers (eval mode, no autograd); else null.
-  const BFloat16Linears* InferenceLinears() const;
+  // The weights' inference copies when set and the network infers (eval mode, no autograd);
+  // else null.
+  const LinearCopies* InferenceLinears() const;
 
   ModelConfig config_;
   torch::nn::Linear x_embed{nullptr}, p_embed{nullptr};
@@ -97,7 +99,9 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   // depth the rows for the parent's 12 parameters, the second layers.
   struct StackedRefine {
     torch::Tensor w1_context, b1_context;            // [4, D+Tk, 4h], [4, 1, 4h]
-    torch::Tensor w1_context_bf16, b1_context_bf16;  // in bfloat16, when bf16_ is set
+    torch::Tensor w1_context_bf16, b1_context_bf16;  // in bfloat16, when the copies are
+    // Per chain, packed for AVX-512 ([z, token] -> all depths), when the copies are float32 packed.
+    std::vector<std::shared_ptr<const PackedLinearWeights>> w1_context_packed;
     std::vector<torch::Tensor> w1_parent, w2, b2;    // per depth: [4, 12, h], [4, h, 12], [4, 1, 12]
   };
   StackedRefine stacked_refine_;
@@ -106,7 +110,7 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   std::vector<torch::Tensor> refine_parameters_;
   int64_t stacked_refine_version_ = -1;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
-  std::shared_ptr<const BFloat16Linears> bf16_;
+  std::shared_ptr<const LinearCopies> copies_;
 };
 TORCH_MODULE(FisherPoserNetwork);
 

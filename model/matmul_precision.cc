@@ -47,28 +47,38 @@ MatmulPrecision AutoMatmulPrecision() {
   return at::hasMKLDNN() && CpuHasNativeBFloat16() ? MatmulPrecision::kBFloat16 : MatmulPrecision::kFloat32;
 }
 
-BFloat16Linears::BFloat16Linears(torch::nn::Module& root) {
+LinearCopies::LinearCopies(torch::nn::Module& root, MatmulPrecision precision) : precision_(precision) {
   torch::NoGradGuard no_grad;
+  const bool packed = precision == MatmulPrecision::kFloat32 && PackedLinearWeights::Supported();
   for (const auto& module : root.modules(/*include_self=*/true)) {
     const auto* linear = dynamic_cast<const torch::nn::LinearImpl*>(module.get());
     if (!linear) continue;
-    if (linear->weight.size(0) < kMinOutputs) continue;
     Weights w;
-    w.weight_t = linear->weight.detach().t().contiguous().to(torch::kBFloat16);
-    w.bias = linear->bias.defined() ? linear->bias.detach().to(torch::kBFloat16) : torch::Tensor();
+    if (precision == MatmulPrecision::kBFloat16) {
+      if (linear->weight.size(0) < kMinBFloat16Outputs) continue;
+      w.weight_t = linear->weight.detach().t().contiguous().to(torch::kBFloat16);
+      w.bias = linear->bias.defined() ? linear->bias.detach().to(torch::kBFloat16) : torch::Tensor();
+    } else {
+      if (!packed || !linear->weight.device().is_cpu() || linear->weight.scalar_type() != torch::kFloat32) continue;
+      w.packed = std::make_shared<const PackedLinearWeights>(linear->weight, linear->bias);
+    }
     layers_[linear] = std::move(w);
   }
 }
 
-const BFloat16Linears::Weights* BFloat16Linears::Find(const torch::nn::Module* layer) const {
+const LinearCopies::Weights* LinearCopies::Find(const torch::nn::Module* layer) const {
   if (torch::GradMode::is_enabled()) return nullptr;
   const auto it = layers_.find(layer);
   return it == layers_.end() ? nullptr : &it->second;
 }
 
-torch::Tensor BFloat16Linears::Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const {
+torch::Tensor LinearCopies::Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const {
   const auto* w = Find(&layer);
   if (!w) return Float32Linear(layer, x);
+  if (w->packed) {
+    if (x.scalar_type() != torch::kFloat32 || !x.device().is_cpu()) return Float32Linear(layer, x);
+    return w->packed->Apply(x);
+  }
   auto rows = x.reshape({-1, x.size(-1)}).to(torch::kBFloat16);
   auto y = w->bias.defined() ? torch::addmm(w->bias, rows, w->weight_t) : torch::mm(rows, w->weight_t);
   auto shape = x.sizes().vec();
@@ -76,16 +86,16 @@ torch::Tensor BFloat16Linears::Linear(torch::nn::LinearImpl& layer, const torch:
   return y.to(torch::kFloat32).view(shape);
 }
 
-torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const BFloat16Linears* bf16) {
-  return bf16 ? bf16->Linear(layer, x) : Float32Linear(layer, x);
+torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const LinearCopies* copies) {
+  return copies ? copies->Linear(layer, x) : Float32Linear(layer, x);
 }
 
-torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const BFloat16Linears* bf16) {
+torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const LinearCopies* copies) {
   if (torch::GradMode::is_enabled()) return mlp.forward(x);
   auto h = x;
   for (const auto& m : mlp.children()) {
     if (auto* linear = dynamic_cast<torch::nn::LinearImpl*>(m.get()))
-      h = ApplyLinear(*linear, h, bf16);
+      h = ApplyLinear(*linear, h, copies);
     else if (dynamic_cast<torch::nn::GELUImpl*>(m.get()))
       h = torch::gelu(h);
     else

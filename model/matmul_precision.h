@@ -6,13 +6,18 @@
 // (layer norms, softmax, attention over the cache, GELU) stay float32. Training and anything
 // with autograd on always use float32. The cost is accuracy: per-frame rounding noise shows as
 // jitter (docs/performance.md has the figures), so float32 is the default and bfloat16 a
-// capacity option.
+// capacity option. Float32 products run over weights packed once for AVX-512 where the CPU has
+// it (model/packed_linear.h): the same numbers up to summation order, without OpenBLAS copying
+// every weight matrix on each call.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <unordered_map>
 
 #include <torch/nn.h>
+
+#include "model/packed_linear.h"
 
 namespace fisherposer {
 
@@ -26,35 +31,42 @@ const char* MatmulPrecisionName(MatmulPrecision precision);
 MatmulPrecision AutoMatmulPrecision();
 bool CpuHasNativeBFloat16();
 
-// bfloat16 copies of the weights of every wide Linear layer under a module, taken once (the
-// weights must not change afterwards: inference only). A module without a copy, or any call
-// with autograd on, runs in float32 through the layer itself.
-class BFloat16Linears {
+// Inference copies of the weights of the Linear layers under a module, in the form this CPU
+// multiplies fastest, taken once (the weights must not change afterwards: inference only):
+// - bfloat16: bfloat16 copies of every wide layer, multiplied by oneDNN;
+// - float32: float32 copies packed for the AVX-512 kernel (model/packed_linear.h) of every
+//   layer whose weights are on the CPU, where the CPU has AVX-512F; none elsewhere.
+// A layer without a copy, or any call with autograd on, runs in float32 through the layer
+// itself.
+class LinearCopies {
  public:
-  // Layers with fewer outputs keep float32: the heads' last layers, whose outputs are the
-  // Matrix-Fisher parameters themselves (rounded to bfloat16 they jitter), a small share of
-  // the products.
-  static constexpr int64_t kMinOutputs = 64;
-  explicit BFloat16Linears(torch::nn::Module& root);
+  // Layers with fewer outputs keep float32 in bfloat16 mode: the heads' last layers, whose
+  // outputs are the Matrix-Fisher parameters themselves (rounded to bfloat16 they jitter), a
+  // small share of the products.
+  static constexpr int64_t kMinBFloat16Outputs = 64;
+  LinearCopies(torch::nn::Module& root, MatmulPrecision precision);
 
   // x [..., in] float32 -> [..., out] float32.
   torch::Tensor Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const;
+  MatmulPrecision precision() const { return precision_; }
   size_t layers() const { return layers_.size(); }
 
  private:
   struct Weights {
-    torch::Tensor weight_t, bias;  // [in,out] contiguous, [out]; bfloat16
+    torch::Tensor weight_t, bias;                 // bfloat16: [in,out] contiguous, [out]
+    std::shared_ptr<const PackedLinearWeights> packed;  // float32
   };
   const Weights* Find(const torch::nn::Module* layer) const;
+  MatmulPrecision precision_;
   std::unordered_map<const torch::nn::Module*, Weights> layers_;
 };
 
-// The call sites' one switch: through `bf16` when it is set (and autograd is off), else in
-// float32, where without autograd one to three rows run as matrix-vector products (OpenBLAS's
-// GEMM would pack the whole weight matrix for them).
-torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const BFloat16Linears* bf16);
+// The call sites' one switch: through `copies` when set (and autograd is off), else in float32
+// through the layer, where without autograd one to three rows run as matrix-vector products
+// (OpenBLAS's GEMM would pack the whole weight matrix for them).
+torch::Tensor ApplyLinear(torch::nn::LinearImpl& layer, const torch::Tensor& x, const LinearCopies* copies);
 // A Sequential of Linear and GELU modules (the network's MLPs), each Linear through ApplyLinear.
-torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const BFloat16Linears* bf16);
+torch::Tensor ApplyMlp(torch::nn::SequentialImpl& mlp, const torch::Tensor& x, const LinearCopies* copies);
 
 // A float32 product of at most kMaxVectorRows rows runs as matrix-vector products: OpenBLAS's
 // GEMM first copies (packs) the whole weight matrix, which with one row to multiply is most

@@ -1,5 +1,7 @@
-// bfloat16 matrix products at inference (model/matmul_precision.h): the live step really runs
-// them in bfloat16 and stays close to float32; training, autograd and float32 stay exact.
+// The inference copies of the Linear weights (model/matmul_precision.h): the live step really runs
+// bfloat16 products and stays close to float32; float32 over packed weights
+// (model/packed_linear.h) equals the layers' products up to summation order; training and
+// autograd stay exact.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -9,6 +11,7 @@
 
 #include "model/fisherposer_network.h"
 #include "model/matmul_precision.h"
+#include "model/packed_linear.h"
 #include "model/rotations.h"
 #include "model/stream_cache.h"
 #include "model/tracker_features.h"
@@ -67,11 +70,73 @@ TEST(MatmulPrecision, BFloat16StepRunsInBFloat16AndStaysCloseToFloat32) {
   EXPECT_LT(log_ratio.max().item<double>(), 0.1);
   EXPECT_FALSE(torch::isnan(low.rotation).any().item<bool>());
 
-  // Back to float32: the float32 numbers exactly.
+  // Back to float32: the float32 numbers, up to summation order where the products run over
+  // packed weights (AVX-512: model/packed_linear.h).
   net->SetMatmulPrecision(MatmulPrecision::kFloat32);
+  EXPECT_EQ(net->matmul_precision(), MatmulPrecision::kFloat32);
   const auto again = StreamTwoSessions(net, x, p);
-  EXPECT_TRUE(torch::equal(again.rotation, reference.rotation));
-  EXPECT_TRUE(torch::equal(again.concentration, reference.concentration));
+  EXPECT_TRUE(torch::allclose(again.rotation, reference.rotation, 1e-4, 1e-5));
+  EXPECT_TRUE(torch::allclose(again.concentration, reference.concentration, 1e-4, 1e-4));
+}
+
+TEST(MatmulPrecision, Float32OverPackedWeightsComputesTheSameStep) {
+  if (!PackedLinearWeights::Supported()) GTEST_SKIP() << "no AVX-512F on this CPU: float32 runs through the layers";
+  torch::manual_seed(8);
+  FisherPoserNetwork net(V2Config());
+  net->eval();
+  const auto x = torch::randn({50, 2, kTrackerFeatureDim}), p = torch::randn({50, 2, kPoseHistoryDim}) * 0.5;
+  const auto reference = StreamTwoSessions(net, x, p);
+  net->SetMatmulPrecision(MatmulPrecision::kFloat32);
+  const auto packed = StreamTwoSessions(net, x, p);
+  // Not the very same floats (the products did run over the packed copies) ...
+  EXPECT_FALSE(torch::equal(packed.rotation, reference.rotation));
+  // ... but the same up to float32 summation order, through 50 frames of cache.
+  EXPECT_LT((packed.rotation - reference.rotation).abs().max().item<double>(), 1e-5);
+  EXPECT_LT(((packed.concentration - reference.concentration).abs() / reference.concentration.abs().clamp_min(1.0))
+                .max()
+                .item<double>(),
+            1e-4);
+}
+
+TEST(PackedLinearWeights, EqualsTheLayersProductForEveryShape) {
+  if (!PackedLinearWeights::Supported()) GTEST_SKIP() << "no AVX-512F on this CPU";
+  torch::manual_seed(9);
+  torch::NoGradGuard no_grad;
+  for (const int64_t in : {1, 5, 45, 256, 524})
+    for (const int64_t out : {1, 12, 16, 17, 33, 54, 256, 1024})
+      for (const bool bias : {true, false}) {
+        torch::nn::Linear layer(torch::nn::LinearOptions(in, out).bias(bias));
+        const PackedLinearWeights packed(layer->weight, layer->bias);
+        EXPECT_EQ(packed.in_features(), in);
+        EXPECT_EQ(packed.out_features(), out);
+        for (const int64_t rows : {1, 2, 3, 4, 7, 8, 11, 12, 13, 25, 64}) {
+          const auto x = torch::randn({rows, in});
+          const auto want = layer->forward(x), got = packed.Apply(x);
+          ASSERT_EQ(got.sizes(), want.sizes());
+          ASSERT_TRUE(torch::allclose(got, want, 1e-5, 1e-5))
+              << in << " -> " << out << ", " << rows << " rows, bias " << bias << ": max difference "
+              << (got - want).abs().max().item<double>();
+        }
+      }
+  // Leading dimensions and a strided input keep their shape; a wrong width is refused.
+  torch::nn::Linear layer(20, 30);
+  const PackedLinearWeights packed(layer->weight, layer->bias);
+  const auto x = torch::randn({3, 4, 40}).narrow(2, 5, 20);
+  EXPECT_TRUE(torch::allclose(packed.Apply(x), layer->forward(x), 1e-5, 1e-5));
+  EXPECT_EQ(packed.Apply(x).sizes(), (std::vector<int64_t>{3, 4, 30}));
+  EXPECT_THROW(packed.Apply(torch::randn({2, 21})), std::invalid_argument);
+  EXPECT_THROW(packed.Apply(torch::randn({2, 20}, torch::kFloat64)), std::invalid_argument);
+  EXPECT_THROW(PackedLinearWeights(torch::randn({4}), torch::Tensor()), std::invalid_argument);
+}
+
+TEST(LinearCopies, Float32PacksEveryCpuLayerWhereTheCpuHasAvx512) {
+  FisherPoserNetwork net(V2Config());
+  int64_t linears = 0;
+  for (const auto& m : net->modules())
+    if (dynamic_cast<const torch::nn::LinearImpl*>(m.get())) ++linears;
+  const LinearCopies copies(*net, MatmulPrecision::kFloat32);
+  EXPECT_EQ(static_cast<int64_t>(copies.layers()), PackedLinearWeights::Supported() ? linears : 0);
+  EXPECT_EQ(copies.precision(), MatmulPrecision::kFloat32);
 }
 
 TEST(MatmulPrecision, TrainingAndAutogradStayFloat32) {
@@ -96,21 +161,21 @@ TEST(MatmulPrecision, TrainingAndAutogradStayFloat32) {
   }
 }
 
-TEST(BFloat16Linears, CoversTheWideLinearLayersOnlyAndRefusesUnknownMlpLayers) {
+TEST(LinearCopies, CoversTheWideLinearLayersOnlyAndRefusesUnknownMlpLayers) {
   FisherPoserNetwork net(V2Config());
   int64_t wide = 0, narrow = 0;
   for (const auto& m : net->modules()) {
     if (const auto* l = dynamic_cast<const torch::nn::LinearImpl*>(m.get()))
-      ++(l->weight.size(0) >= BFloat16Linears::kMinOutputs ? wide : narrow);
+      ++(l->weight.size(0) >= LinearCopies::kMinBFloat16Outputs ? wide : narrow);
   }
   ASSERT_GT(wide, 0);
   ASSERT_GT(narrow, 0);
-  BFloat16Linears bf16(*net);
+  LinearCopies bf16(*net, MatmulPrecision::kBFloat16);
   EXPECT_EQ(static_cast<int64_t>(bf16.layers()), wide);
   // A narrow layer goes through float32: its own output, as matrix-vector products for up to
   // three rows (the same numbers up to summation order), exactly for more.
   torch::nn::Linear head(128, 12);
-  BFloat16Linears head_bf16(*head);
+  LinearCopies head_bf16(*head, MatmulPrecision::kBFloat16);
   EXPECT_EQ(head_bf16.layers(), 0u);
   torch::NoGradGuard no_grad_head;
   for (int64_t rows : {1, 2, 3}) {
@@ -121,7 +186,7 @@ TEST(BFloat16Linears, CoversTheWideLinearLayersOnlyAndRefusesUnknownMlpLayers) {
   const auto many = torch::randn({2, 4, 128});
   EXPECT_TRUE(torch::equal(ApplyLinear(*head, many, nullptr), head->forward(many)));
   torch::nn::Sequential odd(torch::nn::Linear(4, 4), torch::nn::ReLU());
-  BFloat16Linears odd_bf16(*odd);
+  LinearCopies odd_bf16(*odd, MatmulPrecision::kBFloat16);
   EXPECT_THROW(ApplyMlp(*odd, torch::randn({2, 4}), &odd_bf16), std::logic_error);
 }
 
