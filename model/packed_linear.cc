@@ -13,12 +13,12 @@ namespace {
 
 constexpr int64_t kPanel = 16;  // outputs per panel: one 512-bit register of float32
 
-// Rows [0, MR) of y[:, n0 : n0 + 32] from two panels (p1 may be null: one panel left). The
-// loops over rows are unrolled so that the 2·MR accumulators stay in registers.
+// Rows [0, MR) of y [., N], columns [n0, n0 + 32), from x [., K] and two panels (p1 may be
+// null: one panel left). The loops over rows are unrolled so that the 2·MR accumulators stay
+// in registers.
 template <int MR>
-__attribute__((target("avx512f"))) void Block(const float* x, int64_t ldx, const float* p0, const float* p1,
-                                              int64_t K, const float* bias, float* y, int64_t ldy, int64_t n0,
-                                              int64_t N) {
+__attribute__((target("avx512f"))) void Block(const float* x, const float* p0, const float* p1, int64_t K,
+                                              const float* bias, float* y, int64_t n0, int64_t N) {
   __m512 a0[MR], a1[MR];
   _Pragma("GCC unroll 16") for (int m = 0; m < MR; ++m) {
     a0[m] = _mm512_setzero_ps();
@@ -28,7 +28,7 @@ __attribute__((target("avx512f"))) void Block(const float* x, int64_t ldx, const
     const __m512 w0 = _mm512_loadu_ps(p0 + k * kPanel);
     const __m512 w1 = p1 ? _mm512_loadu_ps(p1 + k * kPanel) : _mm512_setzero_ps();
     _Pragma("GCC unroll 16") for (int m = 0; m < MR; ++m) {
-      const __m512 xv = _mm512_set1_ps(x[m * ldx + k]);
+      const __m512 xv = _mm512_set1_ps(x[m * K + k]);
       a0[m] = _mm512_fmadd_ps(xv, w0, a0[m]);
       a1[m] = _mm512_fmadd_ps(xv, w1, a1[m]);
     }
@@ -39,8 +39,8 @@ __attribute__((target("avx512f"))) void Block(const float* x, int64_t ldx, const
   const __m512 b0 = bias ? _mm512_maskz_loadu_ps(k0, bias + n0) : _mm512_setzero_ps();
   const __m512 b1 = bias && r1 > 0 ? _mm512_maskz_loadu_ps(k1, bias + n0 + kPanel) : _mm512_setzero_ps();
   _Pragma("GCC unroll 16") for (int m = 0; m < MR; ++m) {
-    _mm512_mask_storeu_ps(y + m * ldy + n0, k0, _mm512_add_ps(a0[m], b0));
-    if (r1 > 0) _mm512_mask_storeu_ps(y + m * ldy + n0 + kPanel, k1, _mm512_add_ps(a1[m], b1));
+    _mm512_mask_storeu_ps(y + m * N + n0, k0, _mm512_add_ps(a0[m], b0));
+    if (r1 > 0) _mm512_mask_storeu_ps(y + m * N + n0 + kPanel, k1, _mm512_add_ps(a1[m], b1));
   }
 }
 
@@ -48,9 +48,9 @@ __attribute__((target("avx512f"))) void Block(const float* x, int64_t ldx, const
 void Columns(const float* x, int64_t M, int64_t K, const float* p0, const float* p1, const float* bias, float* y,
              int64_t N, int64_t n0) {
   int64_t m = 0;
-  for (; m + 12 <= M; m += 12) Block<12>(x + m * K, K, p0, p1, K, bias, y + m * N, N, n0, N);
+  for (; m + 12 <= M; m += 12) Block<12>(x + m * K, p0, p1, K, bias, y + m * N, n0, N);
   const auto rest = [&](auto block, int64_t rows) {
-    block(x + m * K, K, p0, p1, K, bias, y + m * N, N, n0, N);
+    block(x + m * K, p0, p1, K, bias, y + m * N, n0, N);
     m += rows;
   };
   if (M - m >= 8) rest(Block<8>, 8);

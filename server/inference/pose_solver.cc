@@ -59,15 +59,16 @@ PoseSolver::SessionStream& PoseSolver::StreamFor(const std::string& session,
   return sessions_.emplace(session, s).first->second;
 }
 
+bool PoseSolver::InStep(const SessionStream& s, const ModelWindow& window) const {
+  const auto& entries = window.entries();
+  return !entries.empty() && streamer_.frames(s.stream) > 0 && s.restarts == window.restarts() &&
+         s.last_fed < entries.back().frame.index && entries.front().frame.index <= s.last_fed;
+}
+
 uint64_t PoseSolver::FirstFrameNeeded(const std::string& session, const ModelWindow& window) const {
-  // The same test as Solve's for feeding only the new frames: the frame before the first new
-  // one gives its velocity and pose history.
+  // The frame before the first new one gives its velocity and pose history.
   const auto it = sessions_.find(session);
-  if (it == sessions_.end() || window.entries().empty()) return 0;
-  const auto& s = it->second;
-  if (streamer_.frames(s.stream) == 0 || s.restarts != window.restarts()) return 0;
-  const uint64_t oldest = window.entries().front().frame.index, newest = window.entries().back().frame.index;
-  return oldest <= s.last_fed && s.last_fed < newest ? s.last_fed : 0;
+  return it != sessions_.end() && InStep(it->second, window) ? it->second.last_fed : 0;
 }
 
 void PoseSolver::Release(const std::string& session) {
@@ -98,8 +99,7 @@ std::vector<PosePrediction> PoseSolver::Solve(const std::vector<Request>& reques
     const uint64_t newest = entries.back().frame.index;
     const bool fresh = streamer_.frames(s.stream) == 0;
     size_t from = 0;
-    if (!fresh && s.restarts == r.window->restarts() && s.last_fed < newest &&
-        entries.front().frame.index <= s.last_fed) {
+    if (InStep(s, *r.window)) {
       from = static_cast<size_t>(s.last_fed + 1 - entries.front().frame.index);
       // The history of the first frame to feed: what the session fed back for the frame
       // before it (unset for an unsolved frame: the last one set stays).

@@ -51,6 +51,9 @@ class PoseSolver final : public PoseModel {
     uint64_t last_used = 0;
   };
   SessionStream& StreamFor(const std::string& session, const std::vector<Request>& batch);
+  // The stream has fed frames of this very window (same restarts) and the window has newer
+  // ones: only those need feeding, after the one it fed last.
+  bool InStep(const SessionStream& s, const ModelWindow& window) const;
 
   FisherPoserNetwork network_;
   torch::Device device_;
