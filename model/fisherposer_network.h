@@ -51,7 +51,7 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   const std::shared_ptr<const ConfidenceCalibration>& confidence_calibration() const { return calibration_; }
   // The precision of the live paths' matrix products (model/matmul_precision.h); float32
   // unless set. Setting it takes copies of the weights as they are now (bfloat16, or float32
-  // packed for AVX-512 where the CPU has it: LinearCopies): set it after loading.
+  // packed for AVX-512 or AVX2 where the CPU has either: LinearCopies): set it after loading.
   void SetMatmulPrecision(MatmulPrecision precision);
   MatmulPrecision matmul_precision() const { return copies_ ? copies_->precision() : MatmulPrecision::kFloat32; }
 
@@ -100,7 +100,7 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   struct StackedRefine {
     torch::Tensor w1_context, b1_context;            // [4, D+Tk, 4h], [4, 1, 4h]
     torch::Tensor w1_context_bf16, b1_context_bf16;  // in bfloat16, when the copies are
-    // Per chain, packed for AVX-512 ([z, token] -> all depths), when the copies are float32 packed.
+    // Per chain, packed ([z, token] -> all depths), when the copies are float32 packed.
     std::vector<std::shared_ptr<const PackedLinearWeights>> w1_context_packed;
     std::vector<torch::Tensor> w1_parent, w2, b2;    // per depth: [4, 12, h], [4, h, 12], [4, 1, 12]
   };

@@ -41,6 +41,13 @@ const char* MatmulPrecisionName(MatmulPrecision precision) {
   return precision == MatmulPrecision::kBFloat16 ? "bfloat16" : "float32";
 }
 
+std::string DescribeMatmulProducts(MatmulPrecision precision, bool on_cpu) {
+  if (precision == MatmulPrecision::kBFloat16) return "bfloat16 (oneDNN)";
+  const auto kernel = PackedLinearWeights::BestKernel();
+  if (!on_cpu || !kernel) return "float32 (LibTorch)";
+  return std::string("float32 over packed weights (") + PackedKernelName(*kernel) + " kernel)";
+}
+
 bool CpuHasNativeBFloat16() { return ThisCpu().Has("avx512_bf16") || ThisCpu().Has("amx_bf16"); }
 
 MatmulPrecision AutoMatmulPrecision() {

@@ -6,9 +6,9 @@
 // (layer norms, softmax, attention over the cache, GELU) stay float32. Training and anything
 // with autograd on always use float32. The cost is accuracy: per-frame rounding noise shows as
 // jitter (docs/performance.md has the figures), so float32 is the default and bfloat16 a
-// capacity option. Float32 products run over weights packed once for AVX-512 where the CPU has
-// it (model/packed_linear.h): the same numbers up to summation order, without OpenBLAS copying
-// every weight matrix on each call.
+// capacity option. Float32 products run over weights packed once for AVX-512 or AVX2 where the
+// CPU has either (model/packed_linear.h): the same numbers up to summation order, without
+// OpenBLAS copying every weight matrix on each call.
 #pragma once
 
 #include <memory>
@@ -26,6 +26,9 @@ enum class MatmulPrecision { kFloat32, kBFloat16 };
 // "float32", "bfloat16" or "auto" (AutoMatmulPrecision); throws std::invalid_argument else.
 MatmulPrecision ParseMatmulPrecision(const std::string& name);
 const char* MatmulPrecisionName(MatmulPrecision precision);
+// What runs the products of a model on `device` at `precision`, for logs and benchmarks:
+// "float32 over packed weights (avx512 kernel)", "float32 (LibTorch)", "bfloat16 (oneDNN)".
+std::string DescribeMatmulProducts(MatmulPrecision precision, bool on_cpu);
 // bfloat16 where this CPU has native bfloat16 dot products and LibTorch has oneDNN; else
 // float32 (emulated bfloat16 would be slower than float32).
 MatmulPrecision AutoMatmulPrecision();
@@ -34,8 +37,8 @@ bool CpuHasNativeBFloat16();
 // Inference copies of the weights of the Linear layers under a module, in the form this CPU
 // multiplies fastest, taken once (the weights must not change afterwards: inference only):
 // - bfloat16: bfloat16 copies of every wide layer, multiplied by oneDNN;
-// - float32: float32 copies packed for the AVX-512 kernel (model/packed_linear.h) of every
-//   layer whose weights are on the CPU, where the CPU has AVX-512F; none elsewhere.
+// - float32: float32 copies packed for the AVX-512 or AVX2 kernel (model/packed_linear.h) of
+//   every layer whose weights are on the CPU, where the CPU runs one; none elsewhere.
 // A layer without a copy, or any call with autograd on, runs in float32 through the layer
 // itself.
 class LinearCopies {

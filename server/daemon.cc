@@ -154,9 +154,9 @@ void Daemon::Start() {
   const MatmulPrecision precision = config_.model_matmul_precision == "auto" && !device.is_cpu()
                                         ? MatmulPrecision::kFloat32
                                         : ParseMatmulPrecision(config_.model_matmul_precision);
-  model_description_ += std::string(", matrix products in ") + MatmulPrecisionName(precision);
-  log->info("model matrix products in {} (model.matmul_precision {})", MatmulPrecisionName(precision),
-            config_.model_matmul_precision);
+  const std::string products = DescribeMatmulProducts(precision, device.is_cpu());
+  model_description_ += ", matrix products in " + products;
+  log->info("model matrix products in {} (model.matmul_precision {})", products, config_.model_matmul_precision);
   const int64_t max_streams = std::clamp<int64_t>(config_.sessions_max, 1, 1024);  // beyond: LRU, rebuilt
   bool first = true;
   PoseModelFactory make_replica = [&]() -> std::unique_ptr<PoseModel> {

@@ -189,7 +189,7 @@ int RunBenchModel(int argc, char** argv) {
             << "model_version: " << cfg.model_version
             << (cfg.model_version == 2 ? " (incremental step over cached keys/values)" : " (window recomputed)") << "\n"
             << "torch: " << DescribeTorchThreads() << ", device cpu, float32, matrix products in "
-            << MatmulPrecisionName(net->matmul_precision()) << ", window " << W << "\n"
+            << DescribeMatmulProducts(net->matmul_precision(), /*on_cpu=*/true) << ", window " << W << "\n"
             << "work: " << std::fixed << std::setprecision(1) << flops / 1e6 << " MFLOP per session-frame; peak "
             << std::setprecision(0) << estimate / 1e9 << " GFLOP/s = " << peak_how << "\n"
             << "float32 GEMM (1024^3, these threads) measured: " << gemm / 1e9 << " GFLOP/s; \"of peak\" below is "

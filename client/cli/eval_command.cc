@@ -259,7 +259,7 @@ int RunEval(int argc, char** argv) {
   if (!ParseOptions(argc, argv, opts)) return 0;
   ConfigureTorchThreads(threads);
   const MatmulPrecision precision = ParseMatmulPrecision(matmul_precision);
-  std::cout << "matrix products in " << MatmulPrecisionName(precision) << std::endl;
+  std::cout << "matrix products in " << DescribeMatmulProducts(precision, /*on_cpu=*/true) << std::endl;
   if (models.empty()) models.push_back(DefaultModelPath());
   if (history != "own" && history != "ground-truth") throw std::invalid_argument("--history must be own or ground-truth");
   if (refine != "off" && refine != "on" && refine != "both") throw std::invalid_argument("--refine must be off, on or both");

@@ -16,4 +16,10 @@ fisherposer_add_test(anchored_solve_test unit anchored_solve_test.cc)
 fisherposer_add_test(incremental_step_test unit incremental_step_test.cc)
 fisherposer_add_test(expected_error_table_test unit expected_error_table_test.cc)
 fisherposer_add_test(matmul_precision_test unit matmul_precision_test.cc)
+# The network's packed float32 step again with the kernel an AVX2-only machine gets (on an
+# AVX-512 machine the cap selects it; model/packed_linear.h).
+add_test(NAME MatmulPrecisionWithTheAvx2Kernel
+         COMMAND matmul_precision_test
+                 --gtest_filter=MatmulPrecision.*:PackedLinearWeights.*:LinearCopies.*)
+set_tests_properties(MatmulPrecisionWithTheAvx2Kernel PROPERTIES LABELS unit ENVIRONMENT FISHERPOSER_MAX_CPU_ISA=avx2)
 fisherposer_add_test(cpu_features_test unit cpu_features_test.cc)

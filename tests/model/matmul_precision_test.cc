@@ -8,6 +8,9 @@
 #include <ATen/Context.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "model/fisherposer_network.h"
 #include "model/matmul_precision.h"
@@ -71,7 +74,7 @@ TEST(MatmulPrecision, BFloat16StepRunsInBFloat16AndStaysCloseToFloat32) {
   EXPECT_FALSE(torch::isnan(low.rotation).any().item<bool>());
 
   // Back to float32: the float32 numbers, up to summation order where the products run over
-  // packed weights (AVX-512: model/packed_linear.h).
+  // packed weights (AVX-512 or AVX2: model/packed_linear.h).
   net->SetMatmulPrecision(MatmulPrecision::kFloat32);
   EXPECT_EQ(net->matmul_precision(), MatmulPrecision::kFloat32);
   const auto again = StreamTwoSessions(net, x, p);
@@ -80,7 +83,7 @@ TEST(MatmulPrecision, BFloat16StepRunsInBFloat16AndStaysCloseToFloat32) {
 }
 
 TEST(MatmulPrecision, Float32OverPackedWeightsComputesTheSameStep) {
-  if (!PackedLinearWeights::Supported()) GTEST_SKIP() << "no AVX-512F on this CPU: float32 runs through the layers";
+  if (!PackedLinearWeights::Supported()) GTEST_SKIP() << "no packed kernel on this CPU: float32 runs through the layers";
   torch::manual_seed(8);
   FisherPoserNetwork net(V2Config());
   net->eval();
@@ -98,38 +101,81 @@ TEST(MatmulPrecision, Float32OverPackedWeightsComputesTheSameStep) {
             1e-4);
 }
 
-TEST(PackedLinearWeights, EqualsTheLayersProductForEveryShape) {
-  if (!PackedLinearWeights::Supported()) GTEST_SKIP() << "no AVX-512F on this CPU";
-  torch::manual_seed(9);
-  torch::NoGradGuard no_grad;
-  for (const int64_t in : {1, 5, 45, 256, 524})
-    for (const int64_t out : {1, 12, 16, 17, 33, 54, 256, 1024})
-      for (const bool bias : {true, false}) {
-        torch::nn::Linear layer(torch::nn::LinearOptions(in, out).bias(bias));
-        const PackedLinearWeights packed(layer->weight, layer->bias);
-        EXPECT_EQ(packed.in_features(), in);
-        EXPECT_EQ(packed.out_features(), out);
-        for (const int64_t rows : {1, 2, 3, 4, 7, 8, 11, 12, 13, 25, 64}) {
-          const auto x = torch::randn({rows, in});
-          const auto want = layer->forward(x), got = packed.Apply(x);
-          ASSERT_EQ(got.sizes(), want.sizes());
-          ASSERT_TRUE(torch::allclose(got, want, 1e-5, 1e-5))
-              << in << " -> " << out << ", " << rows << " rows, bias " << bias << ": max difference "
-              << (got - want).abs().max().item<double>();
-        }
-      }
-  // Leading dimensions and a strided input keep their shape; a wrong width is refused.
-  torch::nn::Linear layer(20, 30);
-  const PackedLinearWeights packed(layer->weight, layer->bias);
-  const auto x = torch::randn({3, 4, 40}).narrow(2, 5, 20);
-  EXPECT_TRUE(torch::allclose(packed.Apply(x), layer->forward(x), 1e-5, 1e-5));
-  EXPECT_EQ(packed.Apply(x).sizes(), (std::vector<int64_t>{3, 4, 30}));
-  EXPECT_THROW(packed.Apply(torch::randn({2, 21})), std::invalid_argument);
-  EXPECT_THROW(packed.Apply(torch::randn({2, 20}, torch::kFloat64)), std::invalid_argument);
-  EXPECT_THROW(PackedLinearWeights(torch::randn({4}), torch::Tensor()), std::invalid_argument);
+// Every kernel this CPU runs (an AVX-512 machine runs both), whatever FISHERPOSER_MAX_CPU_ISA
+// says.
+std::vector<PackedKernel> KernelsThisCpuRuns() {
+  std::vector<PackedKernel> kernels;
+  for (const auto k : {PackedKernel::kAvx512, PackedKernel::kAvx2})
+    if (PackedLinearWeights::CpuRuns(k)) kernels.push_back(k);
+  return kernels;
 }
 
-TEST(LinearCopies, Float32PacksEveryCpuLayerWhereTheCpuHasAvx512) {
+TEST(PackedLinearWeights, EqualsTheLayersProductForEveryShape) {
+  const auto kernels = KernelsThisCpuRuns();
+  if (kernels.empty()) GTEST_SKIP() << "neither AVX-512F nor AVX2 with FMA on this CPU";
+  torch::manual_seed(9);
+  torch::NoGradGuard no_grad;
+  for (const auto kernel : kernels)
+    for (const int64_t in : {1, 5, 45, 256, 524})
+      for (const int64_t out : {1, 8, 12, 16, 17, 33, 54, 256, 1024})
+        for (const bool bias : {true, false}) {
+          torch::nn::Linear layer(torch::nn::LinearOptions(in, out).bias(bias));
+          const PackedLinearWeights packed(layer->weight, layer->bias, kernel);
+          EXPECT_EQ(packed.kernel(), kernel);
+          EXPECT_EQ(packed.in_features(), in);
+          EXPECT_EQ(packed.out_features(), out);
+          for (const int64_t rows : {1, 2, 3, 4, 5, 6, 7, 8, 11, 12, 13, 25, 64}) {
+            const auto x = torch::randn({rows, in});
+            const auto want = layer->forward(x), got = packed.Apply(x);
+            ASSERT_EQ(got.sizes(), want.sizes());
+            ASSERT_TRUE(torch::allclose(got, want, 1e-5, 1e-5))
+                << PackedKernelName(kernel) << ": " << in << " -> " << out << ", " << rows << " rows, bias "
+                << bias << ": max difference " << (got - want).abs().max().item<double>();
+          }
+        }
+  // Leading dimensions and a strided input keep their shape; a wrong width is refused.
+  torch::nn::Linear layer(20, 30);
+  for (const auto kernel : kernels) {
+    const PackedLinearWeights packed(layer->weight, layer->bias, kernel);
+    const auto x = torch::randn({3, 4, 40}).narrow(2, 5, 20);
+    EXPECT_TRUE(torch::allclose(packed.Apply(x), layer->forward(x), 1e-5, 1e-5));
+    EXPECT_EQ(packed.Apply(x).sizes(), (std::vector<int64_t>{3, 4, 30}));
+    EXPECT_THROW(packed.Apply(torch::randn({2, 21})), std::invalid_argument);
+    EXPECT_THROW(packed.Apply(torch::randn({2, 20}, torch::kFloat64)), std::invalid_argument);
+    EXPECT_THROW(PackedLinearWeights(torch::randn({4}), torch::Tensor(), kernel), std::invalid_argument);
+  }
+}
+
+TEST(PackedLinearWeights, TheBestKernelIsOneThisCpuRunsAndAKernelItLacksIsRefused) {
+  const auto best = PackedLinearWeights::BestKernel();
+  if (best) {
+    EXPECT_TRUE(PackedLinearWeights::CpuRuns(*best));
+  }
+  // Without a cap, AVX-512F is taken where the CPU has it.
+  const char* cap = std::getenv("FISHERPOSER_MAX_CPU_ISA");
+  const std::string capped = cap ? cap : "";
+  if ((capped.empty() || capped == "avx512") && PackedLinearWeights::CpuRuns(PackedKernel::kAvx512)) {
+    EXPECT_EQ(best, PackedKernel::kAvx512);
+  }
+  // Capped (the test's second run, tests/model/CMakeLists.txt): the AVX2 kernel, or none.
+  if (capped == "avx2" && PackedLinearWeights::CpuRuns(PackedKernel::kAvx2)) {
+    EXPECT_EQ(best, PackedKernel::kAvx2);
+  }
+  if (capped == "none") {
+    EXPECT_FALSE(best.has_value());
+  }
+  torch::nn::Linear layer(4, 4);
+  for (const auto k : {PackedKernel::kAvx512, PackedKernel::kAvx2})
+    if (!PackedLinearWeights::CpuRuns(k)) {
+      EXPECT_THROW(PackedLinearWeights(layer->weight, layer->bias, k), std::invalid_argument);
+    }
+  EXPECT_EQ(DescribeMatmulProducts(MatmulPrecision::kFloat32, /*on_cpu=*/false), "float32 (LibTorch)");
+  EXPECT_EQ(DescribeMatmulProducts(MatmulPrecision::kFloat32, /*on_cpu=*/true),
+            best ? std::string("float32 over packed weights (") + PackedKernelName(*best) + " kernel)"
+                 : std::string("float32 (LibTorch)"));
+}
+
+TEST(LinearCopies, Float32PacksEveryCpuLayerWhereTheCpuRunsAPackedKernel) {
   FisherPoserNetwork net(V2Config());
   int64_t linears = 0;
   for (const auto& m : net->modules())
