@@ -5,6 +5,8 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
+#include <cmath>
+
 namespace fisherposer {
 namespace {
 
@@ -37,6 +39,52 @@ ProperSvd ProperSvdOnCpu(const torch::Tensor& M_in) {
   }
   const auto dtype = M_in.scalar_type();
   return {U.to(dtype), S.to(dtype), V.to(dtype)};
+}
+
+// The nearest rotation to M by Newton's iteration for the polar factor with determinant
+// scaling (Higham 1986): X <- (g X + X^-T / g) / 2, g = det(X)^(-1/3). From a matrix near a
+// rotation (the network's I + raw output) it converges to machine precision in 3-5 steps of a
+// 3x3 inverse, several times cheaper than a Jacobi SVD. Where det M <= 0 (the nearest
+// rotation then flips the smallest singular direction, which the polar factor does not) or
+// the iteration has not settled, false: the caller takes the SVD.
+bool NearestRotationByNewton(const Eigen::Matrix3d& M, Eigen::Matrix3d* R) {
+  Eigen::Matrix3d X = M;
+  for (int step = 0; step < 30; ++step) {
+    const double det = X.determinant();
+    if (!(det > 0.0) || !std::isfinite(det)) return false;
+    const double g = std::cbrt(1.0 / det);
+    const Eigen::Matrix3d next = 0.5 * (g * X + X.inverse().transpose() / g);
+    const double change = (next - X).squaredNorm();
+    X = next;
+    if (change < 1e-26) {  // quadratic convergence: the next step would change ~nothing
+      *R = X;
+      return true;
+    }
+  }
+  return false;
+}
+
+// SpecialOrthogonalize without autograd on the CPU: the rotation alone, no U, S, V to keep.
+torch::Tensor NearestRotationOnCpu(const torch::Tensor& M_in) {
+  const auto M = M_in.to(torch::kFloat64).contiguous();
+  auto R = torch::empty_like(M);
+  using RowMajor3d = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+  const double* in = M.data_ptr<double>();
+  double* out = R.data_ptr<double>();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd;
+  for (int64_t i = 0; i < M.numel() / 9; ++i) {
+    const Eigen::Matrix3d Mi = Eigen::Map<const RowMajor3d>(in + 9 * i);
+    Eigen::Matrix3d Ri;
+    if (!NearestRotationByNewton(Mi, &Ri)) {
+      svd.compute(Mi, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      Eigen::Matrix3d U = svd.matrixU();
+      const Eigen::Matrix3d V = svd.matrixV();
+      if ((U * V.transpose()).determinant() < 0) U.col(2) *= -1.0;
+      Ri = U * V.transpose();
+    }
+    Eigen::Map<RowMajor3d>(out + 9 * i) = Ri;
+  }
+  return R.to(M_in.scalar_type());
 }
 
 }  // namespace
@@ -84,6 +132,10 @@ class SpecialOrthogonalizeFunction
 }  // namespace
 
 torch::Tensor SpecialOrthogonalize(const torch::Tensor& M) {
+  // Nothing to differentiate (inference, the live step): the rotation by the cheaper route.
+  if (!(torch::GradMode::is_enabled() && M.requires_grad()) && M.device().is_cpu() && M.dim() >= 2 &&
+      M.size(-1) == 3 && M.size(-2) == 3)
+    return NearestRotationOnCpu(M);
   return SpecialOrthogonalizeFunction::apply(M);
 }
 

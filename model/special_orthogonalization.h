@@ -16,7 +16,9 @@ struct ProperSvd {
 // Proper SVD (reference §4). No gradient flows through it.
 ProperSvd ComputeProperSvd(const torch::Tensor& M);
 
-// Nearest rotation to M (Frobenius), differentiable. [...,3,3] -> [...,3,3].
+// Nearest rotation to M (Frobenius), differentiable. [...,3,3] -> [...,3,3]. Where nothing
+// needs its gradient (M without requires_grad, or grad mode off) and M is on the CPU, by a
+// Newton iteration for the polar factor, falling back to the SVD (same result to ~1e-12).
 torch::Tensor SpecialOrthogonalize(const torch::Tensor& M);
 
 }  // namespace fisherposer

@@ -82,6 +82,31 @@ TEST(SpecialOrthogonalization, ProjectsAndHandlesReflections) {
   EXPECT_TRUE(torch::allclose(SpecialOrthogonalize(Q * 2.5), Q, 1e-10, 1e-10));
 }
 
+TEST(SpecialOrthogonalization, WithoutGradientTheNewtonRouteGivesTheSvdsRotation) {
+  // Without requires_grad the rotation comes from a Newton iteration for the polar factor
+  // (the SVD where det <= 0); with it, from the proper SVD. Both must be the same rotation.
+  torch::manual_seed(7);
+  const auto near_identity = torch::eye(3, torch::kFloat64) + 0.2 * torch::randn({300, 3, 3}, torch::kFloat64);
+  const auto general = torch::randn({300, 3, 3}, torch::kFloat64);  // about half with det < 0
+  auto rank_two = torch::randn({3, 3, 3}, torch::kFloat64);
+  rank_two.select(-1, 2) = rank_two.select(-1, 0) + rank_two.select(-1, 1);
+  const auto ill = torch::diag(torch::tensor({1.0, 1.0, 1e-9}, torch::kFloat64)).unsqueeze(0);
+  const auto Q = RandomRotations(20);
+  for (const auto& M : {near_identity, general, rank_two, ill, Q * 0.01, Q * 1e3}) {
+    const auto fast = SpecialOrthogonalize(M);
+    const auto reference = SpecialOrthogonalize(M.clone().requires_grad_()).detach();
+    EXPECT_TRUE(torch::allclose(fast, reference, 1e-9, 1e-9))
+        << "max difference " << (fast - reference).abs().max().item<double>();
+    EXPECT_TRUE(torch::allclose(torch::linalg_det(fast), torch::ones({M.size(0)}, torch::kFloat64), 1e-9, 1e-9));
+  }
+  // Float32 in, float32 out; a zero matrix or NaN does not hang the iteration.
+  const auto f = SpecialOrthogonalize(near_identity.to(torch::kFloat32));
+  EXPECT_EQ(f.scalar_type(), torch::kFloat32);
+  EXPECT_TRUE(torch::allclose(f.to(torch::kFloat64), SpecialOrthogonalize(near_identity), 1e-6, 1e-6));
+  EXPECT_EQ(SpecialOrthogonalize(torch::zeros({2, 3, 3})).sizes(), (std::vector<int64_t>{2, 3, 3}));
+  EXPECT_EQ(SpecialOrthogonalize(torch::full({1, 3, 3}, NAN)).sizes(), (std::vector<int64_t>{1, 3, 3}));
+}
+
 TEST(SpecialOrthogonalization, GradientMatchesFiniteDifferences) {
   torch::manual_seed(6);
   const auto M0 = torch::randn({3, 3}, torch::kFloat64) + 2 * torch::eye(3, torch::kFloat64);
