@@ -7,7 +7,9 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "model/expected_error_table.h"
 #include "model/matrix_fisher.h"
+#include "model/skeleton.h"
 
 namespace fisherposer {
 namespace {
@@ -64,22 +66,33 @@ double ConfidenceCalibration::Map(int joint, double x) const {
 
 torch::Tensor ConfidenceCalibration::Apply(const torch::Tensor& concentration) const {
   if (empty()) return concentration;
-  const auto c = concentration.to(torch::kFloat64);
-  const auto predicted = SummarizeConcentration(c).expected_error_deg.contiguous();  // [...,22]
-  auto target = predicted.clone();
-  auto pa = predicted.view({-1, kNumJoints}), ta = target.view({-1, kNumJoints});
-  const auto acc = pa.accessor<double, 2>();
-  auto out_acc = ta.accessor<double, 2>();
-  for (int64_t i = 0; i < pa.size(0); ++i)
-    for (int j = 0; j < kNumJoints; ++j) out_acc[i][j] = std::max(1e-3, Map(j, acc[i][j]));
-  // Near the mode the expected error scales as 1/sqrt(concentration): scale, then correct with
-  // the exact expected error of the scaled concentrations (far from the mode it does not).
-  auto scaled = c * (predicted / target).pow(2).clamp(1e-4, 1e4).unsqueeze(-1);
-  for (int pass = 0; pass < 3; ++pass) {
-    const auto again = SummarizeConcentration(scaled).expected_error_deg;
-    scaled = scaled * (again / target).pow(2).clamp(1e-2, 1e2).unsqueeze(-1);
-  }
-  return scaled.to(concentration.dtype());
+  // Per joint and frame in plain double arithmetic (this runs for every joint of every live
+  // frame): the same expected error as SummarizeConcentration (matrix_fisher.h) without a
+  // tensor op per pass.
+  const auto expected_error_deg = [](const double* s) {
+    return std::acos(MatrixFisherMeanCosine({s[0], s[1], s[2]})) * (180.0 / M_PI);
+  };
+  auto scaled = concentration.detach().to(torch::kCPU, torch::kFloat64).contiguous().clone();  // [...,22,3]
+  double* values = scaled.data_ptr<double>();
+  const int64_t frames = scaled.numel() / (3 * kNumJoints);
+  for (int64_t f = 0; f < frames; ++f)
+    for (int j = 0; j < kNumJoints; ++j) {
+      double* s = values + (f * kNumJoints + j) * 3;
+      const double predicted = expected_error_deg(s);
+      const double target = std::max(1e-3, Map(j, predicted));
+      // Near the mode the expected error scales as 1/sqrt(concentration): scale, then correct
+      // with the exact expected error of the scaled concentrations (far from the mode it does
+      // not).
+      double ratio = predicted / target;
+      double factor = std::clamp(ratio * ratio, 1e-4, 1e4);
+      for (int pass = 0; pass <= 3; ++pass) {
+        for (int a = 0; a < 3; ++a) s[a] *= factor;
+        if (pass == 3) break;
+        ratio = expected_error_deg(s) / target;
+        factor = std::clamp(ratio * ratio, 1e-2, 1e2);
+      }
+    }
+  return scaled.to(concentration.device(), concentration.scalar_type());
 }
 
 std::string ConfidenceCalibration::ToText() const {

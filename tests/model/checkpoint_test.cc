@@ -127,6 +127,31 @@ TEST(ConfidenceCalibrationFit, IsMonotoneAndCalibratesOverconfidence) {
   EXPECT_THROW(ConfidenceCalibration::FromText("pelvis 2 1 1 0.5 0.5\n"), std::invalid_argument);
 }
 
+TEST(ConfidenceCalibrationApply, EqualsTheScaleAndThreeCorrectionsOverExpectedErrors) {
+  // Apply runs per joint in plain double arithmetic; the reference is its rule written with
+  // tensors over SummarizeConcentration: scale by (predicted / target)^2, then three times by
+  // (expected error of the scaled / target)^2.
+  ConfidenceCalibration cal;
+  for (int j = 0; j < kNumJoints; ++j) cal.knots[j] = {{1.0, 0.5 + 0.05 * j}, {10.0, 12.0}, {120.0, 90.0}};
+  torch::manual_seed(12);
+  const auto concentration = torch::exp(torch::randn({7, kNumJoints, 3}, torch::kFloat64) * 3.0);
+  const auto predicted = SummarizeConcentration(concentration).expected_error_deg;
+  auto target = predicted.clone();
+  for (int64_t f = 0; f < 7; ++f)
+    for (int j = 0; j < kNumJoints; ++j)
+      target[f][j] = std::max(1e-3, cal.Map(j, predicted[f][j].item<double>()));
+  auto want = concentration * (predicted / target).pow(2).clamp(1e-4, 1e4).unsqueeze(-1);
+  for (int pass = 0; pass < 3; ++pass)
+    want = want * (SummarizeConcentration(want).expected_error_deg / target).pow(2).clamp(1e-2, 1e2).unsqueeze(-1);
+  const auto got = cal.Apply(concentration);
+  EXPECT_EQ(got.sizes(), concentration.sizes());
+  EXPECT_TRUE(torch::allclose(got, want, 1e-9, 0.0)) << "max relative difference "
+                                                     << ((got - want).abs() / want).max().item<double>();
+  // Float32 in, float32 out; an empty calibration returns its input.
+  EXPECT_EQ(cal.Apply(concentration.to(torch::kFloat32)).scalar_type(), torch::kFloat32);
+  EXPECT_TRUE(torch::equal(ConfidenceCalibration().Apply(concentration), concentration));
+}
+
 TEST_F(CheckpointTest, BadFilesGiveClearErrors) {
   FisherPoserNetwork net(Small(ModelVariant::kFisher));
   SaveCheckpoint(Path("good.fpck"), net);
