@@ -2,9 +2,11 @@
 
 #include <nats/nats.h>
 
+#include <spdlog/spdlog.h>
+
 #include <chrono>
-#include <condition_variable>
 #include <stdexcept>
+#include <thread>
 
 namespace fisherposer::server::cluster {
 namespace {
@@ -21,36 +23,40 @@ void Check(natsStatus s, const std::string& what) {
 }  // namespace
 
 // What a subscription's callbacks reach. libnats holds a heap shared_ptr to it until the
-// subscription's on-complete callback (after the last message handler has returned).
+// subscription's on-complete callback (after the last message handler has returned). The
+// handler runs under call_mu; the destructor takes call_mu and sets `cancelled`, so no handler
+// runs after it returns, without waiting for libnats' delivery thread (shared by every
+// subscription, it may be busy in another one's handler).
 struct NatsConnection::Subscription::State {
   Handler handler;
-  std::mutex mu;
-  std::condition_variable cv;
-  bool complete = false;
+  std::timed_mutex call_mu;
+  bool cancelled = false;                  // under call_mu
+  std::atomic<std::thread::id> calling{};  // the thread inside the handler, if any
 };
 
 namespace {
 
 void OnMessage(natsConnection*, natsSubscription*, natsMsg* msg, void* closure) {
   auto& state = *static_cast<std::shared_ptr<NatsConnection::Subscription::State>*>(closure);
-  NatsMessage m;
-  m.subject = natsMsg_GetSubject(msg);
-  m.data = natsMsg_GetData(msg);
-  m.size = natsMsg_GetDataLength(msg);
-  const char* origin = nullptr;
-  if (natsMsgHeader_Get(msg, kOriginHeader, &origin) == NATS_OK && origin) m.origin = origin;
-  state->handler(m);
+  {
+    std::lock_guard<std::timed_mutex> call(state->call_mu);
+    if (!state->cancelled) {
+      NatsMessage m;
+      m.subject = natsMsg_GetSubject(msg);
+      m.data = natsMsg_GetData(msg);
+      m.size = natsMsg_GetDataLength(msg);
+      const char* origin = nullptr;
+      if (natsMsgHeader_Get(msg, kOriginHeader, &origin) == NATS_OK && origin) m.origin = origin;
+      state->calling = std::this_thread::get_id();
+      state->handler(m);
+      state->calling = std::thread::id();
+    }
+  }
   natsMsg_Destroy(msg);
 }
 
 void OnComplete(void* closure) {
-  auto* holder = static_cast<std::shared_ptr<NatsConnection::Subscription::State>*>(closure);
-  {
-    std::lock_guard<std::mutex> lock((*holder)->mu);
-    (*holder)->complete = true;
-  }
-  (*holder)->cv.notify_all();
-  delete holder;
+  delete static_cast<std::shared_ptr<NatsConnection::Subscription::State>*>(closure);
 }
 
 }  // namespace
@@ -156,10 +162,17 @@ std::unique_ptr<NatsConnection::Subscription> NatsConnection::Subscribe(const st
 NatsConnection::Subscription::~Subscription() {
   if (!sub_) return;
   natsSubscription_Unsubscribe(sub_);  // an error means it is closed already
-  {
-    std::unique_lock<std::mutex> lock(state_->mu);
-    // Bounded: libnats completes a closed subscription as soon as its handler returns.
-    state_->cv.wait_for(lock, std::chrono::seconds(5), [&] { return state_->complete; });
+  if (state_->calling.load() == std::this_thread::get_id()) {
+    state_->cancelled = true;  // from inside its own handler, which holds call_mu
+  } else {
+    // Waits for a handler running now (never for other subscriptions' handlers); one that
+    // runs this long is likely blocked on whoever destroys its subscription: say so.
+    std::unique_lock<std::timed_mutex> call(state_->call_mu, std::defer_lock);
+    for (int waited_s = 1; !call.try_lock_for(std::chrono::seconds(1)); ++waited_s)
+      if (waited_s % 5 == 0)
+        if (auto log = spdlog::get("net"))
+          log->warn("cluster: unsubscribing has waited {} s for a message handler to return", waited_s);
+    state_->cancelled = true;
   }
   natsSubscription_Destroy(sub_);
 }

@@ -34,6 +34,9 @@ fisherposer_target_defaults(scripted_headset_test)
 gtest_discover_tests(scripted_headset_test PROPERTIES LABELS integration TIMEOUT 300 DISCOVERY_TIMEOUT 60)
 fisherposer_add_test(cluster_parts_test unit cluster_parts_test.cc)
 target_link_libraries(cluster_parts_test PRIVATE fisherposer_cluster)
+# A real nats-server.
+fisherposer_add_test(nats_connection_test integration nats_connection_test.cc)
+target_link_libraries(nats_connection_test PRIVATE fisherposer_cluster)
 # A real nats-server, and a real `fisherposer serve` that the test kills.
 fisherposer_add_test(cluster_test integration cluster_test.cc)
 target_link_libraries(cluster_test PRIVATE fisherposer_model fisherposer_server fisherposer_client)

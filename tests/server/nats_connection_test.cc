@@ -1,0 +1,116 @@
+// NatsConnection's subscriptions against a real nats-server: what their destructor promises
+// (no handler runs after it returns) and that it does not wait on other subscriptions' work.
+#include "server/cluster/nats_connection.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+
+#include "tests/support/nats_server.h"
+#include "tests/support/wait_for.h"
+
+namespace fisherposer::server::cluster {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+ClusterOptions OptionsFor(const testing::NatsServer& nats) {
+  ClusterOptions o;
+  o.nats_url = nats.url();
+  return o;
+}
+
+double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// libnats delivers every subscription's messages on one shared thread (global delivery). A
+// handler that is slow (a daemon under overload) held up every unsubscribe on that thread for
+// up to 5 s: the destructor waited for libnats to complete the subscription on the thread that
+// was busy. A stall like that, repeated, starved the cluster test's heartbeats.
+TEST(NatsSubscription, UnsubscribingDoesNotWaitForAnotherSubscriptionsHandler) {
+  testing::NatsServer nats("nats-unsubscribe");
+  // Two connections: the daemon's connections do not hear their own messages (no echo).
+  NatsConnection connection(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {});
+  ASSERT_TRUE(testing::WaitFor([&] { return connection.connected() && publisher.connected(); }));
+  std::atomic<bool> entered{false}, release{false};
+  auto busy = connection.Subscribe("busy", [&](const NatsMessage&) {
+    entered = true;
+    testing::WaitFor([&] { return release.load(); }, 10000);
+  });
+  auto idle = connection.Subscribe("idle", [](const NatsMessage&) {});
+  ASSERT_TRUE(busy && idle);
+  ASSERT_TRUE(connection.Flush(2000));
+  ASSERT_TRUE(publisher.Publish("busy", "x"));
+  ASSERT_TRUE(publisher.Flush(2000));
+  ASSERT_TRUE(testing::WaitFor([&] { return entered.load(); }));
+  const auto t0 = Clock::now();
+  idle.reset();
+  EXPECT_LT(SecondsSince(t0), 1.0) << "the idle subscription's destructor waited on the busy handler";
+  release = true;
+  busy.reset();
+}
+
+TEST(NatsSubscription, TheDestructorReturnsOnlyAfterItsRunningHandlerHasReturned) {
+  testing::NatsServer nats("nats-handler");
+  // Two connections: the daemon's connections do not hear their own messages (no echo).
+  NatsConnection connection(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {});
+  ASSERT_TRUE(testing::WaitFor([&] { return connection.connected() && publisher.connected(); }));
+  std::atomic<bool> entered{false}, finished{false};
+  std::atomic<int> calls{0};
+  auto sub = connection.Subscribe("slow", [&](const NatsMessage&) {
+    ++calls;
+    entered = true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    finished = true;
+  });
+  ASSERT_TRUE(sub);
+  ASSERT_TRUE(connection.Flush(2000));
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(publisher.Publish("slow", "x"));
+  ASSERT_TRUE(publisher.Flush(2000));
+  ASSERT_TRUE(testing::WaitFor([&] { return entered.load(); }));
+  sub.reset();
+  EXPECT_TRUE(finished.load()) << "the destructor returned while its handler ran";
+  const int after = calls.load();
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  EXPECT_EQ(calls.load(), after) << "a handler ran after the destructor returned";
+  EXPECT_LT(after, 20);  // the queued rest was dropped, not delivered
+}
+
+// A handler may drop its own subscription (a subscriber that leaves on what it received).
+TEST(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
+  testing::NatsServer nats("nats-self");
+  // Two connections: the daemon's connections do not hear their own messages (no echo).
+  NatsConnection connection(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {});
+  ASSERT_TRUE(testing::WaitFor([&] { return connection.connected() && publisher.connected(); }));
+  std::unique_ptr<NatsConnection::Subscription> sub;
+  std::mutex sub_mu;
+  std::atomic<int> calls{0};
+  std::atomic<bool> dropped{false};
+  std::atomic<double> drop_s{-1.0};
+  {
+    std::lock_guard<std::mutex> lock(sub_mu);
+    sub = connection.Subscribe("self", [&](const NatsMessage&) {
+      ++calls;
+      std::unique_ptr<NatsConnection::Subscription> mine;
+      {
+        std::lock_guard<std::mutex> inner(sub_mu);
+        mine = std::move(sub);
+      }
+      const auto t0 = Clock::now();
+      mine.reset();
+      drop_s = SecondsSince(t0);
+      dropped = true;
+    });
+  }
+  ASSERT_TRUE(connection.Flush(2000));
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(publisher.Publish("self", "x"));
+  ASSERT_TRUE(publisher.Flush(2000));
+  ASSERT_TRUE(testing::WaitFor([&] { return dropped.load(); }, 5000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(calls.load(), 1);
+  EXPECT_LT(drop_s.load(), 1.0) << "dropping its own subscription waited for itself";
+}
+
+}  // namespace
+}  // namespace fisherposer::server::cluster
