@@ -67,30 +67,26 @@ double ConfidenceCalibration::Map(int joint, double x) const {
 torch::Tensor ConfidenceCalibration::Apply(const torch::Tensor& concentration) const {
   if (empty()) return concentration;
   // Per joint and frame in plain double arithmetic (this runs for every joint of every live
-  // frame): the same expected error as SummarizeConcentration (matrix_fisher.h) without a
-  // tensor op per pass.
-  const auto expected_error_deg = [](const double* s) {
-    return std::acos(MatrixFisherMeanCosine({s[0], s[1], s[2]})) * (180.0 / M_PI);
-  };
-  auto scaled = concentration.detach().to(torch::kCPU, torch::kFloat64).contiguous().clone();  // [...,22,3]
+  // frame), on one contiguous double copy.
+  auto scaled = concentration.detach().to(torch::kCPU, torch::kFloat64, /*non_blocking=*/false, /*copy=*/true,
+                                          torch::MemoryFormat::Contiguous);  // [...,22,3]
   double* values = scaled.data_ptr<double>();
   const int64_t frames = scaled.numel() / (3 * kNumJoints);
   for (int64_t f = 0; f < frames; ++f)
     for (int j = 0; j < kNumJoints; ++j) {
       double* s = values + (f * kNumJoints + j) * 3;
-      const double predicted = expected_error_deg(s);
+      const auto error_deg = [&] { return MatrixFisherExpectedErrorDeg({s[0], s[1], s[2]}); };
+      const auto scale_by = [&](double ratio, double lo, double hi) {
+        const double factor = std::clamp(ratio * ratio, lo, hi);
+        for (int a = 0; a < 3; ++a) s[a] *= factor;
+      };
+      const double predicted = error_deg();
       const double target = std::max(1e-3, Map(j, predicted));
       // Near the mode the expected error scales as 1/sqrt(concentration): scale, then correct
       // with the exact expected error of the scaled concentrations (far from the mode it does
       // not).
-      double ratio = predicted / target;
-      double factor = std::clamp(ratio * ratio, 1e-4, 1e4);
-      for (int pass = 0; pass <= 3; ++pass) {
-        for (int a = 0; a < 3; ++a) s[a] *= factor;
-        if (pass == 3) break;
-        ratio = expected_error_deg(s) / target;
-        factor = std::clamp(ratio * ratio, 1e-2, 1e2);
-      }
+      scale_by(predicted / target, 1e-4, 1e4);
+      for (int pass = 0; pass < 3; ++pass) scale_by(error_deg() / target, 1e-2, 1e2);
     }
   return scaled.to(concentration.device(), concentration.scalar_type());
 }

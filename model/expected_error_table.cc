@@ -76,4 +76,8 @@ double MatrixFisherMeanCosine(const std::array<double, 3>& s) {
   return std::clamp(1.0 - std::exp(table.LogRatio(a)) * SmallAngleLimit(a), -1.0, 1.0);
 }
 
+double MatrixFisherExpectedErrorDeg(const std::array<double, 3>& s) {
+  return std::acos(MatrixFisherMeanCosine(s)) * (180.0 / M_PI);
+}
+
 }  // namespace fisherposer

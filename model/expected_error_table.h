@@ -16,6 +16,9 @@ namespace fisherposer {
 
 // E[cos angle(R, mode)] for concentrations s (>= 0, any order).
 double MatrixFisherMeanCosine(const std::array<double, 3>& s);
+// The expected angular error in degrees, arccos(MatrixFisherMeanCosine(s)) (one joint of
+// SummarizeConcentration, matrix_fisher.h).
+double MatrixFisherExpectedErrorDeg(const std::array<double, 3>& s);
 // The same by integration (the table's source; slow).
 double MatrixFisherMeanCosineExact(const std::array<double, 3>& s);
 

@@ -125,12 +125,10 @@ std::optional<PackedKernel> PackedLinearWeights::BestKernel() {
     const std::string cap = cap_value ? cap_value : "";
     if (!cap.empty() && cap != "avx512" && cap != "avx2" && cap != "none")
       throw std::invalid_argument("FISHERPOSER_MAX_CPU_ISA must be avx512, avx2 or none, not '" + cap + "'");
-    std::optional<PackedKernel> kernel;
-    if (cap != "none" && cap != "avx2" && CpuRuns(PackedKernel::kAvx512))
-      kernel = PackedKernel::kAvx512;
-    else if (cap != "none" && CpuRuns(PackedKernel::kAvx2))
-      kernel = PackedKernel::kAvx2;
-    return kernel;
+    if (cap == "none") return std::optional<PackedKernel>();
+    if (cap != "avx2" && CpuRuns(PackedKernel::kAvx512)) return std::optional<PackedKernel>(PackedKernel::kAvx512);
+    if (CpuRuns(PackedKernel::kAvx2)) return std::optional<PackedKernel>(PackedKernel::kAvx2);
+    return std::optional<PackedKernel>();
   }();
   return best;
 }

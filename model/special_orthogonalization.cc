@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
@@ -10,9 +11,24 @@
 namespace fisherposer {
 namespace {
 
-// The proper SVD of each 3x3 on the CPU with Eigen's two-sided Jacobi SVD (double): ~1 us per
-// matrix, where LAPACK's general SVD spends most of its time in set-up for a 3x3; the live
-// step orthogonalises 22 matrices per session-frame.
+using RowMajor3d = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+
+// The proper SVD of one 3x3 (det U = det V = +1, the sign on the smallest singular value) with
+// Eigen's two-sided Jacobi SVD in double.
+void ProperSvd3(Eigen::JacobiSVD<Eigen::Matrix3d>& svd, const Eigen::Matrix3d& M, Eigen::Matrix3d* U,
+                Eigen::Vector3d* S, Eigen::Matrix3d* V) {
+  svd.compute(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  *U = svd.matrixU();
+  *V = svd.matrixV();
+  *S = svd.singularValues();
+  const double du = U->determinant() < 0 ? -1.0 : 1.0, dv = V->determinant() < 0 ? -1.0 : 1.0;
+  U->col(2) *= du;
+  V->col(2) *= dv;
+  (*S)(2) *= du * dv;
+}
+
+// The proper SVD of each 3x3 on the CPU: ~1 us per matrix, where LAPACK's general SVD spends
+// most of its time in set-up for a 3x3.
 ProperSvd ProperSvdOnCpu(const torch::Tensor& M_in) {
   const auto M = M_in.to(torch::kFloat64).contiguous();
   const auto shape = M.sizes().vec();
@@ -21,18 +37,13 @@ ProperSvd ProperSvdOnCpu(const torch::Tensor& M_in) {
   auto S_shape = shape;
   S_shape.pop_back();
   auto S = torch::empty(S_shape, M.options());
-  using RowMajor3d = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
   const double* in = M.data_ptr<double>();
   double *u = U.data_ptr<double>(), *v = V.data_ptr<double>(), *s = S.data_ptr<double>();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd;
   for (int64_t i = 0; i < n; ++i) {
-    svd.compute(Eigen::Matrix3d(Eigen::Map<const RowMajor3d>(in + 9 * i)), Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Matrix3d Ui = svd.matrixU(), Vi = svd.matrixV();
-    Eigen::Vector3d Si = svd.singularValues();
-    const double du = Ui.determinant() < 0 ? -1.0 : 1.0, dv = Vi.determinant() < 0 ? -1.0 : 1.0;
-    Ui.col(2) *= du;
-    Vi.col(2) *= dv;
-    Si(2) *= du * dv;
+    Eigen::Matrix3d Ui, Vi;
+    Eigen::Vector3d Si;
+    ProperSvd3(svd, Eigen::Map<const RowMajor3d>(in + 9 * i), &Ui, &Si, &Vi);
     Eigen::Map<RowMajor3d>(u + 9 * i) = Ui;
     Eigen::Map<RowMajor3d>(v + 9 * i) = Vi;
     Eigen::Map<Eigen::Vector3d>(s + 3 * i) = Si;
@@ -50,10 +61,15 @@ ProperSvd ProperSvdOnCpu(const torch::Tensor& M_in) {
 bool NearestRotationByNewton(const Eigen::Matrix3d& M, Eigen::Matrix3d* R) {
   Eigen::Matrix3d X = M;
   for (int step = 0; step < 30; ++step) {
-    const double det = X.determinant();
+    // The cofactor matrix gives both: det X = row 0 . cofactor row 0, X^-T = cofactors / det.
+    Eigen::Matrix3d cofactors;
+    cofactors.row(0) = X.row(1).cross(X.row(2));
+    cofactors.row(1) = X.row(2).cross(X.row(0));
+    cofactors.row(2) = X.row(0).cross(X.row(1));
+    const double det = X.row(0).dot(cofactors.row(0));
     if (!(det > 0.0) || !std::isfinite(det)) return false;
     const double g = std::cbrt(1.0 / det);
-    const Eigen::Matrix3d next = 0.5 * (g * X + X.inverse().transpose() / g);
+    const Eigen::Matrix3d next = 0.5 * (g * X + cofactors / (det * g));
     const double change = (next - X).squaredNorm();
     X = next;
     if (change < 1e-26) {  // quadratic convergence: the next step would change ~nothing
@@ -68,7 +84,6 @@ bool NearestRotationByNewton(const Eigen::Matrix3d& M, Eigen::Matrix3d* R) {
 torch::Tensor NearestRotationOnCpu(const torch::Tensor& M_in) {
   const auto M = M_in.to(torch::kFloat64).contiguous();
   auto R = torch::empty_like(M);
-  using RowMajor3d = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
   const double* in = M.data_ptr<double>();
   double* out = R.data_ptr<double>();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd;
@@ -76,10 +91,9 @@ torch::Tensor NearestRotationOnCpu(const torch::Tensor& M_in) {
     const Eigen::Matrix3d Mi = Eigen::Map<const RowMajor3d>(in + 9 * i);
     Eigen::Matrix3d Ri;
     if (!NearestRotationByNewton(Mi, &Ri)) {
-      svd.compute(Mi, Eigen::ComputeFullU | Eigen::ComputeFullV);
-      Eigen::Matrix3d U = svd.matrixU();
-      const Eigen::Matrix3d V = svd.matrixV();
-      if ((U * V.transpose()).determinant() < 0) U.col(2) *= -1.0;
+      Eigen::Matrix3d U, V;
+      Eigen::Vector3d S;
+      ProperSvd3(svd, Mi, &U, &S, &V);
       Ri = U * V.transpose();
     }
     Eigen::Map<RowMajor3d>(out + 9 * i) = Ri;

@@ -24,15 +24,24 @@ ClusterOptions OptionsFor(const testing::NatsServer& nats) {
 
 double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// Two connections: the daemon's connections do not hear their own messages (no echo).
+struct Connections {
+  explicit Connections(const testing::NatsServer& nats)
+      : subscriber(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {}) {}
+  bool Up() { return testing::WaitFor([&] { return subscriber.connected() && publisher.connected(); }); }
+  NatsConnection subscriber, publisher;
+};
+
 // libnats delivers every subscription's messages on one shared thread (global delivery). A
 // handler that is slow (a daemon under overload) held up every unsubscribe on that thread for
 // up to 5 s: the destructor waited for libnats to complete the subscription on the thread that
 // was busy. A stall like that, repeated, starved the cluster test's heartbeats.
 TEST(NatsSubscription, UnsubscribingDoesNotWaitForAnotherSubscriptionsHandler) {
   testing::NatsServer nats("nats-unsubscribe");
-  // Two connections: the daemon's connections do not hear their own messages (no echo).
-  NatsConnection connection(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {});
-  ASSERT_TRUE(testing::WaitFor([&] { return connection.connected() && publisher.connected(); }));
+  Connections c(nats);
+  ASSERT_TRUE(c.Up());
+  auto& connection = c.subscriber;
+  auto& publisher = c.publisher;
   std::atomic<bool> entered{false}, release{false};
   auto busy = connection.Subscribe("busy", [&](const NatsMessage&) {
     entered = true;
@@ -53,9 +62,10 @@ TEST(NatsSubscription, UnsubscribingDoesNotWaitForAnotherSubscriptionsHandler) {
 
 TEST(NatsSubscription, TheDestructorReturnsOnlyAfterItsRunningHandlerHasReturned) {
   testing::NatsServer nats("nats-handler");
-  // Two connections: the daemon's connections do not hear their own messages (no echo).
-  NatsConnection connection(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {});
-  ASSERT_TRUE(testing::WaitFor([&] { return connection.connected() && publisher.connected(); }));
+  Connections c(nats);
+  ASSERT_TRUE(c.Up());
+  auto& connection = c.subscriber;
+  auto& publisher = c.publisher;
   std::atomic<bool> entered{false}, finished{false};
   std::atomic<int> calls{0};
   auto sub = connection.Subscribe("slow", [&](const NatsMessage&) {
@@ -80,9 +90,10 @@ TEST(NatsSubscription, TheDestructorReturnsOnlyAfterItsRunningHandlerHasReturned
 // A handler may drop its own subscription (a subscriber that leaves on what it received).
 TEST(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
   testing::NatsServer nats("nats-self");
-  // Two connections: the daemon's connections do not hear their own messages (no echo).
-  NatsConnection connection(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {});
-  ASSERT_TRUE(testing::WaitFor([&] { return connection.connected() && publisher.connected(); }));
+  Connections c(nats);
+  ASSERT_TRUE(c.Up());
+  auto& connection = c.subscriber;
+  auto& publisher = c.publisher;
   std::unique_ptr<NatsConnection::Subscription> sub;
   std::mutex sub_mu;
   std::atomic<int> calls{0};
