@@ -24,11 +24,22 @@ ClusterOptions OptionsFor(const testing::NatsServer& nats) {
 
 double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Two connections: the daemon's connections do not hear their own messages (no echo).
-struct Connections {
-  explicit Connections(const testing::NatsServer& nats)
-      : subscriber(OptionsFor(nats), "test", {}), publisher(OptionsFor(nats), "publisher", {}) {}
-  bool Up() { return testing::WaitFor([&] { return subscriber.connected() && publisher.connected(); }); }
+// A nats-server of its own per test, and two connections to it: the daemon's connections do not
+// hear their own messages (no echo), so one subscribes and the other publishes.
+class NatsSubscription : public ::testing::Test {
+ protected:
+  NatsSubscription()
+      : nats_(::testing::UnitTest::GetInstance()->current_test_info()->name()),
+        subscriber(OptionsFor(nats_), "test", {}),
+        publisher(OptionsFor(nats_), "publisher", {}) {}
+  void SetUp() override {
+    ASSERT_TRUE(testing::WaitFor([&] { return subscriber.connected() && publisher.connected(); }));
+  }
+
+ private:
+  testing::NatsServer nats_;
+
+ protected:
   NatsConnection subscriber, publisher;
 };
 
@@ -36,20 +47,15 @@ struct Connections {
 // handler that is slow (a daemon under overload) held up every unsubscribe on that thread for
 // up to 5 s: the destructor waited for libnats to complete the subscription on the thread that
 // was busy. A stall like that, repeated, starved the cluster test's heartbeats.
-TEST(NatsSubscription, UnsubscribingDoesNotWaitForAnotherSubscriptionsHandler) {
-  testing::NatsServer nats("nats-unsubscribe");
-  Connections c(nats);
-  ASSERT_TRUE(c.Up());
-  auto& connection = c.subscriber;
-  auto& publisher = c.publisher;
+TEST_F(NatsSubscription, UnsubscribingDoesNotWaitForAnotherSubscriptionsHandler) {
   std::atomic<bool> entered{false}, release{false};
-  auto busy = connection.Subscribe("busy", [&](const NatsMessage&) {
+  auto busy = subscriber.Subscribe("busy", [&](const NatsMessage&) {
     entered = true;
     testing::WaitFor([&] { return release.load(); }, 10000);
   });
-  auto idle = connection.Subscribe("idle", [](const NatsMessage&) {});
+  auto idle = subscriber.Subscribe("idle", [](const NatsMessage&) {});
   ASSERT_TRUE(busy && idle);
-  ASSERT_TRUE(connection.Flush(2000));
+  ASSERT_TRUE(subscriber.Flush(2000));
   ASSERT_TRUE(publisher.Publish("busy", "x"));
   ASSERT_TRUE(publisher.Flush(2000));
   ASSERT_TRUE(testing::WaitFor([&] { return entered.load(); }));
@@ -60,22 +66,17 @@ TEST(NatsSubscription, UnsubscribingDoesNotWaitForAnotherSubscriptionsHandler) {
   busy.reset();
 }
 
-TEST(NatsSubscription, TheDestructorReturnsOnlyAfterItsRunningHandlerHasReturned) {
-  testing::NatsServer nats("nats-handler");
-  Connections c(nats);
-  ASSERT_TRUE(c.Up());
-  auto& connection = c.subscriber;
-  auto& publisher = c.publisher;
+TEST_F(NatsSubscription, TheDestructorReturnsOnlyAfterItsRunningHandlerHasReturned) {
   std::atomic<bool> entered{false}, finished{false};
   std::atomic<int> calls{0};
-  auto sub = connection.Subscribe("slow", [&](const NatsMessage&) {
+  auto sub = subscriber.Subscribe("slow", [&](const NatsMessage&) {
     ++calls;
     entered = true;
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     finished = true;
   });
   ASSERT_TRUE(sub);
-  ASSERT_TRUE(connection.Flush(2000));
+  ASSERT_TRUE(subscriber.Flush(2000));
   for (int i = 0; i < 20; ++i) ASSERT_TRUE(publisher.Publish("slow", "x"));
   ASSERT_TRUE(publisher.Flush(2000));
   ASSERT_TRUE(testing::WaitFor([&] { return entered.load(); }));
@@ -88,12 +89,7 @@ TEST(NatsSubscription, TheDestructorReturnsOnlyAfterItsRunningHandlerHasReturned
 }
 
 // A handler may drop its own subscription (a subscriber that leaves on what it received).
-TEST(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
-  testing::NatsServer nats("nats-self");
-  Connections c(nats);
-  ASSERT_TRUE(c.Up());
-  auto& connection = c.subscriber;
-  auto& publisher = c.publisher;
+TEST_F(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
   std::unique_ptr<NatsConnection::Subscription> sub;
   std::mutex sub_mu;
   std::atomic<int> calls{0};
@@ -101,7 +97,7 @@ TEST(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
   std::atomic<double> drop_s{-1.0};
   {
     std::lock_guard<std::mutex> lock(sub_mu);
-    sub = connection.Subscribe("self", [&](const NatsMessage&) {
+    sub = subscriber.Subscribe("self", [&](const NatsMessage&) {
       ++calls;
       std::unique_ptr<NatsConnection::Subscription> mine;
       {
@@ -114,7 +110,7 @@ TEST(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
       dropped = true;
     });
   }
-  ASSERT_TRUE(connection.Flush(2000));
+  ASSERT_TRUE(subscriber.Flush(2000));
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(publisher.Publish("self", "x"));
   ASSERT_TRUE(publisher.Flush(2000));
   ASSERT_TRUE(testing::WaitFor([&] { return dropped.load(); }, 5000));
