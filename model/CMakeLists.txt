@@ -43,6 +43,7 @@ fisherposer_model_part(fisherposer_network
   matmul_precision.cc
   packed_linear.cc
   causal_transformer.cc
+  cpu_incremental_step.cc
   stream_cache.cc
   fisherposer_network.cc
   checkpoint_file.cc

@@ -1,6 +1,7 @@
 #include "model/fisherposer_network.h"
 
 #include "model/confidence_calibration.h"
+#include "model/cpu_incremental_step.h"
 
 #include <cmath>
 
@@ -117,6 +118,7 @@ void FisherPoserNetworkImpl::SetMatmulPrecision(MatmulPrecision precision) {
   copies_ = std::make_shared<const LinearCopies>(*this, precision);
   if (precision == MatmulPrecision::kFloat32 && copies_->layers() == 0) copies_ = nullptr;  // nothing to pack here
   stacked_refine_version_ = -1;  // restack, with or without the copies
+  cpu_step_ = CpuIncrementalStep::Create(*this, copies_);
 }
 
 const LinearCopies* FisherPoserNetworkImpl::InferenceLinears() const {
@@ -185,6 +187,19 @@ PoseOutput FisherPoserNetworkImpl::StepIncremental(StreamCache& cache, const std
   TORCH_CHECK(cache.window() == config_.window, "the cache was made for another network");
   torch::NoGradGuard no_grad;
   const auto* copies = InferenceLinears();
+  if (cpu_step_ && copies && cache.on_cpu() && x.device().is_cpu() && p.device().is_cpu() &&
+      x.scalar_type() == torch::kFloat32 && p.scalar_type() == torch::kFloat32) {
+    const auto xc = x.contiguous(), pc = p.contiguous();
+    if (!heads) {
+      cpu_step_->Run(cache, slots, xc.data_ptr<float>(), pc.data_ptr<float>(), nullptr, nullptr);
+      return {};
+    }
+    auto F = torch::empty({B, kNumJoints, 9}), u = torch::empty({B, kNumJoints, 3});
+    cpu_step_->Run(cache, slots, xc.data_ptr<float>(), pc.data_ptr<float>(), F.data_ptr<float>(), u.data_ptr<float>());
+    auto out = FisherFromRaw(F, u);
+    if (calibration_) out.concentration = calibration_->Apply(out.concentration);
+    return out;
+  }
   auto batch = cache.Begin(slots);
   const auto z = encoder->StepCached(ApplyLinear(*x_embed, x, copies) + ApplyLinear(*p_embed, p, copies), batch.position,
                                      batch.layers, batch.column, batch.valid, copies);

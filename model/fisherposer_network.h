@@ -13,6 +13,7 @@
 namespace fisherposer {
 
 struct ConfidenceCalibration;
+class CpuIncrementalStep;
 class StreamCache;
 
 // Per-joint prediction, in the model (canonical) frame of the frame it solves.
@@ -56,6 +57,11 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   MatmulPrecision matmul_precision() const { return copies_ ? copies_->precision() : MatmulPrecision::kFloat32; }
 
   const ModelConfig& config() const { return config_; }
+  // Whether StepIncremental runs in plain C++ (model/cpu_incremental_step.h): a model_version 2
+  // full network, in eval mode, with packed float32 copies (SetMatmulPrecision), inputs and cache
+  // on the CPU.
+  bool HasCpuIncrementalStep() const { return cpu_step_ != nullptr; }
+
   // Facts saved with the checkpoint (training steps, data, metrics); not architecture.
   void SetMetadata(const std::string& key, const std::string& value) { config_.metadata[key] = value; }
   int64_t ParameterCount() const;
@@ -111,6 +117,8 @@ struct FisherPoserNetworkImpl : torch::nn::Module {
   int64_t stacked_refine_version_ = -1;
   std::shared_ptr<const ConfidenceCalibration> calibration_;
   std::shared_ptr<const LinearCopies> copies_;
+  std::shared_ptr<const CpuIncrementalStep> cpu_step_;  // with copies_, where the network qualifies
+  friend class CpuIncrementalStep;  // reads the layers once
 };
 TORCH_MODULE(FisherPoserNetwork);
 

@@ -79,6 +79,11 @@ const LinearCopies::Weights* LinearCopies::Find(const torch::nn::Module* layer) 
   return it == layers_.end() ? nullptr : &it->second;
 }
 
+const PackedLinearWeights* LinearCopies::Packed(const torch::nn::LinearImpl& layer) const {
+  const auto it = layers_.find(&layer);
+  return it == layers_.end() ? nullptr : it->second.packed.get();
+}
+
 torch::Tensor LinearCopies::Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const {
   const auto* w = Find(&layer);
   if (!w) return Float32Linear(layer, x);

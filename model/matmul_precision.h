@@ -53,6 +53,8 @@ class LinearCopies {
   torch::Tensor Linear(torch::nn::LinearImpl& layer, const torch::Tensor& x) const;
   MatmulPrecision precision() const { return precision_; }
   size_t layers() const { return layers_.size(); }
+  // The packed float32 copy of `layer`; null where it has none (bfloat16 copies, or not packed).
+  const PackedLinearWeights* Packed(const torch::nn::LinearImpl& layer) const;
 
  private:
   struct Weights {

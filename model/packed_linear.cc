@@ -21,8 +21,9 @@ constexpr int64_t kPanel = 16;  // outputs per panel: one 512-bit register of fl
 // may be null: one panel left). The loops over rows are unrolled so that the 2·MR accumulators
 // stay in registers (24 of 32 at MR = 12).
 template <int MR>
-__attribute__((target("avx512f"))) void Block512(const float* x, const float* p0, const float* p1, int64_t K,
-                                                 const float* bias, float* y, int64_t n0, int64_t N) {
+__attribute__((target("avx512f"))) void Block512(const float* x, int64_t ldx, const float* p0, const float* p1,
+                                                 int64_t K, const float* bias, float* y, int64_t ldy, int64_t n0,
+                                                 int64_t N, bool accumulate) {
   __m512 a0[MR], a1[MR];
   _Pragma("GCC unroll 16") for (int m = 0; m < MR; ++m) {
     a0[m] = _mm512_setzero_ps();
@@ -32,7 +33,7 @@ __attribute__((target("avx512f"))) void Block512(const float* x, const float* p0
     const __m512 w0 = _mm512_loadu_ps(p0 + k * kPanel);
     const __m512 w1 = p1 ? _mm512_loadu_ps(p1 + k * kPanel) : _mm512_setzero_ps();
     _Pragma("GCC unroll 16") for (int m = 0; m < MR; ++m) {
-      const __m512 xv = _mm512_set1_ps(x[m * K + k]);
+      const __m512 xv = _mm512_set1_ps(x[m * ldx + k]);
       a0[m] = _mm512_fmadd_ps(xv, w0, a0[m]);
       a1[m] = _mm512_fmadd_ps(xv, w1, a1[m]);
     }
@@ -43,16 +44,23 @@ __attribute__((target("avx512f"))) void Block512(const float* x, const float* p0
   const __m512 b0 = bias ? _mm512_loadu_ps(bias + n0) : _mm512_setzero_ps();
   const __m512 b1 = bias && r1 > 0 ? _mm512_loadu_ps(bias + n0 + kPanel) : _mm512_setzero_ps();
   _Pragma("GCC unroll 16") for (int m = 0; m < MR; ++m) {
-    _mm512_mask_storeu_ps(y + m * N + n0, k0, _mm512_add_ps(a0[m], b0));
-    if (r1 > 0) _mm512_mask_storeu_ps(y + m * N + n0 + kPanel, k1, _mm512_add_ps(a1[m], b1));
+    float* out = y + m * ldy + n0;
+    __m512 v0 = _mm512_add_ps(a0[m], b0), v1 = _mm512_add_ps(a1[m], b1);
+    if (accumulate) {  // y + (x·W + b), the order of a residual sum
+      v0 = _mm512_add_ps(_mm512_maskz_loadu_ps(k0, out), v0);
+      if (r1 > 0) v1 = _mm512_add_ps(_mm512_maskz_loadu_ps(k1, out + kPanel), v1);
+    }
+    _mm512_mask_storeu_ps(out, k0, v0);
+    if (r1 > 0) _mm512_mask_storeu_ps(out + kPanel, k1, v1);
   }
 }
 
 // AVX2: rows [0, MR) of y, columns [n0, n0 + 16), from one panel as two 256-bit halves
 // (2·MR accumulators: 12 of 16 registers at MR = 6).
 template <int MR>
-__attribute__((target("avx2,fma"))) void Block256(const float* x, const float* p, int64_t K, const float* bias,
-                                                  float* y, int64_t n0, int64_t N) {
+__attribute__((target("avx2,fma"))) void Block256(const float* x, int64_t ldx, const float* p, int64_t K,
+                                                  const float* bias, float* y, int64_t ldy, int64_t n0, int64_t N,
+                                                  bool accumulate) {
   __m256 a0[MR], a1[MR];
   _Pragma("GCC unroll 8") for (int m = 0; m < MR; ++m) {
     a0[m] = _mm256_setzero_ps();
@@ -61,7 +69,7 @@ __attribute__((target("avx2,fma"))) void Block256(const float* x, const float* p
   for (int64_t k = 0; k < K; ++k) {
     const __m256 w0 = _mm256_loadu_ps(p + k * kPanel), w1 = _mm256_loadu_ps(p + k * kPanel + 8);
     _Pragma("GCC unroll 8") for (int m = 0; m < MR; ++m) {
-      const __m256 xv = _mm256_broadcast_ss(x + m * K + k);
+      const __m256 xv = _mm256_broadcast_ss(x + m * ldx + k);
       a0[m] = _mm256_fmadd_ps(xv, w0, a0[m]);
       a1[m] = _mm256_fmadd_ps(xv, w1, a1[m]);
     }
@@ -70,14 +78,13 @@ __attribute__((target("avx2,fma"))) void Block256(const float* x, const float* p
   const __m256 b1 = bias ? _mm256_loadu_ps(bias + n0 + 8) : _mm256_setzero_ps();
   const int64_t r = std::min<int64_t>(kPanel, N - n0);
   _Pragma("GCC unroll 8") for (int m = 0; m < MR; ++m) {
-    float* out = y + m * N + n0;
-    if (r == kPanel) {
-      _mm256_storeu_ps(out, _mm256_add_ps(a0[m], b0));
-      _mm256_storeu_ps(out + 8, _mm256_add_ps(a1[m], b1));
-    } else {  // the last panel of a width that is not a multiple of 16
-      alignas(32) float full[kPanel];
-      _mm256_store_ps(full, _mm256_add_ps(a0[m], b0));
-      _mm256_store_ps(full + 8, _mm256_add_ps(a1[m], b1));
+    float* out = y + m * ldy + n0;
+    alignas(32) float full[kPanel];
+    _mm256_store_ps(full, _mm256_add_ps(a0[m], b0));
+    _mm256_store_ps(full + 8, _mm256_add_ps(a1[m], b1));
+    if (accumulate) {  // y + (x·W + b), the order of a residual sum
+      for (int64_t j = 0; j < r; ++j) out[j] += full[j];
+    } else {  // (the last panel of a width that is not a multiple of 16 is partial)
       std::memcpy(out, full, static_cast<size_t>(r) * sizeof(float));
     }
   }
@@ -95,18 +102,19 @@ void RowBlocks(int64_t M, Run run) {
       ...);
 }
 
-// y [M, N] = x [M, K] · W + b for the panels at p0 (and p1, AVX-512 only), columns from n0.
-void Columns512(const float* x, int64_t M, int64_t K, const float* p0, const float* p1, const float* bias, float* y,
-                int64_t N, int64_t n0) {
+// y [M, N] (row stride ldy) = x [M, K] (row stride ldx) · W + b for the panels at p0 (and p1,
+// AVX-512 only), columns from n0; with accumulate, y += that.
+void Columns512(const float* x, int64_t ldx, int64_t M, int64_t K, const float* p0, const float* p1,
+                const float* bias, float* y, int64_t ldy, int64_t N, int64_t n0, bool accumulate) {
   RowBlocks<12, 8, 4, 3, 2, 1>(M, [&](auto rows, int64_t m) {
-    Block512<decltype(rows)::value>(x + m * K, p0, p1, K, bias, y + m * N, n0, N);
+    Block512<decltype(rows)::value>(x + m * ldx, ldx, p0, p1, K, bias, y + m * ldy, ldy, n0, N, accumulate);
   });
 }
 
-void Columns256(const float* x, int64_t M, int64_t K, const float* p, const float* bias, float* y, int64_t N,
-                int64_t n0) {
+void Columns256(const float* x, int64_t ldx, int64_t M, int64_t K, const float* p, const float* bias, float* y,
+                int64_t ldy, int64_t N, int64_t n0, bool accumulate) {
   RowBlocks<6, 4, 3, 2, 1>(M, [&](auto rows, int64_t m) {
-    Block256<decltype(rows)::value>(x + m * K, p, K, bias, y + m * N, n0, N);
+    Block256<decltype(rows)::value>(x + m * ldx, ldx, p, K, bias, y + m * ldy, ldy, n0, N, accumulate);
   });
 }
 
@@ -171,23 +179,26 @@ torch::Tensor PackedLinearWeights::Apply(const torch::Tensor& x) const {
   const auto rows = x.reshape({-1, in_}).contiguous();
   const int64_t M = rows.size(0);
   auto y = torch::empty({M, out_});
+  Multiply(rows.data_ptr<float>(), in_, M, y.data_ptr<float>(), out_);
+  auto shape = x.sizes().vec();
+  shape.back() = out_;
+  return y.view(shape);
+}
+
+void PackedLinearWeights::Multiply(const float* x, int64_t ldx, int64_t rows, float* y, int64_t ldy,
+                                   bool accumulate) const {
   const int64_t panels = (out_ + kPanel - 1) / kPanel;
   const float* bias = bias_.empty() ? nullptr : bias_.data();
-  const float* xs = rows.data_ptr<float>();
-  float* ys = y.data_ptr<float>();
   if (kernel_ == PackedKernel::kAvx512) {
     for (int64_t p = 0; p < panels; p += 2) {
       const float* p0 = panels_.data() + p * in_ * kPanel;
       const float* p1 = p + 1 < panels ? p0 + in_ * kPanel : nullptr;
-      Columns512(xs, M, in_, p0, p1, bias, ys, out_, p * kPanel);
+      Columns512(x, ldx, rows, in_, p0, p1, bias, y, ldy, out_, p * kPanel, accumulate);
     }
   } else {
     for (int64_t p = 0; p < panels; ++p)
-      Columns256(xs, M, in_, panels_.data() + p * in_ * kPanel, bias, ys, out_, p * kPanel);
+      Columns256(x, ldx, rows, in_, panels_.data() + p * in_ * kPanel, bias, y, ldy, out_, p * kPanel, accumulate);
   }
-  auto shape = x.sizes().vec();
-  shape.back() = out_;
-  return y.view(shape);
 }
 
 }  // namespace fisherposer

@@ -69,4 +69,15 @@ void StreamCache::Commit(const Batch& b) {
   for (const auto s : b.slots) ++frames_[s];
 }
 
+void StreamCache::Advance(const std::vector<int64_t>& slots) {
+  for (const auto s : slots) ++frames_.at(s);
+}
+
+float* StreamCache::Row(torch::Tensor& t, int64_t layer, int64_t slot) {
+  if (!device_.is_cpu()) throw std::logic_error("StreamCache: raw rows only for a cache on the CPU");
+  if (layer < 0 || layer >= t.size(0) || slot < 0 || slot >= slots())
+    throw std::out_of_range("StreamCache: layer or slot out of range");
+  return t.data_ptr<float>() + (layer * t.size(1) + slot) * t.size(2) * t.size(3) * t.size(4);
+}
+
 }  // namespace fisherposer

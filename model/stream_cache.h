@@ -40,7 +40,16 @@ class StreamCache {
   // slot by one frame.
   void Commit(const Batch& batch);
 
+  // Raw access for the step in plain C++ (model/cpu_incremental_step.h), with the cache on the
+  // CPU: layer `layer`'s keys or values of `slot`, [H,W,dh] contiguous float32.
+  bool on_cpu() const { return device_.is_cpu(); }
+  float* keys(int64_t layer, int64_t slot) { return Row(keys_, layer, slot); }
+  float* values(int64_t layer, int64_t slot) { return Row(values_, layer, slot); }
+  // Advances each slot by one frame: Commit for a step that wrote its new columns itself.
+  void Advance(const std::vector<int64_t>& slots);
+
  private:
+  float* Row(torch::Tensor& t, int64_t layer, int64_t slot);
   int window_;
   torch::Device device_;
   torch::Tensor keys_, values_;  // [L,S,H,W,dh]

@@ -14,6 +14,10 @@ fisherposer_add_test(device_convention_test unit device_convention_test.cc)
 fisherposer_add_test(motion_augmentation_test unit motion_augmentation_test.cc)
 fisherposer_add_test(anchored_solve_test unit anchored_solve_test.cc)
 fisherposer_add_test(incremental_step_test unit incremental_step_test.cc)
+fisherposer_add_test(cpu_incremental_step_test unit cpu_incremental_step_test.cc)
+# The same with the AVX2 kernel and vector loops an AVX2-only machine gets.
+add_test(NAME CpuIncrementalStepWithTheAvx2Kernel COMMAND cpu_incremental_step_test)
+set_tests_properties(CpuIncrementalStepWithTheAvx2Kernel PROPERTIES LABELS unit ENVIRONMENT FISHERPOSER_MAX_CPU_ISA=avx2)
 fisherposer_add_test(expected_error_table_test unit expected_error_table_test.cc)
 fisherposer_add_test(matmul_precision_test unit matmul_precision_test.cc)
 # The network's packed float32 step again with the kernel an AVX2-only machine gets (on an
