@@ -64,30 +64,69 @@ std::thread ReadPoses(Reader* reader, PoseCallback on_pose) {
 }  // namespace
 
 TrackerStream::~TrackerStream() {
-  if (!finished_) {
+  if (!done_) {
     Cancel();
     Finish();
   }
 }
 
 bool TrackerStream::Send(const v1::TrackerFrame& frame) {
-  std::lock_guard<std::mutex> lock(write_mu_);
-  if (writes_done_) return false;
-  return stream_->Write(frame);
+  std::unique_lock<std::mutex> lock(mu_);
+  changed_.wait(lock, [&] { return broken_ || close_requested_ || queue_.size() < kMaxQueuedFrames; });
+  if (broken_ || close_requested_) return false;
+  queue_.push_back(frame);
+  WriteNextLocked();
+  return true;
 }
 
 void TrackerStream::CloseSending() {
-  std::lock_guard<std::mutex> lock(write_mu_);
-  if (writes_done_) return;
-  writes_done_ = true;
-  stream_->WritesDone();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (close_requested_) return;
+  close_requested_ = true;
+  WriteNextLocked();
+  changed_.notify_all();
+}
+
+void TrackerStream::WriteNextLocked() {
+  if (writing_ || broken_) return;
+  if (!queue_.empty()) {
+    writing_ = true;
+    StartWrite(&queue_.front());
+  } else if (close_requested_ && !closed_) {
+    closed_ = true;
+    StartWritesDone();
+  }
+}
+
+void TrackerStream::OnWriteDone(bool ok) {
+  std::lock_guard<std::mutex> lock(mu_);
+  writing_ = false;
+  if (!queue_.empty()) queue_.pop_front();
+  if (!ok) {  // the call is over (the server ended it, or it was cancelled): nothing more goes out
+    broken_ = true;
+    queue_.clear();
+  }
+  WriteNextLocked();
+  changed_.notify_all();
+}
+
+void TrackerStream::OnReadDone(bool ok) {
+  if (!ok) return;  // no more poses: OnDone follows once the writes are over
+  if (on_pose_) on_pose_(pose_);
+  StartRead(&pose_);
+}
+
+void TrackerStream::OnDone(const grpc::Status& status) {
+  std::lock_guard<std::mutex> lock(mu_);
+  status_ = status;
+  done_ = true;
+  broken_ = true;
+  changed_.notify_all();
 }
 
 grpc::Status TrackerStream::Finish() {
-  if (finished_) return status_;
-  if (reader_.joinable()) reader_.join();
-  status_ = stream_->Finish();
-  finished_ = true;
+  std::unique_lock<std::mutex> lock(mu_);
+  changed_.wait(lock, [&] { return done_; });
   return status_;
 }
 
@@ -180,8 +219,10 @@ std::unique_ptr<TrackerStream> TrackingClient::Stream(const SessionTicket& sessi
   std::unique_ptr<TrackerStream> s(new TrackerStream());
   Prepare(&s->context_, false);
   AddSessionToken(&s->context_, session);
-  s->stream_ = stub_->Stream(&s->context_);
-  s->reader_ = ReadPoses(s->stream_.get(), std::move(on_pose));
+  s->on_pose_ = std::move(on_pose);
+  stub_->async()->Stream(&s->context_, s.get());
+  s->StartRead(&s->pose_);
+  s->StartCall();
   return s;
 }
 

@@ -1,4 +1,4 @@
-// C++ client of the FisherPoser Live daemon (gRPC, sync API with a reader thread per stream):
+// C++ client of the FisherPoser Live daemon (gRPC; tracker streams on the callback API, the rest sync):
 // open/resume/close sessions, stream tracker frames and receive the session's poses,
 // subscribe to sessions or rooms, server info. TLS and mutual TLS by file paths; a bearer
 // token is attached to every call when given, and a session's own token (fp-session-token)
@@ -9,7 +9,9 @@
 #include <grpcpp/grpcpp.h>
 
 #include <array>
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -44,23 +46,35 @@ using PoseCallback = std::function<void(const v1::PoseFrame&)>;
 // A subscribed session ended (closed, reaped, or its daemon left the cluster).
 using EndCallback = std::function<void(const std::string& session_id)>;
 
-// A tracker stream: Send frames from one thread; poses arrive on the callback (reader thread).
-class TrackerStream {
+// A tracker stream: Send frames from one thread; poses arrive on the callback, which runs on
+// gRPC's callback threads (the callback API: no thread per stream, so a process with many
+// streams, such as `bench`'s load generator, does not wake two threads per frame and session).
+// Send queues the frame and returns at once; it waits only while kMaxQueuedFrames are queued
+// (the server or the network not keeping up: the back-pressure a blocking write would give).
+class TrackerStream final : public grpc::ClientBidiReactor<v1::TrackerFrame, v1::PoseFrame> {
  public:
-  ~TrackerStream();
+  static constexpr size_t kMaxQueuedFrames = 64;
+  ~TrackerStream() override;
   bool Send(const v1::TrackerFrame& frame);  // false once the stream is broken
   void CloseSending();                       // half-close; poses keep arriving until the end
   grpc::Status Finish();                     // waits for the last pose and the status
   void Cancel();
 
+  void OnReadDone(bool ok) override;
+  void OnWriteDone(bool ok) override;
+  void OnDone(const grpc::Status& status) override;
+
  private:
   friend class TrackingClient;
   TrackerStream() = default;
+  void WriteNextLocked();  // starts the next queued write, or the half-close, if none is in flight
   grpc::ClientContext context_;
-  std::unique_ptr<grpc::ClientReaderWriter<v1::TrackerFrame, v1::PoseFrame>> stream_;
-  std::thread reader_;
-  std::mutex write_mu_;
-  bool writes_done_ = false, finished_ = false;
+  PoseCallback on_pose_;
+  v1::PoseFrame pose_;  // the read in flight
+  std::mutex mu_;
+  std::condition_variable changed_;
+  std::deque<v1::TrackerFrame> queue_;  // front: the write in flight, when writing_
+  bool writing_ = false, close_requested_ = false, closed_ = false, broken_ = false, done_ = false;
   grpc::Status status_;
 };
 
