@@ -54,7 +54,7 @@ struct DaemonConfig {
   int64_t batch_max = 32;
   int64_t batch_max_queue_delay_us = 1000;
   int64_t batch_max_queue = 1024;
-  bool batch_overlap_finish = false;
+  bool batch_overlap_finish = true;
   int64_t sessions_max = 256;
   int64_t sessions_max_per_client = 64;  // per client address
   double sessions_idle_timeout_s = 30;
