@@ -30,7 +30,8 @@ struct ReplayRunOptions {
   // with backoff; frames sent meanwhile count as send failures). Off: a broken stream ends
   // the session's replay.
   bool reconnect = false;
-  // Called from stream reader threads (keep it short and thread-safe).
+  // Called from gRPC's callback threads (streams) or a subscription's reader thread (UDP):
+  // keep it short and thread-safe.
   std::function<void(int session, const v1::PoseFrame&)> on_pose;
 };
 

@@ -20,7 +20,7 @@ namespace fisherposer::client {
 
 class ResilientSession {
  public:
-  // on_pose runs on the stream's reader thread.
+  // on_pose runs on gRPC's callback threads (TrackerStream).
   ResilientSession(TrackingClient& client, std::string room, float user_height_m,
                    PoseCallback on_pose);
   ~ResilientSession();
