@@ -9,6 +9,7 @@
 #include "model/fisherposer_network.h"
 #include "model/stream_cache.h"
 #include "model/tracker_features.h"
+#include "tests/support/cached_streams.h"
 #include "tests/support/small_model_config.h"
 
 namespace fisherposer {
@@ -20,13 +21,8 @@ ModelConfig V2Config(int window = 8) {
   return c;
 }
 
-struct Stream {
-  torch::Tensor x, p;  // [F,45], [F,198]
-};
-
-Stream RandomStream(int64_t frames) {
-  return {torch::randn({frames, kTrackerFeatureDim}), torch::randn({frames, kPoseHistoryDim}) * 0.5};
-}
+using Stream = testing::CachedStream;
+using testing::RandomCachedStream;
 
 TEST(IncrementalStep, EqualsBandMaskedClipForwardAtEveryFrameThroughSkipsAndAReset) {
   torch::manual_seed(11);
@@ -34,52 +30,26 @@ TEST(IncrementalStep, EqualsBandMaskedClipForwardAtEveryFrameThroughSkipsAndARes
   net->eval();
   torch::NoGradGuard no_grad;
   // Two sessions of different lengths, on non-adjacent slots (gathered path) of a 5-slot cache.
-  const std::vector<Stream> streams = {RandomStream(317), RandomStream(300)};
-  const std::vector<int64_t> slot = {3, 1};
+  const std::vector<Stream> streams = {RandomCachedStream(317), RandomCachedStream(300)};
   std::vector<PoseOutput> clip;
   for (const auto& s : streams) clip.push_back(net->forward(s.x.unsqueeze(0), s.p.unsqueeze(0)));
   StreamCache cache(net->config(), 5);
-
-  auto skipped = [](size_t s, int64_t t) { return s == 0 && t >= 100 && t < 104; };
-  const int64_t reset_at = 200;  // session 1 loses its cache here and is rebuilt from its history
-  int64_t compared = 0;
-  for (int64_t t = 0; t < 317; ++t) {
-    if (t == reset_at) {
-      cache.Reset(slot[1]);
-      for (int64_t h = 0; h < t; ++h)
-        net->StepIncremental(cache, {slot[1]}, streams[1].x[h].unsqueeze(0), streams[1].p[h].unsqueeze(0), false);
-    }
-    std::vector<size_t> solve, skip;
-    for (size_t s = 0; s < streams.size(); ++s) {
-      if (t >= streams[s].x.size(0)) continue;
-      (skipped(s, t) ? skip : solve).push_back(s);
-    }
-    auto feed = [&](const std::vector<size_t>& which, bool heads) {
-      if (which.empty()) return PoseOutput{};
-      std::vector<int64_t> slots;
-      std::vector<torch::Tensor> x, p;
-      for (auto s : which) {
-        slots.push_back(slot[s]);
-        x.push_back(streams[s].x[t]);
-        p.push_back(streams[s].p[t]);
-      }
-      return net->StepIncremental(cache, slots, torch::stack(x), torch::stack(p), heads);
-    };
-    EXPECT_FALSE(feed(skip, false).rotation.defined());
-    const auto out = feed(solve, true);
-    for (size_t k = 0; k < solve.size(); ++k) {
-      const size_t s = solve[k];
-      ASSERT_TRUE(torch::allclose(out.rotation[k], clip[s].rotation[0][t], 1e-5, 1e-5))
-          << "session " << s << " frame " << t << " max diff "
-          << (out.rotation[k] - clip[s].rotation[0][t]).abs().max().item<double>();
-      ASSERT_TRUE(torch::allclose(out.concentration[k], clip[s].concentration[0][t], 1e-4, 1e-5))
-          << "session " << s << " frame " << t;
-      ++compared;
-    }
-  }
+  testing::CachedStreamSchedule schedule;
+  schedule.slots = {3, 1};
+  schedule.skipped = [](size_t s, int64_t t) { return s == 0 && t >= 100 && t < 104; };
+  schedule.reset_at = 200;  // session 1 loses its cache here and is rebuilt from its history
+  schedule.reset_stream = 1;
+  const int64_t compared = testing::FeedCachedStreams(
+      *net, cache, streams, schedule, [&](size_t s, int64_t t, const PoseOutput& out, int64_t k) {
+        ASSERT_TRUE(torch::allclose(out.rotation[k], clip[s].rotation[0][t], 1e-5, 1e-5))
+            << "session " << s << " frame " << t << " max diff "
+            << (out.rotation[k] - clip[s].rotation[0][t]).abs().max().item<double>();
+        ASSERT_TRUE(torch::allclose(out.concentration[k], clip[s].concentration[0][t], 1e-4, 1e-5))
+            << "session " << s << " frame " << t;
+      });
   EXPECT_EQ(compared, 317 + 300 - 4);
-  EXPECT_EQ(cache.frames(slot[0]), 317);
-  EXPECT_EQ(cache.frames(slot[1]), 300);
+  EXPECT_EQ(cache.frames(schedule.slots[0]), 317);
+  EXPECT_EQ(cache.frames(schedule.slots[1]), 300);
 }
 
 TEST(IncrementalStep, ContiguousSlotsWorkOnTheCacheInPlace) {
@@ -87,7 +57,7 @@ TEST(IncrementalStep, ContiguousSlotsWorkOnTheCacheInPlace) {
   FisherPoserNetwork net(V2Config(6));
   net->eval();
   torch::NoGradGuard no_grad;
-  const auto a = RandomStream(40), b = RandomStream(40);
+  const auto a = RandomCachedStream(40), b = RandomCachedStream(40);
   const auto ref_a = net->forward(a.x.unsqueeze(0), a.p.unsqueeze(0));
   const auto ref_b = net->forward(b.x.unsqueeze(0), b.p.unsqueeze(0));
   StreamCache cache(net->config(), 2);
@@ -106,7 +76,7 @@ TEST(IncrementalStep, BandLimitsTheReceptiveField) {
   FisherPoserNetwork net(config);
   net->eval();
   torch::NoGradGuard no_grad;
-  auto s = RandomStream(30);
+  auto s = RandomCachedStream(30);
   const auto before = net->forward(s.x.unsqueeze(0), s.p.unsqueeze(0)).rotation[0];
   const int64_t reach = config.num_layers * (config.window - 1);  // 12
   s.x[29 - reach].fill_(5.0);  // the earliest frame frame 29 can see
@@ -123,7 +93,7 @@ TEST(IncrementalStep, BatchedLimbRefinementEqualsOneMlpPerJoint) {
   torch::manual_seed(14);
   FisherPoserNetwork net(V2Config());
   net->eval();
-  const auto s = RandomStream(20);
+  const auto s = RandomCachedStream(20);
   const auto per_mlp = net->forward(s.x.unsqueeze(0), s.p.unsqueeze(0));
   torch::NoGradGuard no_grad;
   const auto batched = net->forward(s.x.unsqueeze(0), s.p.unsqueeze(0));
