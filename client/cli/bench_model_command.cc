@@ -6,6 +6,7 @@
 // prints numbers.
 #include <boost/program_options.hpp>
 #include <torch/csrc/autograd/profiler_legacy.h>
+#include <torch/cuda.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -132,7 +133,7 @@ std::vector<int64_t> ParseList(const std::string& s) {
 }  // namespace
 
 int RunBenchModel(int argc, char** argv) {
-  std::string model_path, batches_text, variant, precision, trace_path;
+  std::string model_path, batches_text, variant, precision, trace_path, device_name;
   int threads = 0, iterations = 0, model_version = 0;
   bool calibration = true;
   po::options_description opts("fisherposer bench-model [options]");
@@ -148,6 +149,9 @@ int RunBenchModel(int argc, char** argv) {
       "batches", po::value(&batches_text)->default_value("1,8,32,64,128"), "comma-separated batch sizes")(
       "iterations", po::value(&iterations)->default_value(30), "timed steps per batch size")(
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)")(
+      "device", po::value(&device_name)->default_value("cpu"),
+      "where the network and its caches run, as the daemon's model.device: cpu or cuda (cuda:N); "
+      "cuda needs a build against a CUDA-enabled LibTorch (docs/deployment.md)")(
       "matmul-precision", po::value(&precision)->default_value("float32"),
       "precision of the step's matrix products, as the daemon's model.matmul_precision: float32, "
       "bfloat16, auto (bfloat16 where the CPU has it natively)")(
@@ -158,6 +162,17 @@ int RunBenchModel(int argc, char** argv) {
   if (!ParseOptions(argc, argv, opts)) return 0;
   if (iterations < 1) throw std::invalid_argument("--iterations must be >= 1");
 
+  const torch::Device device = [&] {
+    try {
+      return torch::Device(device_name);
+    } catch (const c10::Error&) {
+      throw std::invalid_argument("--device must be cpu, cuda or cuda:N, not '" + device_name + "'");
+    }
+  }();
+  if (device.is_cuda() && !torch::cuda::is_available())
+    throw std::runtime_error("--device " + device_name +
+                             ": this LibTorch sees no CUDA device (a CPU-only build, or no GPU): build against "
+                             "a CUDA-enabled LibTorch on a machine with an NVIDIA GPU (docs/deployment.md, GPU)");
   ConfigureTorchThreads(threads);
   torch::NoGradGuard no_grad;
   std::string source;
@@ -174,9 +189,12 @@ int RunBenchModel(int argc, char** argv) {
     source += " (its weights run as model_version " + std::to_string(model_version) + ", for timing)";
   }
   if (!calibration) net->SetConfidenceCalibration(nullptr);
+  net->to(device);
   net->eval();
   net->SetMatmulPrecision(ParseMatmulPrecision(precision));
   std::string peak_how;
+  // The CPU's peak and GEMM rate: "of peak" is a CPU figure (on a GPU it compares the step with
+  // the host's cores, which says little).
   const double estimate = PeakFlops(&peak_how), gemm = MeasuredGemmFlops(), flops = StepFlops(net);
   // "of peak" is against the larger: a measured GEMM above the estimate means the clock is higher.
   const double peak = std::max(estimate, gemm);
@@ -188,8 +206,10 @@ int RunBenchModel(int argc, char** argv) {
             << "confidence recalibration: " << (net->confidence_calibration() ? "on" : "off") << "\n"
             << "model_version: " << cfg.model_version
             << (cfg.model_version == 2 ? " (incremental step over cached keys/values)" : " (window recomputed)") << "\n"
-            << "torch: " << DescribeTorchThreads() << ", device cpu, float32, matrix products in "
-            << DescribeMatmulProducts(net->matmul_precision(), /*on_cpu=*/true) << ", window " << W << "\n"
+            << "torch: " << DescribeTorchThreads() << ", device " << device.str() << ", float32, matrix products in "
+            << DescribeMatmulProducts(net->matmul_precision(), device.is_cpu())
+            << (net->HasCpuIncrementalStep() && device.is_cpu() ? ", the step in plain C++" : "") << ", window " << W
+            << "\n"
             << "work: " << std::fixed << std::setprecision(1) << flops / 1e6 << " MFLOP per session-frame; peak "
             << std::setprecision(0) << estimate / 1e9 << " GFLOP/s = " << peak_how << "\n"
             << "float32 GEMM (1024^3, these threads) measured: " << gemm / 1e9 << " GFLOP/s; \"of peak\" below is "
@@ -224,9 +244,10 @@ int RunBenchModel(int argc, char** argv) {
     for (int i = 0; i < iterations; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto out = step(W + 3 + i);
+      // The poses on the host, as the daemon publishes them (on a GPU: the copy waits for the step).
+      const auto rot = out.rotation.to(torch::kCPU).contiguous();
+      const auto conc = out.concentration.defined() ? out.concentration.to(torch::kCPU).contiguous() : torch::Tensor();
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      const auto rot = out.rotation.contiguous();
-      const auto conc = out.concentration.defined() ? out.concentration.contiguous() : torch::Tensor();
       for (int64_t b = 0; b < B; ++b) {
         AnchoredSolveInput in;
         in.devices = devices;

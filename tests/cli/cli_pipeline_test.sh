@@ -46,4 +46,12 @@ grep -q "no such file or folder" "$work/err.txt"
 echo "truncated" > "$work/bad.fpck"
 if "$bin" bench-model --model "$work/bad.fpck" 2> "$work/err2.txt"; then exit 1; fi
 grep -q "not a FisherPoser checkpoint" "$work/err2.txt"
+if "$bin" bench-model --device nonsense --batches 1 --iterations 1 2> "$work/err3.txt"; then exit 1; fi
+grep -q "device must be cpu, cuda or cuda:N" "$work/err3.txt"
+# A CPU-only LibTorch (Debian's) says so instead of failing deep inside LibTorch.
+if "$bin" bench-model --device cuda --batches 1 --iterations 1 2> "$work/err4.txt"; then
+  nvidia-smi -L >/dev/null 2>&1 || exit 1
+else
+  grep -q "this LibTorch sees no CUDA device" "$work/err4.txt"
+fi
 echo OK
