@@ -188,7 +188,7 @@ std::unique_ptr<CpuIncrementalStep> CpuIncrementalStep::Create(FisherPoserNetwor
 }
 
 int64_t CpuIncrementalStep::EncoderFloats(int64_t B) const {
-  return B * (D_ /*h*/ + 3 * D_ /*qkv*/ + D_ /*attention*/ + D_ /*residual*/ + ff_) + window_;
+  return B * (3 * D_ /*qkv*/ + D_ /*attention*/ + D_ /*residual*/ + ff_) + window_ /*scores*/;
 }
 
 int64_t CpuIncrementalStep::HeadFloats(int64_t B) const {

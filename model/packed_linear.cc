@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <cstdlib>
-#include <cstring>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -79,13 +78,19 @@ __attribute__((target("avx2,fma"))) void Block256(const float* x, int64_t ldx, c
   const int64_t r = std::min<int64_t>(kPanel, N - n0);
   _Pragma("GCC unroll 8") for (int m = 0; m < MR; ++m) {
     float* out = y + m * ldy + n0;
-    alignas(32) float full[kPanel];
-    _mm256_store_ps(full, _mm256_add_ps(a0[m], b0));
-    _mm256_store_ps(full + 8, _mm256_add_ps(a1[m], b1));
-    if (accumulate) {  // y + (x·W + b), the order of a residual sum
-      for (int64_t j = 0; j < r; ++j) out[j] += full[j];
-    } else {  // (the last panel of a width that is not a multiple of 16 is partial)
-      std::memcpy(out, full, static_cast<size_t>(r) * sizeof(float));
+    __m256 v0 = _mm256_add_ps(a0[m], b0), v1 = _mm256_add_ps(a1[m], b1);
+    if (r == kPanel) {
+      if (accumulate) {  // y + (x·W + b), the order of a residual sum
+        v0 = _mm256_add_ps(_mm256_loadu_ps(out), v0);
+        v1 = _mm256_add_ps(_mm256_loadu_ps(out + 8), v1);
+      }
+      _mm256_storeu_ps(out, v0);
+      _mm256_storeu_ps(out + 8, v1);
+    } else {  // the last panel of a width that is not a multiple of 16
+      alignas(32) float full[kPanel];
+      _mm256_store_ps(full, v0);
+      _mm256_store_ps(full + 8, v1);
+      for (int64_t j = 0; j < r; ++j) out[j] = accumulate ? out[j] + full[j] : full[j];
     }
   }
 }

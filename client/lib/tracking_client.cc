@@ -64,10 +64,12 @@ std::thread ReadPoses(Reader* reader, PoseCallback on_pose) {
 }  // namespace
 
 TrackerStream::~TrackerStream() {
-  if (!done_) {
-    Cancel();
-    Finish();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (done_) return;
   }
+  Cancel();  // gRPC may not touch the reactor after OnDone: wait for it
+  Finish();
 }
 
 bool TrackerStream::Send(const v1::TrackerFrame& frame) {

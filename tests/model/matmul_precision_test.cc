@@ -146,6 +146,35 @@ TEST(PackedLinearWeights, EqualsTheLayersProductForEveryShape) {
   }
 }
 
+TEST(PackedLinearWeights, MultiplyReadsAndWritesStridedRowsAndAccumulates) {
+  // The raw form the plain C++ step uses (model/cpu_incremental_step.h): rows of a wider buffer
+  // in and out, and y + (x·Wᵀ + b) for residual sums; the floats between the rows stay as they are.
+  const auto kernels = KernelsThisCpuRuns();
+  if (kernels.empty()) GTEST_SKIP() << "neither AVX-512F nor AVX2 with FMA on this CPU";
+  torch::manual_seed(10);
+  torch::NoGradGuard no_grad;
+  for (const auto kernel : kernels)
+    for (const int64_t out : {7, 16, 33, 48})
+      for (const int64_t rows : {1, 5, 13}) {
+        const int64_t in = 21, ldx = 29, ldy = out + 6;
+        torch::nn::Linear layer(in, out);
+        const PackedLinearWeights packed(layer->weight, layer->bias, kernel);
+        const auto x = torch::randn({rows, ldx});
+        const auto want = layer->forward(x.narrow(1, 3, in));
+        for (const bool accumulate : {false, true}) {
+          const auto before = torch::randn({rows, ldy});
+          auto y = before.clone();
+          packed.Multiply(x.data_ptr<float>() + 3, ldx, rows, y.data_ptr<float>() + 2, ldy, accumulate);
+          const auto expected = accumulate ? before.narrow(1, 2, out) + want : want;
+          ASSERT_TRUE(torch::allclose(y.narrow(1, 2, out), expected, 1e-5, 1e-5))
+              << PackedKernelName(kernel) << ": " << out << " outputs, " << rows << " rows, accumulate "
+              << accumulate;
+          EXPECT_TRUE(torch::equal(y.narrow(1, 0, 2), before.narrow(1, 0, 2)));
+          EXPECT_TRUE(torch::equal(y.narrow(1, 2 + out, ldy - 2 - out), before.narrow(1, 2 + out, ldy - 2 - out)));
+        }
+      }
+}
+
 TEST(PackedLinearWeights, TheBestKernelIsOneThisCpuRunsAndAKernelItLacksIsRefused) {
   const auto best = PackedLinearWeights::BestKernel();
   if (best) {
