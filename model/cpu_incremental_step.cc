@@ -23,13 +23,62 @@ struct CpuIncrementalStep::Layer {
 };
 
 // One limb chain's refinement MLPs, depth 1..4: the first layers' [z, token] rows of all
-// depths as one product (as StackRefineWeights), their parent rows and the second layers.
+// depths as one product (the network's own packed stack, StackRefineWeights), their parent rows
+// and the second layers.
 struct CpuIncrementalStep::Refinement {
   std::array<int, kChainLength> joints;
   int region;
-  std::unique_ptr<PackedLinearWeights> context;                             // [D+Tk] -> 4h
+  std::shared_ptr<const PackedLinearWeights> context;                       // [D+Tk] -> 4h
   std::array<std::unique_ptr<PackedLinearWeights>, kChainLength - 1> parent;  // 12 -> h, no bias
-  std::array<std::unique_ptr<PackedLinearWeights>, kChainLength - 1> second;  // h -> 12
+  std::array<const PackedLinearWeights*, kChainLength - 1> second;            // h -> 12
+};
+
+class CpuIncrementalStep::Carver {
+ public:
+  explicit Carver(float* base) : base_(base) {}
+  float* Take(int64_t floats) {
+    float* p = base_ ? base_ + used_ : nullptr;
+    used_ += floats;
+    return p;
+  }
+  int64_t used() const { return used_; }
+
+ private:
+  float* base_;
+  int64_t used_ = 0;
+};
+
+struct CpuIncrementalStep::EncoderBuffers {
+  float *qkv, *attention, *residual, *ff, *scores;
+  EncoderBuffers(const CpuIncrementalStep& s, int64_t B, Carver& c)
+      : qkv(c.Take(B * 3 * s.D_)),
+        attention(c.Take(B * s.D_)),
+        residual(c.Take(B * s.D_)),
+        ff(c.Take(B * s.ff_)),
+        scores(c.Take(s.window_)) {}
+};
+
+struct CpuIncrementalStep::HeadBuffers {
+  float *joint_features, *pool_keys, *pool_values, *arm, *legs, *query_input, *query, *pooled, *token_hidden,
+      *contexts, *hidden, *region_out, *pre, *refine_hidden, *parent, *proposal, *pool_scores;
+  HeadBuffers(const CpuIncrementalStep& s, int64_t B, Carver& c)
+      : joint_features(c.Take(B * kNumJoints * s.joint_dim_)),                    // [B,22,J]
+        pool_keys(c.Take(B * kNumJoints * s.pooled_dim_)),                        // [B,22,P]
+        pool_values(c.Take(B * kNumJoints * s.pooled_dim_)),                      // [B,22,P]
+        arm(c.Take(B * 3 * kArmAnchorDim)),                                       // [B,3,15]
+        legs(c.Take(B * kLegAnchorDim)),                                          // [B,5]
+        query_input(c.Take(B * kNumRegions * (s.D_ + s.anchor_dim_ + s.embed_dim_))),  // [B,5,D+A+E]
+        query(c.Take(B * kNumRegions * s.pooled_dim_)),                           // [B,5,P]
+        pooled(c.Take(B * kNumRegions * s.pooled_dim_)),                          // [B,5,P]
+        token_hidden(c.Take(B * kNumRegions * s.token_dim_)),                     // [B,5,Tk]
+        contexts(c.Take(B * kNumRegions * (s.D_ + s.token_dim_))),                // [B,5,D+Tk]: [z, token_r]
+        hidden(c.Take(B * s.head_hidden_)),                                       // [B,Hh]
+        region_out(c.Take(B * kNumJoints * 9)),                                   // [B, <= 22*9]
+        pre(c.Take(B * 4 * s.refine_hidden_)),                                    // [B,4h]
+        refine_hidden(c.Take(B * s.refine_hidden_)),                              // [B,h]
+        parent(c.Take(B * 12)),                                                   // [B,12]
+        proposal(c.Take(B * 12)),                                                 // [B,12]
+        pool_scores(c.Take(kNumJoints)) {}                                        // [22]
 };
 
 namespace {
@@ -86,13 +135,6 @@ void LayerNorm(const float* x, float* y, int64_t D, const std::vector<float>& w,
 std::vector<float> Floats(const torch::Tensor& t) {
   const auto c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
   return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
-}
-
-std::vector<int> JointsOf(int region) {
-  std::vector<int> joints;
-  for (int j = 0; j < kNumJoints; ++j)
-    if (kJointRegion[j] == region) joints.push_back(j);
-  return joints;
 }
 
 // A buffer per thread, grown to the largest step seen: a step allocates nothing.
@@ -161,7 +203,10 @@ std::unique_ptr<CpuIncrementalStep> CpuIncrementalStep::Create(FisherPoserNetwor
     s->concentration_out_[r] = packed(mlp_layer(net.region_concentration_heads[r], 2));
   }
   s->region_embedding_ = Floats(net.region_embedding->weight);
-  if (!complete) return nullptr;
+  for (int r = 0; r < kNumRegions; ++r) s->region_joints_[r] = RegionJoints(r);
+  net.StackRefineWeights();  // packs each chain's [z, token] rows of all depths (copies are set)
+  const auto& stacked = net.stacked_refine_.w1_context_packed;
+  if (!complete || stacked.size() != kLimbChains.size()) return nullptr;
 
   torch::NoGradGuard no_grad;
   const int64_t context = s->D_ + s->token_dim_;
@@ -169,34 +214,19 @@ std::unique_ptr<CpuIncrementalStep> CpuIncrementalStep::Create(FisherPoserNetwor
     Refinement chain;
     for (int i = 0; i < kChainLength; ++i) chain.joints[i] = kLimbChains[c][i];
     chain.region = kJointRegion[kLimbChains[c][1]];
-    std::vector<torch::Tensor> w, b;
+    chain.context = stacked[c];
     for (int i = 1; i < kChainLength; ++i) {
       const auto& mlp = net.refine_mlps[c * (kChainLength - 1) + (i - 1)];
       auto& first = mlp_layer(mlp, 0);
-      auto& second = mlp_layer(mlp, 2);
-      w.push_back(first.weight.narrow(1, 0, context));
-      b.push_back(first.bias);
       chain.parent[i - 1] = std::make_unique<PackedLinearWeights>(
           first.weight.narrow(1, context, first.weight.size(1) - context), torch::Tensor());
-      chain.second[i - 1] = std::make_unique<PackedLinearWeights>(second.weight, second.bias);
+      chain.second[i - 1] = packed(mlp_layer(mlp, 2));
     }
-    chain.context = std::make_unique<PackedLinearWeights>(torch::cat(w, 0), torch::cat(b, 0));
     s->chains_.push_back(std::move(chain));
   }
+  if (!complete) return nullptr;
   s->copies_ = std::move(copies);
   return s;
-}
-
-int64_t CpuIncrementalStep::EncoderFloats(int64_t B) const {
-  return B * (3 * D_ /*qkv*/ + D_ /*attention*/ + D_ /*residual*/ + ff_) + window_ /*scores*/;
-}
-
-int64_t CpuIncrementalStep::HeadFloats(int64_t B) const {
-  const int64_t query_in = D_ + anchor_dim_ + embed_dim_, context = D_ + token_dim_;
-  return B * (kNumJoints * (joint_dim_ + 2 * pooled_dim_) + 3 * kArmAnchorDim + kLegAnchorDim +
-              kNumRegions * (query_in + 2 * pooled_dim_ + token_dim_ + context) + 2 * head_hidden_ +
-              kNumJoints * 9 + 4 * refine_hidden_ + refine_hidden_ + 2 * 12) +
-         kNumJoints;
 }
 
 void CpuIncrementalStep::Run(StreamCache& cache, const std::vector<int64_t>& slots, const float* x, const float* p,
@@ -205,21 +235,21 @@ void CpuIncrementalStep::Run(StreamCache& cache, const std::vector<int64_t>& slo
   if (B == 0) return;
   if (!cache.on_cpu() || cache.window() != window_)
     throw std::invalid_argument("CpuIncrementalStep: the cache is not a CPU cache made for this network");
-  float* work = Workspace(B * D_ + std::max(EncoderFloats(B), F ? HeadFloats(B) : 0));
-  float* z = work;
-  Encode(cache, slots, x, p, z, work + B * D_);
+  Carver encoder_size(nullptr), head_size(nullptr);
+  (void)EncoderBuffers(*this, B, encoder_size);
+  if (F) (void)HeadBuffers(*this, B, head_size);
+  float* z = Workspace(B * D_ + std::max(encoder_size.used(), head_size.used()));
+  Carver encoder_carver(z + B * D_), head_carver(z + B * D_);  // the heads reuse the encoder's buffers
+  Encode(cache, slots, x, p, z, EncoderBuffers(*this, B, encoder_carver));
   cache.Advance(slots);
-  if (F) Heads(z, x, p, B, F, u, work + B * D_);
+  if (F) Heads(z, x, p, B, F, u, HeadBuffers(*this, B, head_carver));
 }
 
 void CpuIncrementalStep::Encode(StreamCache& cache, const std::vector<int64_t>& slots, const float* x,
-                                const float* p, float* z, float* work) const {
+                                const float* p, float* z, const EncoderBuffers& buffers) const {
   const int64_t B = static_cast<int64_t>(slots.size()), D = D_, dh = dh_, half = dh_ / 2;
-  float* qkv = work;
-  float* attention = qkv + B * 3 * D;
-  float* residual = attention + B * D;
-  float* ff = residual + B * D;
-  float* scores = ff + B * ff_;
+  float *qkv = buffers.qkv, *attention = buffers.attention, *residual = buffers.residual, *ff = buffers.ff,
+        *scores = buffers.scores;
   // Each row's position, ring column, filled columns and rotary angles (as ComputeRotaryAngles:
   // the angle in double, its cos and sin rounded to float).
   std::vector<int64_t> column(B), filled(B);
@@ -281,27 +311,16 @@ void CpuIncrementalStep::Encode(StreamCache& cache, const std::vector<int64_t>& 
 }
 
 void CpuIncrementalStep::Heads(const float* z, const float* x, const float* p, int64_t B, float* F, float* u,
-                               float* work) const {
+                               const HeadBuffers& buffers) const {
   const int64_t D = D_, J = joint_dim_, P = pooled_dim_, Tk = token_dim_, Hh = head_hidden_, h = refine_hidden_;
   const int64_t query_in = D + anchor_dim_ + embed_dim_, context = D + Tk, R = kNumRegions;
   constexpr int64_t kArm = kArmAnchorDim, kTrackerDim = kTrackerFeatureDim / kNumTrackers;
-  float* joint_features = work;                            // [B,22,J]
-  float* pool_keys = joint_features + B * kNumJoints * J;  // [B,22,P]
-  float* pool_values = pool_keys + B * kNumJoints * P;     // [B,22,P]
-  float* arm = pool_values + B * kNumJoints * P;           // [B,3,15]
-  float* legs = arm + B * 3 * kArm;                        // [B,5]
-  float* query_input = legs + B * kLegAnchorDim;           // [B,5,D+A+E]
-  float* query = query_input + B * R * query_in;           // [B,5,P]
-  float* pooled = query + B * R * P;                       // [B,5,P]
-  float* token_hidden = pooled + B * R * P;                // [B,5,Tk]
-  float* contexts = token_hidden + B * R * Tk;             // [B,5,D+Tk]: [z, token_r]
-  float* hidden = contexts + B * R * context;              // [B,2*Hh]
-  float* region_out = hidden + 2 * B * Hh;                 // [B, <= 22*9]
-  float* pre = region_out + B * kNumJoints * 9;            // [B,4h]
-  float* refine_hidden = pre + B * 4 * h;                  // [B,h]
-  float* parent = refine_hidden + B * h;                   // [B,12]
-  float* proposal = parent + B * 12;                       // [B,12]
-  float* pool_scores = proposal + B * 12;                  // [22]
+  float *joint_features = buffers.joint_features, *pool_keys = buffers.pool_keys, *pool_values = buffers.pool_values,
+        *arm = buffers.arm, *legs = buffers.legs, *query_input = buffers.query_input, *query = buffers.query,
+        *pooled = buffers.pooled, *token_hidden = buffers.token_hidden, *contexts = buffers.contexts,
+        *hidden = buffers.hidden, *region_out = buffers.region_out, *pre = buffers.pre,
+        *refine_hidden = buffers.refine_hidden, *parent = buffers.parent, *proposal = buffers.proposal,
+        *pool_scores = buffers.pool_scores;
 
   // Region tokens (FisherPoserNetworkImpl::Heads): attention-pool each region's joint features
   // with a query from [z, region anchor, region embedding].
@@ -344,11 +363,9 @@ void CpuIncrementalStep::Heads(const float* z, const float* x, const float* p, i
   }
   pool_query_->Multiply(query_input, query_in, B * R, query, P);
   const float pool_scale = static_cast<float>(std::sqrt(static_cast<double>(P)));
-  std::array<std::vector<int>, kNumRegions> region_joints;
-  for (int r = 0; r < R; ++r) region_joints[r] = JointsOf(r);
   for (int64_t b = 0; b < B; ++b)
     for (int64_t r = 0; r < R; ++r) {
-      const auto& joints = region_joints[r];
+      const auto& joints = region_joints_[r];
       const float* q = query + (b * R + r) * P;
       const int64_t n = static_cast<int64_t>(joints.size());
       for (int64_t i = 0; i < n; ++i)
@@ -366,7 +383,7 @@ void CpuIncrementalStep::Heads(const float* z, const float* x, const float* p, i
 
   // Region heads: per joint F (9, +I) and u (3) from [z, token_r], into joint order.
   for (int64_t r = 0; r < R; ++r) {
-    const auto& joints = region_joints[r];
+    const auto& joints = region_joints_[r];
     const int64_t n = static_cast<int64_t>(joints.size());
     const float* in = contexts + r * context;
     for (int which = 0; which < 2; ++which) {  // rotation, concentration

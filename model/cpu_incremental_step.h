@@ -45,13 +45,17 @@ class CpuIncrementalStep {
   CpuIncrementalStep() = default;
   struct Layer;
   struct Refinement;
+  // A step's buffers, carved out of one workspace (or, from a null one, only counted): the
+  // layout is written once and sizes the workspace.
+  class Carver;
+  struct EncoderBuffers;
+  struct HeadBuffers;
   void Encode(StreamCache& cache, const std::vector<int64_t>& slots, const float* x, const float* p, float* z,
-              float* work) const;
-  void Heads(const float* z, const float* x, const float* p, int64_t B, float* F, float* u, float* work) const;
-  int64_t EncoderFloats(int64_t B) const;
-  int64_t HeadFloats(int64_t B) const;
+              const EncoderBuffers& buffers) const;
+  void Heads(const float* z, const float* x, const float* p, int64_t B, float* F, float* u,
+             const HeadBuffers& buffers) const;
 
-  std::shared_ptr<const LinearCopies> copies_;  // owns the packed layers below
+  std::shared_ptr<const LinearCopies> copies_;  // owns the packed layers below (but Refinement's)
   int64_t D_ = 0, heads_ = 0, dh_ = 0, ff_ = 0, window_ = 0;
   int64_t joint_dim_ = 0, anchor_dim_ = 0, embed_dim_ = 0, pooled_dim_ = 0, token_dim_ = 0, head_hidden_ = 0,
           refine_hidden_ = 0;
@@ -64,6 +68,7 @@ class CpuIncrementalStep {
   std::array<const PackedLinearWeights*, 5> anchor_proj_{}, rotation_hidden_{}, rotation_out_{},
       concentration_hidden_{}, concentration_out_{};
   std::vector<float> region_embedding_;  // [5, E]
+  std::array<std::vector<int>, 5> region_joints_;  // RegionJoints(r)
   std::vector<Refinement> chains_;       // one per limb chain
 };
 

@@ -19,13 +19,6 @@ torch::nn::Sequential Mlp2(int in, int hidden, int out) {
                                torch::nn::Linear(hidden, out));
 }
 
-std::vector<int> RegionJoints(int r) {
-  std::vector<int> joints;
-  for (int j = 0; j < kNumJoints; ++j)
-    if (kJointRegion[j] == r) joints.push_back(j);
-  return joints;
-}
-
 // The identity, flattened, added to raw 9-D outputs so an untrained head starts near the
 // rest pose with positive concentrations (reference §4, "training tricks").
 torch::Tensor FlatIdentity(const torch::TensorOptions& o) { return torch::eye(3, o).flatten(); }
@@ -187,25 +180,24 @@ PoseOutput FisherPoserNetworkImpl::StepIncremental(StreamCache& cache, const std
   TORCH_CHECK(cache.window() == config_.window, "the cache was made for another network");
   torch::NoGradGuard no_grad;
   const auto* copies = InferenceLinears();
+  PoseOutput out;
   if (cpu_step_ && copies && cache.on_cpu() && x.device().is_cpu() && p.device().is_cpu() &&
       x.scalar_type() == torch::kFloat32 && p.scalar_type() == torch::kFloat32) {
     const auto xc = x.contiguous(), pc = p.contiguous();
-    if (!heads) {
-      cpu_step_->Run(cache, slots, xc.data_ptr<float>(), pc.data_ptr<float>(), nullptr, nullptr);
-      return {};
-    }
-    auto F = torch::empty({B, kNumJoints, 9}), u = torch::empty({B, kNumJoints, 3});
-    cpu_step_->Run(cache, slots, xc.data_ptr<float>(), pc.data_ptr<float>(), F.data_ptr<float>(), u.data_ptr<float>());
-    auto out = FisherFromRaw(F, u);
-    if (calibration_) out.concentration = calibration_->Apply(out.concentration);
-    return out;
+    torch::Tensor F, u;
+    if (heads) F = torch::empty({B, kNumJoints, 9}), u = torch::empty({B, kNumJoints, 3});
+    cpu_step_->Run(cache, slots, xc.data_ptr<float>(), pc.data_ptr<float>(), heads ? F.data_ptr<float>() : nullptr,
+                   heads ? u.data_ptr<float>() : nullptr);
+    if (!heads) return {};
+    out = FisherFromRaw(F, u);
+  } else {
+    auto batch = cache.Begin(slots);
+    const auto z = encoder->StepCached(ApplyLinear(*x_embed, x, copies) + ApplyLinear(*p_embed, p, copies),
+                                       batch.position, batch.layers, batch.column, batch.valid, copies);
+    cache.Commit(batch);
+    if (!heads) return {};
+    out = Heads(z, x, p);
   }
-  auto batch = cache.Begin(slots);
-  const auto z = encoder->StepCached(ApplyLinear(*x_embed, x, copies) + ApplyLinear(*p_embed, p, copies), batch.position,
-                                     batch.layers, batch.column, batch.valid, copies);
-  cache.Commit(batch);
-  if (!heads) return {};
-  auto out = Heads(z, x, p);
   if (calibration_ && out.concentration.defined()) out.concentration = calibration_->Apply(out.concentration);
   return out;
 }

@@ -64,4 +64,11 @@ float RestHeadHeight() {
   return y + kRestPelvisHeight;
 }
 
+std::vector<int> RegionJoints(int region) {
+  std::vector<int> joints;
+  for (int j = 0; j < kNumJoints; ++j)
+    if (kJointRegion[j] == region) joints.push_back(j);
+  return joints;
+}
+
 }  // namespace fisherposer

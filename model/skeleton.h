@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <vector>
 #include <string_view>
 
 namespace fisherposer {
@@ -47,6 +48,8 @@ enum Region : int { kTorso = 0, kLeftArm = 1, kRightArm = 2, kLeftLeg = 3, kRigh
 inline constexpr int kNumRegions = 5;
 extern const std::array<std::string_view, kNumRegions> kRegionNames;
 extern const std::array<int, kNumJoints> kJointRegion;
+// The joints of `region`, ascending (the order of the region heads' outputs).
+std::vector<int> RegionJoints(int region);
 
 // The four limb chains used by hierarchical refinement, each starting at the torso joint the
 // limb hangs from. Refinement predicts chain[1..4] from their parent, in order.

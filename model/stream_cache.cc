@@ -66,7 +66,7 @@ void StreamCache::Commit(const Batch& b) {
       values_[l].index_put_({index, Slice(), b.column}, b.layers[l].values.index({rows, Slice(), b.column}));
     }
   }
-  for (const auto s : b.slots) ++frames_[s];
+  Advance(b.slots);
 }
 
 void StreamCache::Advance(const std::vector<int64_t>& slots) {
