@@ -63,7 +63,13 @@ ClusterNode::ClusterNode(ClusterOptions options, PoseHub& hub, MetricsRegistry& 
                    [this] { return static_cast<double>(bus_->slow_consumer_dropped()); });
 }
 
-ClusterNode::~ClusterNode() { Stop(); }
+ClusterNode::~ClusterNode() {
+  Stop();
+  // Also for a node never started: once Close returns, libnats runs no more callbacks into
+  // this node (before, a late "disconnected" could run on a destroyed node and crash).
+  stopped_ = true;
+  nats_->Close();
+}
 
 void ClusterNode::Start() {
   if (started_.exchange(true)) return;

@@ -94,6 +94,7 @@ NatsConnection::NatsConnection(const ClusterOptions& o, const std::string& origi
     Check(natsOptions_UseGlobalMessageDelivery(opts_, true), "global delivery");
     Check(natsOptions_SetDisconnectedCB(opts_, &NatsConnection::OnDisconnected, this), "callbacks");
     Check(natsOptions_SetReconnectedCB(opts_, &NatsConnection::OnReconnected, this), "callbacks");
+    Check(natsOptions_SetClosedCB(opts_, &NatsConnection::OnClosed, this), "callbacks");
     Check(natsOptions_SetRetryOnFailedConnect(opts_, true, &NatsConnection::OnConnected, this),
           "retry");
     const natsStatus s = natsConnection_Connect(&nc_, opts_);
@@ -116,10 +117,18 @@ NatsConnection::~NatsConnection() {
 }
 
 void NatsConnection::Close() {
-  std::lock_guard<std::mutex> lock(close_mu_);
-  if (closed_) return;
-  closed_ = true;
-  natsConnection_Close(nc_);
+  {
+    std::lock_guard<std::mutex> lock(close_mu_);
+    if (!closed_) {
+      closed_ = true;
+      natsConnection_Close(nc_);
+    }
+  }
+  if (callback_thread_.load() == std::this_thread::get_id()) return;
+  std::unique_lock<std::mutex> lock(closed_callback_mu_);
+  if (!closed_callback_cv_.wait_for(lock, std::chrono::seconds(10), [&] { return closed_callback_ran_; }))
+    if (auto log = spdlog::get("net"))
+      log->warn("cluster: NATS connection closed without its closed callback within 10 s");
 }
 
 bool NatsConnection::connected() const {
@@ -190,15 +199,24 @@ bool NatsConnection::Flush(int timeout_ms) {
 
 void NatsConnection::OnConnected(natsConnection*, void* self) {
   auto* c = static_cast<NatsConnection*>(self);
+  c->callback_thread_ = std::this_thread::get_id();
   if (c->events_.connected) c->events_.connected();
 }
 void NatsConnection::OnReconnected(natsConnection*, void* self) {
   auto* c = static_cast<NatsConnection*>(self);
+  c->callback_thread_ = std::this_thread::get_id();
   if (c->events_.connected) c->events_.connected();
 }
 void NatsConnection::OnDisconnected(natsConnection*, void* self) {
   auto* c = static_cast<NatsConnection*>(self);
+  c->callback_thread_ = std::this_thread::get_id();
   if (c->events_.disconnected) c->events_.disconnected();
+}
+void NatsConnection::OnClosed(natsConnection*, void* self) {
+  auto* c = static_cast<NatsConnection*>(self);
+  std::lock_guard<std::mutex> lock(c->closed_callback_mu_);
+  c->closed_callback_ran_ = true;
+  c->closed_callback_cv_.notify_all();
 }
 
 }  // namespace fisherposer::server::cluster

@@ -9,7 +9,9 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <condition_variable>
 #include <mutex>
+#include <thread>
 #include <string>
 #include <utility>
 #include <vector>
@@ -37,7 +39,7 @@ class NatsConnection {
   };
   // Throws std::runtime_error for options libnats rejects (bad URL, unreadable TLS files).
   NatsConnection(const ClusterOptions& options, const std::string& origin, Events events);
-  ~NatsConnection();  // closes; no callback runs after it returns
+  ~NatsConnection();  // closes (Close)
 
   bool connected() const;
   // False when the message could not be queued (disconnected and the reconnect buffer is
@@ -62,12 +64,17 @@ class NatsConnection {
 
   // Sends what is buffered, up to timeout_ms; false when it did not get through.
   bool Flush(int timeout_ms);
+  // Closes the connection and waits (up to 10 s, then logs) until libnats has run its last
+  // connection callback: libnats posts them to a thread of its own, so the disconnect our close
+  // causes, or one from before, could otherwise run after the owner is gone. Called from inside
+  // a connection callback it cannot wait for itself, and only closes.
   void Close();
 
  private:
   static void OnConnected(__natsConnection* nc, void* self);
   static void OnDisconnected(__natsConnection* nc, void* self);
   static void OnReconnected(__natsConnection* nc, void* self);
+  static void OnClosed(__natsConnection* nc, void* self);
 
   const ClusterOptions options_;
   const std::string origin_;
@@ -76,6 +83,12 @@ class NatsConnection {
   __natsConnection* nc_ = nullptr;
   std::mutex close_mu_;
   bool closed_ = false;
+  // libnats' connection callback thread (the last one seen) and whether it ran the closed
+  // callback, the last one libnats runs for a connection.
+  std::atomic<std::thread::id> callback_thread_{};
+  std::mutex closed_callback_mu_;
+  std::condition_variable closed_callback_cv_;
+  bool closed_callback_ran_ = false;
 };
 
 }  // namespace fisherposer::server::cluster

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <memory>
 #include <thread>
 
 #include "tests/support/nats_server.h"
@@ -117,6 +118,53 @@ TEST_F(NatsSubscription, AHandlerCanDropItsOwnSubscription) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_EQ(calls.load(), 1);
   EXPECT_LT(drop_s.load(), 1.0) << "dropping its own subscription waited for itself";
+}
+
+// libnats runs connection callbacks on a thread of its own, after the fact: our own close
+// posts a "disconnected". Destroying the connection did not wait for it, so the callback ran
+// into freed memory: the rare cluster-test crash (a core showed ClusterNode's disconnected
+// handler reading a destroyed node, on libnats' thread, after both daemons lost NATS).
+TEST(NatsConnectionClose, NoConnectionCallbackRunsAfterTheDestructorReturns) {
+  testing::NatsServer nats("NoConnectionCallbackRunsAfterTheDestructorReturns");
+  std::atomic<bool> entered{false}, finished{false};
+  std::atomic<int> calls{0};
+  NatsConnection::Events events;
+  events.disconnected = [&] {
+    ++calls;
+    entered = true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // a busy callback thread
+    finished = true;
+  };
+  auto connection = std::make_unique<NatsConnection>(OptionsFor(nats), "test", std::move(events));
+  ASSERT_TRUE(testing::WaitFor([&] { return connection->connected(); }));
+  connection.reset();
+  EXPECT_TRUE(entered.load()) << "closing did not report the disconnect";
+  EXPECT_TRUE(finished.load()) << "the destructor returned while a connection callback was still to run or running";
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  EXPECT_EQ(calls.load(), 1);
+}
+
+// Closing from inside a connection callback cannot wait for the callbacks to finish; it only
+// closes.
+TEST(NatsConnectionClose, ClosingFromAConnectionCallbackDoesNotWaitForItself) {
+  testing::NatsServer nats("ClosingFromAConnectionCallbackDoesNotWaitForItself");
+  NatsConnection* self = nullptr;
+  std::atomic<bool> closed{false};
+  std::atomic<double> close_s{-1.0};
+  NatsConnection::Events events;
+  events.disconnected = [&] {
+    if (closed.exchange(true)) return;
+    const auto t0 = Clock::now();
+    self->Close();
+    close_s = SecondsSince(t0);
+  };
+  auto connection = std::make_unique<NatsConnection>(OptionsFor(nats), "test", std::move(events));
+  self = connection.get();
+  ASSERT_TRUE(testing::WaitFor([&] { return connection->connected(); }));
+  nats.Kill();  // the disconnect arrives on libnats' callback thread, which then closes
+  ASSERT_TRUE(testing::WaitFor([&] { return close_s.load() >= 0; }, 10000));
+  EXPECT_LT(close_s.load(), 1.0) << "Close waited for the callback it was called from";
+  connection.reset();
 }
 
 }  // namespace
