@@ -67,7 +67,9 @@ right_ankle = rfoot
 right_foot = rtoes
 )",
     R"(skeleton = cmu-daz-bvh
-# CMU "Daz-friendly" BVH: T-pose rest, no toes, no spine2 counterpart.
+# CMU "Daz-friendly" BVH: T-pose rest, no toes, no spine2 counterpart. Every file opens
+# with a T-pose frame and blends from it into the capture over frames 1-9.
+lead_in_frames = 10
 pelvis = hip
 spine1 = abdomen
 spine3 = chest
@@ -140,6 +142,16 @@ JointMap JointMap::Parse(const std::string& text, const std::string& origin) {
     } else if (key == "up_axis") {
       if (value != "y" && value != "z") fail("up_axis must be y or z");
       map.up_axis = value[0];
+    } else if (key == "lead_in_frames") {
+      size_t used = 0;
+      int frames = -1;
+      try {
+        frames = std::stoi(value, &used);
+      } catch (const std::exception&) {
+      }
+      if (used != value.size() || frames < 0 || frames > 100000)
+        fail("lead_in_frames must be a whole number from 0 to 100000, got '" + value + "'");
+      map.lead_in_frames = frames;
     } else {
       const int j = SmplIndex(key);
       if (j < 0) fail("'" + key + "' is not an SMPL-22 joint name");
@@ -167,6 +179,7 @@ JointMap JointMap::Load(const std::string& path) {
 std::string JointMap::ToText() const {
   std::ostringstream os;
   os << "skeleton = " << name << "\nup_axis = " << up_axis << "\n";
+  if (lead_in_frames > 0) os << "lead_in_frames = " << lead_in_frames << "\n";
   for (int j = 0; j < kNumJoints; ++j)
     if (!source[j].empty()) os << kJointNames[j] << " = " << source[j] << "\n";
   return os.str();

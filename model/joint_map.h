@@ -3,6 +3,7 @@
 // File format (one entry per line, '#' starts a comment):
 //   skeleton = my-rig          # a name for messages
 //   up_axis  = y               # y (default) or z
+//   lead_in_frames = 10        # frames at the start of every file that are not motion
 //   pelvis   = Hips            # <SMPL joint name> = <source joint name>
 //   left_hip = LeftUpLeg
 //   ...
@@ -23,6 +24,10 @@ namespace fisherposer {
 struct JointMap {
   std::string name;
   char up_axis = 'y';
+  // Frames at the start of every file of this rig that are not captured motion, dropped on
+  // loading: the CMU Daz conversions open with a T-pose frame and blend from it into the
+  // capture over the next nine (a snap of up to 50 degrees per joint and frame).
+  int lead_in_frames = 0;
   std::array<std::string, kNumJoints> source;  // empty = unmapped
 
   static JointMap Parse(const std::string& text, const std::string& origin);  // throws

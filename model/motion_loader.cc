@@ -39,6 +39,18 @@ JointMap MapFor(const std::string& path, const SourceMotion& source, const Motio
   return DetectJointMap(source);
 }
 
+// Drops the rig's lead-in frames (JointMap::lead_in_frames) from the start of the motion.
+void DropLeadIn(SourceMotion& source, const JointMap& map) {
+  if (map.lead_in_frames <= 0) return;
+  if (source.num_frames() - map.lead_in_frames < 2)
+    throw MotionFileError(source.path + ": " + std::to_string(source.num_frames()) +
+                          " frames, fewer than 2 after the " + std::to_string(map.lead_in_frames) +
+                          " lead-in frames of rig '" + map.name + "'");
+  source.local_rotations.erase(source.local_rotations.begin(), source.local_rotations.begin() + map.lead_in_frames);
+  source.local_translations.erase(source.local_translations.begin(),
+                                  source.local_translations.begin() + map.lead_in_frames);
+}
+
 }  // namespace
 
 LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& options) {
@@ -52,8 +64,9 @@ LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& op
     out.motion = ResampleMotion(m, options.target_fps);
     return out;
   }
-  const SourceMotion source = LoadSource(path, ext, options);
+  SourceMotion source = LoadSource(path, ext, options);
   const JointMap map = MapFor(path, source, options);
+  DropLeadIn(source, map);
   const RigCalibration* pooled = nullptr;
   if (options.calibrations) {
     const auto it = options.calibrations->find(map.name);
@@ -61,6 +74,7 @@ LoadedMotion LoadMotionFile(const std::string& path, const MotionLoadOptions& op
   }
   LoadedMotion out;
   const auto native = Retarget(source, map, &out.report, pooled);
+  out.report.max_root_speed_frame += map.lead_in_frames;  // a frame of the file
   out.motion = ResampleMotion(native, options.target_fps);
   return out;
 }
@@ -69,8 +83,9 @@ bool MeasureMotionFile(const std::string& path, const MotionLoadOptions& options
                        RigCalibration* calibration) {
   const auto ext = Extension(path);
   if (ext == ".npz") return false;
-  const SourceMotion source = LoadSource(path, ext, options);
+  SourceMotion source = LoadSource(path, ext, options);
   const JointMap map = MapFor(path, source, options);
+  DropLeadIn(source, map);
   *map_name = map.name;
   *calibration = MeasureRigCalibration(source, map);
   return true;

@@ -477,7 +477,16 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
     ++standing;
   }
 
+  double max_root_speed = 0;
+  int max_root_speed_frame = 0;
+  for (int f = 1; f < F; ++f) {
+    const double v = (pelvis_at[f] - pelvis_at[f - 1]).norm() * fps;
+    if (v > max_root_speed) max_root_speed = v, max_root_speed_frame = f;
+  }
+
   if (report) {
+    report->max_root_speed_m_s = max_root_speed;
+    report->max_root_speed_frame = max_root_speed_frame;
     report->standing_frames = standing;
     report->standing_knee_deg = standing ? standing_knee / standing : 0.0;
     report->standing_head_m = standing ? standing_head / standing : 0.0;

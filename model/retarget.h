@@ -55,6 +55,11 @@ struct RetargetReport {
   // above the floor (m; 1.535 in the rest pose). What "standing" looks like in this data.
   int standing_frames = 0;
   double standing_knee_deg = 0.0, standing_head_m = 0.0;
+  // The pelvis' fastest move between two consecutive frames (m/s, canonical scale) and the
+  // frame it ends at (LoadMotionFile: a frame of the file). People do not move the pelvis faster than ~10 m/s: a higher figure is
+  // a glitch in the capture (a teleport, an untrimmed lead-in), reported by `retarget`.
+  double max_root_speed_m_s = 0.0;
+  int max_root_speed_frame = 0;
   int frames = 0;
 };
 

@@ -214,7 +214,7 @@ void FitConfidence(LoadedModel& loaded, const std::vector<StreamedSequence>& str
 
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
-  std::string json_path, markdown_path, plot_path, map_arg, split, history, refine, refine_history, fit_path,
+  std::string json_path, markdown_path, plot_path, trace_path, map_arg, split, history, refine, refine_history, fit_path,
       matmul_precision;
   double fps_override = 0;
   std::vector<std::string> holdout = DefaultHoldoutPatterns();
@@ -252,6 +252,9 @@ int RunEval(int argc, char** argv) {
       "json", po::value(&json_path)->default_value(""), "write metrics as JSON")(
       "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
       "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
+      "trace", po::value(&trace_path)->default_value(""),
+      "write every frame's errors as CSV (row, sequence, frame, MPJPE, pelvis and wrist errors in cm): where a "
+      "sequence goes wrong and for how long")(
       "threads", po::value(&threads)->default_value(0), "CPU threads (0 = one per core)")(
       "matmul-precision", po::value(&matmul_precision)->default_value("float32"),
       "precision of the network's matrix products, as the daemon's model.matmul_precision: "
@@ -286,6 +289,12 @@ int RunEval(int argc, char** argv) {
             << total_frames / 3600.0 << " min at 60 fps)" << std::endl;
 
   std::vector<ModelResult> results;
+  std::ofstream trace;
+  if (!trace_path.empty()) {
+    trace.open(trace_path);
+    if (!trace) throw std::invalid_argument("--trace: cannot write " + trace_path);
+    trace << "row,sequence,frame,mpjpe_cm,pelvis_cm,left_wrist_cm,right_wrist_cm\n" << std::fixed << std::setprecision(2);
+  }
   // One row: the published pose of each sequence scored against the ground truth; the
   // predicted expected error per joint and frame (undefined without concentrations) ranked
   // against the actual geodesic error of the published rotations.
@@ -298,8 +307,15 @@ int RunEval(int argc, char** argv) {
     for (size_t i = 0; i < clips.size(); ++i) {
       per_seq.push_back(
           ComputeSequenceMetrics(clips[i].world_local_rotations, rotations[i], gt_positions[i], positions[i]));
-      const auto e = (gt_positions[i] - positions[i]).norm(2, -1).mean(-1) * 100;
-      for (int64_t f = 0; f < e.size(0); ++f) r.frame_mpjpe_cm.push_back(e[f].item<double>());
+      const auto joint_err = ((gt_positions[i] - positions[i]).norm(2, -1) * 100).to(torch::kFloat64).contiguous();
+      const auto e = joint_err.mean(-1).contiguous();
+      const double *frame_err = e.data_ptr<double>(), *joint = joint_err.data_ptr<double>();
+      for (int64_t f = 0; f < e.size(0); ++f, joint += kNumJoints) {
+        r.frame_mpjpe_cm.push_back(frame_err[f]);
+        if (trace.is_open())
+          trace << '"' << name << "\",\"" << clips[i].name << "\"," << f << ',' << frame_err[f] << ','
+                << joint[kPelvis] << ',' << joint[kLeftWrist] << ',' << joint[kRightWrist] << '\n';
+      }
       if (!predicted_error.empty())
         actual_err.push_back(GeodesicDistance(clips[i].world_local_rotations.to(rotations[i].dtype()), rotations[i]) *
                              (180.0 / M_PI));

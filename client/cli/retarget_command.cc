@@ -21,6 +21,11 @@ namespace fisherposer::cli {
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
 
+namespace {
+// Faster pelvis moves between two frames are capture glitches (RetargetReport).
+constexpr double kRootGlitchSpeed = 10.0;  // m/s
+}  // namespace
+
 int RunRetarget(int argc, char** argv) {
   std::vector<std::string> inputs;
   std::string out_path, map_arg, bvh_dir;
@@ -104,24 +109,30 @@ int RunRetarget(int argc, char** argv) {
       std::lock_guard<std::mutex> lock(print);
       if (!errors[i].empty()) {
         std::cerr << "[" << d << "/" << files.size() << "] FAILED " << errors[i] << "\n";
-      } else if (d % 50 == 0 || d == files.size() || files.size() <= 40) {
-        const auto& r = results[i]->report;
-        std::cout << "[" << d << "/" << files.size() << "] " << files[i] << ": " << r.skeleton << ", "
-                  << results[i]->motion.num_frames() << " frames at 60 fps, bone angle " << std::fixed
-                  << std::setprecision(2) << r.mean_bone_angle_deg << " deg (limbs " << r.mean_limb_angle_deg
-                  << "), foot slide " << r.foot_slide_cm_s << " cm/s\n";
+        return;
       }
+      const auto& report = results[i]->report;
+      if (report.max_root_speed_m_s > kRootGlitchSpeed)
+        std::cerr << "[" << d << "/" << files.size() << "] warning: " << files[i] << ": the pelvis moves "
+                  << std::fixed << std::setprecision(1) << report.max_root_speed_m_s << " m/s into frame "
+                  << report.max_root_speed_frame << " of the file, a glitch in the capture\n";
+      if (d % 50 == 0 || d == files.size() || files.size() <= 40)
+        std::cout << "[" << d << "/" << files.size() << "] " << files[i] << ": " << report.skeleton << ", "
+                  << results[i]->motion.num_frames() << " frames at 60 fps, bone angle " << std::fixed
+                  << std::setprecision(2) << report.mean_bone_angle_deg << " deg (limbs "
+                  << report.mean_limb_angle_deg << "), foot slide " << report.foot_slide_cm_s << " cm/s\n";
     }
   });
 
   std::vector<SmplMotion> clips;
   double angle = 0, limb = 0, frames = 0, slide = 0, contacts = 0, standing = 0, knee = 0, head = 0;
-  size_t failed = 0;
+  size_t failed = 0, glitches = 0;
   for (size_t i = 0; i < files.size(); ++i) {
     if (!results[i]) {
       ++failed;
       continue;
     }
+    if (results[i]->report.max_root_speed_m_s > kRootGlitchSpeed) ++glitches;
     clips.push_back(results[i]->motion);
     const double f = results[i]->motion.num_frames();
     angle += results[i]->report.mean_bone_angle_deg * f;
@@ -142,7 +153,8 @@ int RunRetarget(int argc, char** argv) {
             << static_cast<int64_t>(contacts) << " foot-frames; standing (pelvis and feet still) "
             << static_cast<int64_t>(standing) << " frames, thigh-shin " << std::setprecision(1)
             << (standing ? knee / standing : 0) << " deg (rest pose 8.7), head joint " << std::setprecision(3)
-            << (standing ? head / standing : 0) << " m (rest pose 1.535); " << failed << " failed\n";
+            << (standing ? head / standing : 0) << " m (rest pose 1.535); " << glitches
+            << " with a pelvis glitch (faster than " << static_cast<int>(kRootGlitchSpeed) << " m/s); " << failed << " failed\n";
   return failed == 0 ? 0 : 1;
 }
 

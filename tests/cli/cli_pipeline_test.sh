@@ -31,13 +31,18 @@ test -s "$work/model.fpck"
 grep -q "resumed" "$work/resume.log"
 
 "$bin" eval --data "$work/cache.fpmc" --split all --model "$work/model.fpck" --json "$work/m.json" \
-  --plot "$work/box.svg" --markdown "$work/m.md"
+  --plot "$work/box.svg" --markdown "$work/m.md" --trace "$work/trace.csv"
 for key in mpjre_deg mpjre_geodesic_deg mpjpe_cm mpjve_cm_s jitter hand_pe_cm upper_pe_cm lower_pe_cm \
            root_pe_cm sequences frames spearman_per_joint calibration_deg; do
   grep -q "\"$key\"" "$work/m.json" || { echo "missing key $key"; cat "$work/m.json"; exit 1; }
 done
 grep -q '"sequences": 3' "$work/m.json"
 grep -q "<svg" "$work/box.svg"
+# The trace: a header, then one line per frame of every sequence (one row: refine on).
+head -1 "$work/trace.csv" | grep -qx "row,sequence,frame,mpjpe_cm,pelvis_cm,left_wrist_cm,right_wrist_cm"
+frames=$(sed -nE 's/.*"frames": ([0-9]+).*/\1/p' "$work/m.json")
+[ "$(($(wc -l < "$work/trace.csv") - 1))" -eq "$frames" ] || { echo "trace lines != $frames frames"; exit 1; }
+grep -q ',"cmu_131_02_first60.bvh",0,' "$work/trace.csv"
 grep -q "| MPJPE (cm) |" "$work/m.md" || grep -q "MPJPE (cm)" "$work/m.md"
 
 # Bad input is a clear error, not a crash.

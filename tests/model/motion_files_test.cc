@@ -13,6 +13,7 @@
 #include "model/kinematics.h"
 #include "model/motion_loader.h"
 #include "model/retarget.h"
+#include "model/rotations.h"
 #include "model/skeleton.h"
 #include "model/smpl_motion.h"
 #include "model/tracker_synthesis.h"
@@ -90,6 +91,72 @@ TEST(JointMaps, DetectionParsingAndErrors) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("NoSuchHead"), std::string::npos);
   }
+}
+
+TEST(JointMaps, LeadInFramesParseRoundTripAndErrors) {
+  EXPECT_EQ(BuiltInJointMap("cmu-daz-bvh").lead_in_frames, 10);
+  EXPECT_EQ(BuiltInJointMap("bandai").lead_in_frames, 0);
+  const auto m = JointMap::Parse(BuiltInJointMap("cmu-daz-bvh").ToText(), "roundtrip");
+  EXPECT_EQ(m.lead_in_frames, 10);
+  const std::string base = "pelvis = a\nhead = b\nleft_wrist = c\nright_wrist = d\n";
+  EXPECT_EQ(JointMap::Parse(base + "lead_in_frames = 3\n", "x.map").lead_in_frames, 3);
+  for (const std::string bad : {"-1", "3x", "many", "1e3"}) {
+    try {
+      JointMap::Parse(base + "lead_in_frames = " + bad + "\n", "x.map");
+      ADD_FAILURE() << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("x.map:5: lead_in_frames must be a whole number"), std::string::npos)
+          << e.what();
+    }
+  }
+}
+
+// The largest rotation change of any joint between two consecutive frames (degrees).
+double LargestJointStepDeg(const SmplMotion& m) {
+  const auto& r = m.world_local_rotations;
+  const int64_t F = r.size(0);
+  return (GeodesicDistance(r.slice(0, 1, F), r.slice(0, 0, F - 1)).max() * (180.0 / M_PI)).item<double>();
+}
+
+TEST(MotionLoading, DropsTheDazConversionsTPoseLeadIn) {
+  // Every CMU Daz BVH opens with a T-pose frame and blends from it into the capture over the
+  // next nine frames; loaded, the clip starts with the capture.
+  MotionLoadOptions options;
+  options.fps_override = 60;  // salsa is 60 fps: frames map one to one
+  const auto loaded = LoadMotionFile(Fixture("cmu_daz_salsa_01_first30.bvh"), options);
+  EXPECT_EQ(loaded.motion.num_frames(), 20);
+  auto with_lead_in = BuiltInJointMap("cmu-daz-bvh");
+  with_lead_in.lead_in_frames = 0;
+  options.joint_map = with_lead_in;
+  const auto raw = LoadMotionFile(Fixture("cmu_daz_salsa_01_first30.bvh"), options);
+  EXPECT_EQ(raw.motion.num_frames(), 30);
+  EXPECT_GT(LargestJointStepDeg(raw.motion), 30.0);  // the T-pose snap
+  EXPECT_LT(LargestJointStepDeg(loaded.motion), 10.0);
+  // A file no longer than its lead-in is refused, naming it.
+  with_lead_in.lead_in_frames = 29;
+  options.joint_map = with_lead_in;
+  try {
+    LoadMotionFile(Fixture("cmu_daz_salsa_01_first30.bvh"), options);
+    ADD_FAILURE();
+  } catch (const MotionFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("fewer than 2 after the 29 lead-in frames"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Retarget, ReportsThePelvisFastestMoveSoGlitchesShow) {
+  auto src = LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"));
+  const auto& map = DetectJointMap(src);
+  RetargetReport walk;
+  Retarget(src, map, &walk);
+  EXPECT_GT(walk.max_root_speed_m_s, 0.5);  // walking
+  EXPECT_LT(walk.max_root_speed_m_s, 3.0);
+  // The capture jumps 1 m sideways from frame 20 on (~30 m/s at 30 fps).
+  const int hips = src.FindJoint("Hips");
+  for (int f = 20; f < src.num_frames(); ++f) src.local_translations[f][hips].x() += 1.0 / walk.scale;
+  RetargetReport glitch;
+  Retarget(src, map, &glitch);
+  EXPECT_GT(glitch.max_root_speed_m_s, 25.0);
+  EXPECT_EQ(glitch.max_root_speed_frame, 20);
 }
 
 // Retargeting fidelity: mean angle between corresponding bones, per clip.
