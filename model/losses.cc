@@ -47,15 +47,21 @@ LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& tg, ModelVaria
                         const LossWeights& w) {
   LossTerms r;
   const auto& R = tg.model_rotations;
+  // Mean of a per-joint term [B,T,22] over the measured joints (LossTargets::measured).
+  auto mean_over_measured = [&](const torch::Tensor& per_joint) {
+    if (!tg.measured.defined()) return per_joint.mean();
+    const auto mask = tg.measured.to(per_joint.options()).unsqueeze(1).expand_as(per_joint);
+    return (per_joint * mask).sum() / mask.sum().clamp_min(1.0);
+  };
   if (IsMatrixFisher(variant)) {
-    r.terms["nll"] = MatrixFisherNllFactored(out.rotation, out.concentration, R).mean();
+    r.terms["nll"] = mean_over_measured(MatrixFisherNllFactored(out.rotation, out.concentration, R));
   } else if (variant == ModelVariant::kArGaussian) {
     // Heteroscedastic Gaussian in axis-angle space, per component.
     const auto aa = MatrixToAxisAngle(R);
     const auto lv = out.axis_angle_log_var;
-    r.terms["nll"] = (0.5 * ((aa - out.axis_angle_mean).pow(2) * torch::exp(-lv) + lv)).sum(-1).mean();
+    r.terms["nll"] = mean_over_measured((0.5 * ((aa - out.axis_angle_mean).pow(2) * torch::exp(-lv) + lv)).sum(-1));
   }
-  r.terms["mode"] = GeodesicDistance(out.rotation, R).mean();
+  r.terms["mode"] = mean_over_measured(GeodesicDistance(out.rotation, R));
 
   const auto pred = AlignedWorldPositions(out.rotation, tg.yaw, tg.hmd_position);
   const auto hands = torch::tensor({kLeftWrist, kRightWrist}, torch::kLong).to(pred.device());

@@ -25,6 +25,10 @@ struct LossTargets {
   torch::Tensor positions;        // [B,T,22,3] ground-truth world joint positions
   torch::Tensor contact;          // [B,T,4] foot contact labels for joints 7, 8, 10, 11
   torch::Tensor hmd_position;     // [B,T,3] the clean HMD position the skeleton hangs from
+  // [B,22] 1 where the window's rig measured the joint's rotation (SmplMotion::mapped_joints),
+  // 0 where the joint map left it out and the target is a made-up identity; the rotation
+  // terms (likelihood, mode) average over measured joints only. Undefined: all measured.
+  torch::Tensor measured;
 };
 
 struct LossTerms {

@@ -3,6 +3,8 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <stdexcept>
+#include <vector>
 
 #include "model/anchored_solve.h"
 #include "model/rotations.h"
@@ -36,12 +38,18 @@ torch::Tensor Ranks(const torch::Tensor& v) {
 }  // namespace
 
 SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
-                                       const torch::Tensor& gt_pos, const torch::Tensor& pred_pos, double fps) {
+                                       const torch::Tensor& gt_pos, const torch::Tensor& pred_pos, double fps,
+                                       uint32_t measured_joints) {
   SequenceMetrics m;
   const int64_t F = gt_pos.size(0);
   m.frames = F;
-  const auto g = gt_local.narrow(1, 1, kNumJoints - 1).to(torch::kFloat64);
-  const auto p = pred_local.narrow(1, 1, kNumJoints - 1).to(torch::kFloat64);
+  std::vector<int64_t> rotation_joints;
+  for (int j = 1; j < kNumJoints; ++j)
+    if ((measured_joints >> j) & 1u) rotation_joints.push_back(j);
+  if (rotation_joints.empty()) throw std::invalid_argument("ComputeSequenceMetrics: no measured joint rotations");
+  const auto rotation_index = torch::tensor(rotation_joints);
+  const auto g = gt_local.index_select(1, rotation_index).to(torch::kFloat64);
+  const auto p = pred_local.index_select(1, rotation_index).to(torch::kFloat64);
   auto diff = MatrixToAxisAngle(g) - MatrixToAxisAngle(p);
   diff = torch::remainder(diff + M_PI, 2 * M_PI) - M_PI;
   m.mpjre_deg = diff.abs().mean().item<double>() * 180.0 / M_PI;

@@ -2,6 +2,7 @@
 // after head alignment, 22 joints, 60 fps; each metric averaged within a sequence first.
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
@@ -12,7 +13,7 @@ namespace fisherposer {
 
 struct SequenceMetrics {
   double mpjre_deg = 0;           // mean |aa_gt - aa_pred| over components, joints 1..21, wrapped
-  double mpjre_geodesic_deg = 0;  // mean geodesic angle, joints 1..21
+  double mpjre_geodesic_deg = 0;  // mean geodesic angle, joints 1..21 (measured ones)
   double mpjpe_cm = 0, mpjve_cm_s = 0;
   double jitter = 0;     // 10^2 m/s^3, of the prediction
   double gt_jitter = 0;  // same for the ground truth
@@ -26,9 +27,11 @@ struct SequenceMetrics {
 };
 
 // local rotations [F,22,3,3] (world, joint 0 global), positions [F,22,3] after head alignment.
+// The rotation errors cover joints 1..21 whose bit is set in `measured_joints` (joints the
+// ground truth's rig measured, SmplMotion::mapped_joints).
 SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
                                        const torch::Tensor& gt_positions, const torch::Tensor& pred_positions,
-                                       double fps = 60.0);
+                                       double fps = 60.0, uint32_t measured_joints = (1u << 22) - 1);
 
 // Unweighted mean over sequences (frames summed).
 SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& sequences);

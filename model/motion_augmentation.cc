@@ -24,6 +24,9 @@ SmplMotion MirrorMotion(const SmplMotion& m) {
   const auto S = torch::diag(torch::tensor({-1.0f, 1.0f, 1.0f}));
   SmplMotion out = m;
   out.name = m.name + "#mirror";
+  out.mapped_joints = 0;
+  for (int j = 0; j < kNumJoints; ++j)
+    if (m.mapped(j)) out.mapped_joints |= 1u << order[j];
   const auto swapped = m.world_local_rotations.index_select(1, torch::tensor(order, torch::kLong));
   out.world_local_rotations = torch::matmul(torch::matmul(S, swapped), S).contiguous();
   out.root_positions = (m.root_positions * torch::tensor({-1.0f, 1.0f, 1.0f})).contiguous();

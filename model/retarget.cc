@@ -501,6 +501,9 @@ SmplMotion Apply(const SourceMotion& src, const JointMap& map, const Alignment& 
   }
   SmplMotion out;
   out.name = src.path;
+  out.mapped_joints = 1u << kPelvis;  // the root is always mapped (JointMap::Parse)
+  for (int j = 0; j < kNumJoints; ++j)
+    if (!map.source[j].empty()) out.mapped_joints |= 1u << j;
   out.fps = src.fps;
   out.world_local_rotations = rot;
   out.root_positions = root;

@@ -17,6 +17,7 @@ SmplMotion ResampleMotion(const SmplMotion& m, double fps) {
   SmplMotion out;
   out.name = m.name;
   out.fps = fps;
+  out.mapped_joints = m.mapped_joints;
   if (F == 0) {
     out.world_local_rotations = m.world_local_rotations;
     out.root_positions = m.root_positions;
@@ -66,6 +67,7 @@ void SaveMotionCache(const std::string& path, const std::vector<SmplMotion>& cli
     archive.write(key + ".root", clips[i].root_positions.contiguous());
     archive.write(key + ".fps", torch::tensor(clips[i].fps, torch::kFloat64));
     archive.write(key + ".name", c10::IValue(clips[i].name));
+    archive.write(key + ".mapped", torch::tensor(static_cast<int64_t>(clips[i].mapped_joints)));
   }
   const std::string tmp = path + ".tmp";
   archive.save_to(tmp);
@@ -93,6 +95,9 @@ std::vector<SmplMotion> LoadMotionCache(const std::string& path) {
     clips[i].world_local_rotations = QuaternionToMatrix(quat);
     clips[i].fps = fps.item<double>();
     clips[i].name = name.toStringRef();
+    torch::Tensor mapped;  // absent in caches written before session 17: every joint
+    if (archive.try_read(key + ".mapped", mapped))
+      clips[i].mapped_joints = static_cast<uint32_t>(mapped.item<int64_t>()) & SmplMotion::kAllJointsMapped;
   }
   return clips;
 }

@@ -2,6 +2,7 @@
 // evaluation and the replay adapter consume. Plus resampling and the preprocessed cache.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -14,7 +15,13 @@ struct SmplMotion {
   double fps = 60.0;
   torch::Tensor world_local_rotations;  // [F,22,3,3] float32, joint 0 = global root orientation
   torch::Tensor root_positions;         // [F,3] float32, pelvis position in metres
+  // Bit j: joint j's rotation came from a source joint. A joint the source's joint map leaves
+  // out (Bandai's and the Daz rigs' spine2, the Daz rigs' feet) has a zero local rotation that
+  // nobody measured: `eval` leaves it out of the rotation errors.
+  uint32_t mapped_joints = kAllJointsMapped;
+  static constexpr uint32_t kAllJointsMapped = (1u << 22) - 1;
 
+  bool mapped(int joint) const { return (mapped_joints >> joint) & 1u; }
   int64_t num_frames() const { return root_positions.defined() ? root_positions.size(0) : 0; }
 };
 

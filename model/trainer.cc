@@ -143,6 +143,7 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
     b.targets.positions = b.targets.positions.to(device);
     b.targets.contact = b.targets.contact.to(device);
     b.targets.hmd_position = b.targets.hmd_position.to(device);
+    b.targets.measured = b.targets.measured.to(device);
     return b;
   };
 

@@ -91,7 +91,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
                                    const SampleOptions& options, std::mt19937_64& rng) const {
   torch::NoGradGuard no_grad;
   const int64_t T = options.frames;
-  std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact, hmd;
+  std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact, hmd, measured;
   std::vector<int64_t> ci_list, start_list;
   std::normal_distribution<double> normal(0.0, 1.0);
   for (const auto& [ci, start] : picks) {
@@ -131,6 +131,9 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
     pos.push_back(c.positions.narrow(0, start, T));
     contact.push_back(c.contact.narrow(0, start, T));
     hmd.push_back(c.tracker_positions.narrow(0, start, T).select(1, 0));
+    std::vector<float> mask(kNumJoints);
+    for (int j = 0; j < kNumJoints; ++j) mask[j] = c.motion.mapped(j) ? 1.0f : 0.0f;
+    measured.push_back(torch::tensor(mask));
     ci_list.push_back(static_cast<int64_t>(ci));
     start_list.push_back(start);
   }
@@ -142,6 +145,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
   b.targets.positions = torch::stack(pos);
   b.targets.contact = torch::stack(contact);
   b.targets.hmd_position = torch::stack(hmd);
+  b.targets.measured = torch::stack(measured);
   b.clip_index = torch::tensor(ci_list);
   b.start = torch::tensor(start_list);
   return b;

@@ -306,7 +306,8 @@ int RunEval(int argc, char** argv) {
     std::vector<torch::Tensor> actual_err;
     for (size_t i = 0; i < clips.size(); ++i) {
       per_seq.push_back(
-          ComputeSequenceMetrics(clips[i].world_local_rotations, rotations[i], gt_positions[i], positions[i]));
+          ComputeSequenceMetrics(clips[i].world_local_rotations, rotations[i], gt_positions[i], positions[i],
+                                 60.0, clips[i].mapped_joints));
       const auto joint_err = ((gt_positions[i] - positions[i]).norm(2, -1) * 100).to(torch::kFloat64).contiguous();
       const auto e = joint_err.mean(-1).contiguous();
       const double *frame_err = e.data_ptr<double>(), *joint = joint_err.data_ptr<double>();

@@ -61,6 +61,38 @@ TEST(Losses, PerfectPredictionHasZeroPositionAndModeTerms) {
   EXPECT_GT(ComputeLosses(out, b.targets, ModelVariant::kFull).terms.at("hand").item<float>(), 0.01);
 }
 
+// A joint the clip's rig did not measure (its target is a made-up identity) does not count in
+// the rotation terms; measured joints count as before.
+TEST(Losses, RotationTermsLeaveOutJointsTheRigDidNotMeasure) {
+  const auto walk = ProceduralWalk(8, 60.0);
+  SmplMotion motion{"walk", 60.0, walk.world_local_rotations, walk.root_positions};
+  motion.mapped_joints = SmplMotion::kAllJointsMapped & ~(1u << kLeftFoot) & ~(1u << kRightFoot);
+  const TrainingSet set({motion}, 8);
+  std::mt19937_64 rng(1);
+  SampleOptions so;
+  so.frames = 8;
+  const auto b = set.Windows({{0, 0}}, so, rng);
+  ASSERT_TRUE(b.targets.measured.defined());
+  EXPECT_EQ(b.targets.measured.sizes(), (std::vector<int64_t>{1, 22}));
+  EXPECT_EQ(b.targets.measured[0][kLeftFoot].item<float>(), 0.0f);
+  EXPECT_EQ(b.targets.measured[0][kLeftAnkle].item<float>(), 1.0f);
+  PoseOutput out;
+  out.concentration = torch::full({1, 8, 22, 3}, 50.0);
+  const auto turn = AxisAngleToMatrix(torch::tensor({0.0f, 0.0f, 0.5f}));
+  auto wrong_feet = b.targets.model_rotations.clone();
+  for (int j : {kLeftFoot, kRightFoot}) wrong_feet.select(2, j).copy_(torch::matmul(wrong_feet.select(2, j), turn));
+  out.rotation = b.targets.model_rotations;
+  const auto exact = ComputeLosses(out, b.targets, ModelVariant::kFull);
+  out.rotation = wrong_feet;
+  const auto masked = ComputeLosses(out, b.targets, ModelVariant::kFull);
+  EXPECT_NEAR(masked.terms.at("mode").item<float>(), exact.terms.at("mode").item<float>(), 1e-5);
+  EXPECT_NEAR(masked.terms.at("nll").item<float>(), exact.terms.at("nll").item<float>(), 1e-3);
+  auto all = b.targets;
+  all.measured = torch::Tensor();
+  EXPECT_GT(ComputeLosses(out, all, ModelVariant::kFull).terms.at("mode").item<float>(),
+            exact.terms.at("mode").item<float>() + 0.03);  // 0.5 rad on 2 of 22 joints
+}
+
 TEST(TrainingData, RealismPerturbsInputsNotTargets) {
   const auto walk = ProceduralWalk(60, 60.0);
   const TrainingSet set({SmplMotion{"walk", 60.0, walk.world_local_rotations, walk.root_positions}}, 20);

@@ -1,9 +1,11 @@
-// Mirror and time-warp augmentation, and the held-out split.
+// Mirror and time-warp augmentation, the held-out split, and which joints the metrics compare.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include "model/data_split.h"
 #include "model/kinematics.h"
+#include "model/metrics.h"
+#include "model/rotations.h"
 #include "model/motion_augmentation.h"
 #include "model/skeleton.h"
 #include "model/tracker_synthesis.h"
@@ -33,6 +35,32 @@ TEST(MotionAugmentation, MirrorSwapsSidesAndReflectsPositions) {
   EXPECT_TRUE(torch::allclose(twice.world_local_rotations, m.world_local_rotations, 1e-6, 1e-6));
   EXPECT_EQ(MirrorJoint(kLeftWrist), kRightWrist);
   EXPECT_EQ(MirrorJoint(kHead), kHead);
+}
+
+TEST(MotionAugmentation, MirrorAndTimeWarpKeepWhichJointsTheRigMeasured) {
+  auto m = Walk(30);
+  m.mapped_joints = SmplMotion::kAllJointsMapped & ~(1u << kLeftFoot) & ~(1u << kSpine2);
+  const auto mirrored = MirrorMotion(m);
+  EXPECT_TRUE(mirrored.mapped(kLeftFoot));
+  EXPECT_FALSE(mirrored.mapped(kRightFoot));
+  EXPECT_FALSE(mirrored.mapped(kSpine2));
+  EXPECT_EQ(TimeWarpMotion(m, 1.25).mapped_joints, m.mapped_joints);
+}
+
+// The rotation errors leave out joints the ground truth's rig did not measure.
+TEST(Metrics, RotationErrorsCoverOnlyMeasuredJoints) {
+  const auto m = Walk(20);
+  auto pred = m.world_local_rotations.clone();
+  const auto turn = AxisAngleToMatrix(torch::tensor({static_cast<float>(M_PI / 2), 0.0f, 0.0f}));
+  pred.select(1, kLeftFoot).copy_(torch::matmul(m.world_local_rotations.select(1, kLeftFoot), turn));  // 90 deg off
+  const auto pos = ForwardKinematics(m.world_local_rotations, m.root_positions, RestOffsets()).positions;
+  const auto all = ComputeSequenceMetrics(m.world_local_rotations, pred, pos, pos);
+  EXPECT_GT(all.mpjre_geodesic_deg, 3.0);  // 90 deg on one of 21 joints: about 4.3
+  const auto measured = ComputeSequenceMetrics(m.world_local_rotations, pred, pos, pos, 60.0,
+                                               SmplMotion::kAllJointsMapped & ~(1u << kLeftFoot));
+  EXPECT_LT(measured.mpjre_geodesic_deg, 1e-3);
+  EXPECT_LT(measured.mpjre_deg, 1e-3);
+  EXPECT_THROW(ComputeSequenceMetrics(m.world_local_rotations, pred, pos, pos, 60.0, 1u), std::invalid_argument);
 }
 
 TEST(MotionAugmentation, TimeWarpPlaysFasterOrSlower) {

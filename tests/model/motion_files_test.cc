@@ -143,6 +143,21 @@ TEST(MotionLoading, DropsTheDazConversionsTPoseLeadIn) {
   }
 }
 
+TEST(Retarget, MarksTheJointsItsRigMeasured) {
+  auto unmapped = [](const std::string& file, double fps) {
+    MotionLoadOptions options;
+    options.fps_override = fps;
+    const auto m = LoadMotionFile(Fixture(file), options).motion;
+    std::vector<int> out;
+    for (int j = 0; j < kNumJoints; ++j)
+      if (!m.mapped(j)) out.push_back(j);
+    return out;
+  };
+  EXPECT_EQ(unmapped("bandai_walk_active_024_first30.bvh", 0), std::vector<int>({kSpine2}));
+  EXPECT_EQ(unmapped("cmu_daz_salsa_01_first30.bvh", 60), std::vector<int>({kSpine2, kLeftFoot, kRightFoot}));
+  EXPECT_TRUE(unmapped("cmu_131_02_first60.bvh", 0).empty());
+}
+
 TEST(Retarget, ReportsThePelvisFastestMoveSoGlitchesShow) {
   auto src = LoadBvh(Fixture("bandai_walk_active_024_first30.bvh"));
   const auto& map = DetectJointMap(src);
@@ -251,6 +266,8 @@ TEST(MotionCache, RoundTripAndBvhExportReloads) {
   const auto back = LoadMotionCache((dir / "c.fpmc").string());
   ASSERT_EQ(back.size(), 1u);
   EXPECT_EQ(back[0].name, loaded.motion.name);
+  EXPECT_EQ(back[0].mapped_joints, loaded.motion.mapped_joints);
+  EXPECT_FALSE(back[0].mapped(kSpine2));  // Bandai has no spine2 counterpart
   EXPECT_TRUE(torch::allclose(back[0].world_local_rotations, loaded.motion.world_local_rotations,
                               1e-5, 1e-5));
   // The exported BVH, read back with our own loader, has the same joint positions.
