@@ -26,7 +26,7 @@ struct JointMap {
   char up_axis = 'y';
   // Frames at the start of every file of this rig that are not captured motion, dropped on
   // loading: the CMU Daz conversions open with a T-pose frame and blend from it into the
-  // capture over the next nine (a snap of up to 50 degrees per joint and frame).
+  // capture over the next nine (a snap of tens of degrees in one frame).
   int lead_in_frames = 0;
   std::array<std::string, kNumJoints> source;  // empty = unmapped
 
