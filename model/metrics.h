@@ -9,6 +9,8 @@
 
 #include <torch/types.h>
 
+#include "model/smpl_motion.h"
+
 namespace fisherposer {
 
 struct SequenceMetrics {
@@ -31,7 +33,7 @@ struct SequenceMetrics {
 // ground truth's rig measured, SmplMotion::mapped_joints).
 SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
                                        const torch::Tensor& gt_positions, const torch::Tensor& pred_positions,
-                                       double fps = 60.0, uint32_t measured_joints = (1u << 22) - 1);
+                                       double fps = 60.0, uint32_t measured_joints = SmplMotion::kAllJointsMapped);
 
 // Unweighted mean over sequences (frames summed).
 SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& sequences);

@@ -24,6 +24,7 @@ namespace fs = std::filesystem;
 namespace {
 // Faster pelvis moves between two frames are capture glitches (RetargetReport).
 constexpr double kRootGlitchSpeed = 10.0;  // m/s
+bool IsRootGlitch(const RetargetReport& r) { return r.max_root_speed_m_s > kRootGlitchSpeed; }
 }  // namespace
 
 int RunRetarget(int argc, char** argv) {
@@ -112,7 +113,7 @@ int RunRetarget(int argc, char** argv) {
         return;
       }
       const auto& report = results[i]->report;
-      if (report.max_root_speed_m_s > kRootGlitchSpeed)
+      if (IsRootGlitch(report))
         std::cerr << "[" << d << "/" << files.size() << "] warning: " << files[i] << ": the pelvis moves "
                   << std::fixed << std::setprecision(1) << report.max_root_speed_m_s << " m/s into frame "
                   << report.max_root_speed_frame << " of the file, a glitch in the capture\n";
@@ -132,7 +133,7 @@ int RunRetarget(int argc, char** argv) {
       ++failed;
       continue;
     }
-    if (results[i]->report.max_root_speed_m_s > kRootGlitchSpeed) ++glitches;
+    if (IsRootGlitch(results[i]->report)) ++glitches;
     clips.push_back(results[i]->motion);
     const double f = results[i]->motion.num_frames();
     angle += results[i]->report.mean_bone_angle_deg * f;
