@@ -269,14 +269,18 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
       {"smoothing", &AnchoredSolveSettings::smoothing},
       {"body_smoothing_scale", &AnchoredSolveSettings::body_smoothing_scale},
+      {"velocity_smoothing", &AnchoredSolveSettings::velocity_smoothing},
       {"root_position_m", &AnchoredSolveSettings::root_position_m},
       {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
   };
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
-  if (name == "history_correction") {
-    if (v < 0 || v > 1) throw std::invalid_argument("solve.history_correction must be 0..1");
-    s.history_correction = v;
+  for (auto [share, member] :
+       {std::pair{"history_correction", &AnchoredSolveSettings::history_correction},
+        std::pair{"velocity_carry", &AnchoredSolveSettings::velocity_carry}}) {
+    if (name != share) continue;
+    if (v < 0 || v > 1) throw std::invalid_argument("solve." + name + " must be 0..1");
+    s.*member = v;
     return;
   }
   if (name == "iterations") {
@@ -296,7 +300,8 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
   }
   for (const auto& f : fields) {
     if (name != f.name) continue;
-    if (v < 0 || (v == 0 && name != "floor_height_m" && name != "smoothing"))
+    if (v < 0 || (v == 0 && name != "floor_height_m" && name != "smoothing" &&
+                   name != "velocity_smoothing"))
       throw std::invalid_argument("solve." + name + " must be positive");
     s.*f.member = v;
     return;
@@ -343,6 +348,7 @@ AnchoredSolver::AnchoredSolver(const AnchoredSolveSettings& settings) : settings
 void AnchoredSolver::Reset() {
   has_previous_ = false;
   for (auto& c : previous_correction_) c.setZero();
+  refined_frames_ = 0;
   planted_.fill(false);
   ground_share_.fill(0.0);
   plant_share_.fill(0.0);
@@ -372,14 +378,26 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     pr.D.segment<3>(3 * j) = kappa;
   }
   pr.D.tail<3>().setConstant(1.0 / (s.root_position_m * s.root_position_m));
-  if (has_previous_ && s.smoothing > 0) {
-    // kappa x^2 + smoothing kappa (x - last)^2 = (1 + smoothing) kappa (x - last')^2 + const.
-    for (int j = 0; j < kNumJoints; ++j) {
-      const bool arm = j >= kLeftShoulder;  // shoulders, elbows, wrists
-      const double smoothing = arm ? s.smoothing : s.smoothing * s.body_smoothing_scale;
-      pr.c.segment<3>(3 * j) = previous_correction_[j] * (smoothing / (1.0 + smoothing));
-      pr.D.segment<3>(3 * j) *= 1.0 + smoothing;
+  // Quadratic terms about the same variable add up to one: kappa x^2 + a kappa (x - u)^2 +
+  // b kappa (x - v)^2 = (1 + a + b) kappa (x - (a u + b v) / (1 + a + b))^2 + const, with u the
+  // last correction (smoothing) and v the correction that continues the last two refined
+  // rotations (velocity_smoothing).
+  const bool smooth = has_previous_ && s.smoothing > 0;
+  const bool extrapolate = refined_frames_ >= 2 && s.velocity_smoothing > 0;
+  std::array<Mat3, kNumJoints> predicted;  // where the refined rotations are heading
+  for (int j = 0; j < kNumJoints && (smooth || extrapolate); ++j) {
+    const bool arm = j >= kLeftShoulder;  // shoulders, elbows, wrists
+    const double a = smooth ? (arm ? s.smoothing : s.smoothing * s.body_smoothing_scale) : 0.0;
+    const double b = extrapolate ? s.velocity_smoothing : 0.0;
+    Vec3 target = a * previous_correction_[j];
+    if (extrapolate) {
+      const Mat3& last = previous_refined_[0][j];
+      const Vec3 velocity = Log(previous_refined_[1][j].transpose() * last);
+      predicted[j] = last * Exp(s.velocity_carry * velocity);
+      target += b * Log(pr.mode[j].transpose() * predicted[j]);
     }
+    pr.c.segment<3>(3 * j) = target / (1.0 + a + b);
+    pr.D.segment<3>(3 * j) *= 1.0 + a + b;
   }
   for (int d = 0; d < kNumDevicePoses; ++d) {
     const DevicePose& dev = input.devices[d];
@@ -452,6 +470,17 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       cost = warm_cost;
     }
   }
+  if (extrapolate) {  // or where the motion prior says the pose is heading, if that is better
+    Body ahead;
+    ahead.R = predicted;
+    ahead.t = HeadAlignedRoot(ahead, hmd.position);
+    ahead.Update();
+    const double ahead_cost = Cost(pr, ahead);
+    if (ahead_cost < cost) {
+      b = ahead;
+      cost = ahead_cost;
+    }
+  }
 
   RowVector r;
   Rows J;
@@ -510,6 +539,9 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     out.history_rotations[j] = (pr.mode[j] * Exp(fed * previous_correction_[j])).cast<float>();
   }
   has_previous_ = true;
+  previous_refined_[1] = previous_refined_[0];
+  previous_refined_[0] = b.R;
+  refined_frames_ = std::min(refined_frames_ + 1, 2);
   return out;
 }
 

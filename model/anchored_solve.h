@@ -75,6 +75,15 @@ struct AnchoredSolveSettings {
   // adds (docs/results/anchored-solve.md). A larger scale leaves it to the arms: smoother
   // slow motion, but a torso that lags fast motion (dance), so the default keeps 1.
   double body_smoothing_scale = 1.0;
+  // A motion prior on the published pose: each joint's refined rotation is drawn toward where
+  // its last two refined rotations extrapolate, costing `velocity_smoothing` times the joint's
+  // own concentration. Unlike `smoothing` (which keeps the correction still), this damps what
+  // jitter is, sudden changes of angular velocity, whoever causes them (the network's mode or
+  // the correction). The extrapolation carries `velocity_carry` of the last frame's angular
+  // velocity (1: constant velocity, which overshoots and rings when strong; 0: the last pose,
+  // which lags). 0: off.
+  double velocity_smoothing = 0.0;
+  double velocity_carry = 0.5;
   // How far the root may move from where the network's pose, hung from the HMD, puts it (one
   // standard deviation): the root is not observed, so a correction the trackers ask for comes
   // from the joints' rotations rather than from sliding the whole body (and its feet).
@@ -150,6 +159,9 @@ class AnchoredSolver {
   AnchoredSolveSettings settings_;
   bool has_previous_ = false;
   std::array<Eigen::Vector3d, kNumJoints> previous_correction_;
+  // The refined local rotations of the last two frames (velocity_smoothing), newest first.
+  std::array<std::array<Eigen::Matrix3d, kNumJoints>, 2> previous_refined_;
+  int refined_frames_ = 0;
   std::array<Eigen::Vector3d, 4> previous_network_, anchor_;
   std::array<bool, 4> planted_{};
   std::array<double, 4> ground_share_{}, plant_share_{};

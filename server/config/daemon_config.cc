@@ -226,6 +226,12 @@ const std::vector<Option>& Options() {
                    "cost of a change of the correction from the previous frame, in concentrations"),
       FP_SOLVE_NUM("body_smoothing_scale", body_smoothing_scale,
                    "smoothing of the joints outside the arms, as a multiple of solve.smoothing"),
+      FP_SOLVE_NUM("velocity_smoothing", velocity_smoothing,
+                   "pull of each joint toward where its last two refined rotations extrapolate, "
+                   "in concentrations (damps jitter; 0: off)"),
+      FP_SOLVE_NUM("velocity_carry", velocity_carry,
+                   "share of the last angular velocity that extrapolation carries (1: constant "
+                   "velocity, 0: the last pose)"),
       FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
       FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
       FP_SOLVE_NUM("contact_m", contact_m, "how firmly a planted foot is held, one sigma (m)"),

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "model/anchored_solve.h"
 #include "model/device_convention.h"
@@ -277,6 +278,63 @@ TEST(AnchoredSolve, BodySmoothingKeepsTheArmsCorrectionOutOfTheTorso) {
   // than with the torso's help, but the hands stay within a few centimetres.
   EXPECT_LT(plain.hand_error_m, 0.015);
   EXPECT_LT(smooth.hand_error_m, 0.03) << "plain " << plain.hand_error_m << " m";
+}
+
+// velocity_smoothing: a knee (no tracker reaches it) that bends at a steady 1 deg per frame in
+// the network's mode, with a 3 deg flicker on top. The motion prior at constant velocity
+// (velocity_carry 1) takes out most of the flicker's change of velocity (the jitter) and
+// follows the steady bend without lagging; carrying half the velocity lags behind it.
+TEST(AnchoredSolve, VelocitySmoothingDampsFlickerButFollowsSteadyMotion) {
+  struct Result {
+    double max_acceleration_deg = 0, mean_error_deg = 0;
+  };
+  auto run = [](double velocity_smoothing, double carry = 1.0) {
+    AnchoredSolveSettings settings;
+    settings.velocity_smoothing = velocity_smoothing;
+    settings.velocity_carry = carry;
+    settings.ground_feet = settings.plant_feet = false;
+    AnchoredSolver solver(settings);
+    Result r;
+    std::vector<double> angle;
+    int counted = 0;
+    for (int frame = 0; frame < 60; ++frame) {
+      JointRotations truth = Standing();
+      truth[kLeftKnee] = Rot(static_cast<float>(frame), Vector3f::UnitX());
+      JointRotations network = truth;
+      network[kLeftKnee] = Rot(frame + (frame % 2 ? 3.0f : -3.0f), Vector3f::UnitX());
+      const auto out = solver.Solve(InputOf(network, DevicesOf(truth, kRoot), 100.0f));
+      ExpectFinite(out);
+      const Eigen::AngleAxisf knee(out.rotations[kLeftKnee]);
+      angle.push_back(knee.angle() * 180.0 / M_PI * (knee.axis().x() < 0 ? -1.0 : 1.0));
+      if (frame >= 20) {
+        const size_t n = angle.size();
+        r.max_acceleration_deg = std::max(
+            r.max_acceleration_deg, std::abs(angle[n - 1] - 2 * angle[n - 2] + angle[n - 3]));
+        r.mean_error_deg += AngleDeg(out.rotations[kLeftKnee], truth[kLeftKnee]);
+        ++counted;
+      }
+    }
+    r.mean_error_deg /= counted;
+    return r;
+  };
+  const Result plain = run(0.0), smooth = run(30.0);
+  EXPECT_GT(plain.max_acceleration_deg, 6.0) << "the scenario must flicker";
+  EXPECT_LT(smooth.max_acceleration_deg, 0.3 * plain.max_acceleration_deg)
+      << "smoothed " << smooth.max_acceleration_deg << " deg, plain " << plain.max_acceleration_deg;
+  // Against the truth: a prior that lagged behind the 1 deg per frame would add to the error
+  // that is left of the 3 deg flicker instead of taking from it.
+  EXPECT_LT(smooth.mean_error_deg, 0.6 * 3.0) << "plain " << plain.mean_error_deg << " deg";
+  EXPECT_LT(smooth.mean_error_deg, 0.6 * plain.mean_error_deg);
+  const Result damped = run(30.0, 0.5);
+  EXPECT_LT(damped.max_acceleration_deg, 0.5 * plain.max_acceleration_deg);
+  EXPECT_GT(damped.mean_error_deg, 2.0 * plain.mean_error_deg) << "half the velocity must lag";
+  AnchoredSolveSettings settings;
+  EXPECT_THROW(SetAnchoredSolveSetting(settings, "velocity_smoothing", -1.0), std::invalid_argument);
+  SetAnchoredSolveSetting(settings, "velocity_smoothing", 0.0);
+  EXPECT_EQ(settings.velocity_smoothing, 0.0);
+  EXPECT_THROW(SetAnchoredSolveSetting(settings, "velocity_carry", 1.5), std::invalid_argument);
+  SetAnchoredSolveSetting(settings, "velocity_carry", 1.0);
+  EXPECT_EQ(settings.velocity_carry, 1.0);
 }
 
 // The pose history the next frame gets: the network's mode with history_correction of the
