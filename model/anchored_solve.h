@@ -108,6 +108,8 @@ struct AnchoredSolveSettings {
 // throws std::invalid_argument for an unknown name or a value out of range.
 void SetAnchoredSolveSetting(AnchoredSolveSettings& settings, const std::string& name,
                              double value);
+// The same from "NAME=VALUE" (the command line's --solve); throws std::invalid_argument.
+void SetAnchoredSolveSetting(AnchoredSolveSettings& settings, const std::string& name_value);
 
 struct AnchoredSolveInput {
   JointRotations rotations;  // the network's mode: local rotations, joint 0 in the world

@@ -136,6 +136,7 @@ int RunBenchModel(int argc, char** argv) {
   std::string model_path, batches_text, variant, precision, trace_path, device_name;
   int threads = 0, iterations = 0, model_version = 0;
   bool calibration = true;
+  std::vector<std::string> solve_settings;
   po::options_description opts("fisherposer bench-model [options]");
   opts.add_options()("help,h", "show this help")(
       "model", po::value(&model_path)->default_value(""),
@@ -146,6 +147,8 @@ int RunBenchModel(int argc, char** argv) {
       "run the weights as this model_version (1 or 2; 0: as trained), for timing")(
       "calibration", po::value(&calibration)->default_value(true),
       "apply the checkpoint's confidence recalibration in the step, as the daemon does")(
+      "solve", po::value(&solve_settings)->multitoken(),
+      "solve settings NAME=VALUE for the timed solve (model/anchored_solve.h), e.g. iterations=4")(
       "batches", po::value(&batches_text)->default_value("1,8,32,64,128"), "comma-separated batch sizes")(
       "iterations", po::value(&iterations)->default_value(30), "timed steps per batch size")(
       "threads", po::value(&threads)->default_value(0), "intra-op threads (0 = one per core)")(
@@ -161,6 +164,8 @@ int RunBenchModel(int argc, char** argv) {
       "profiler's own cost inflates)");
   if (!ParseOptions(argc, argv, opts)) return 0;
   if (iterations < 1) throw std::invalid_argument("--iterations must be >= 1");
+  AnchoredSolveSettings solve;
+  for (const auto& kv : solve_settings) SetAnchoredSolveSetting(solve, kv);
 
   const torch::Device device = [&] {
     try {
@@ -237,7 +242,8 @@ int RunBenchModel(int argc, char** argv) {
     };
     for (int64_t t = 0; t < W + 3; ++t) step(t);  // fill, then warm up
     std::vector<double> ms, refine_us;
-    std::vector<AnchoredSolver> solvers(B);  // one per session, warm-started frame to frame
+    // One per session, warm-started frame to frame.
+    std::vector<AnchoredSolver> solvers(static_cast<size_t>(B), AnchoredSolver(solve));
     std::unique_ptr<torch::autograd::profiler::RecordProfile> trace;
     if (!trace_path.empty() && B == batches.back())
       trace = std::make_unique<torch::autograd::profiler::RecordProfile>(trace_path);

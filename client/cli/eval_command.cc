@@ -330,11 +330,7 @@ int RunEval(int argc, char** argv) {
     results.push_back(std::move(r));
   };
   AnchoredSolveSettings solve;
-  for (const auto& kv : solve_settings) {
-    const auto eq = kv.find('=');
-    if (eq == std::string::npos) throw std::invalid_argument("--solve expects NAME=VALUE, got '" + kv + "'");
-    SetAnchoredSolveSetting(solve, kv.substr(0, eq), std::stod(kv.substr(eq + 1)));
-  }
+  for (const auto& kv : solve_settings) SetAnchoredSolveSetting(solve, kv);
   if (!refine_history.empty()) solve.feed_refined_history = refine_history == "refined";
   for (const auto& path : models) {
     auto loaded = LoadCheckpoint(path);

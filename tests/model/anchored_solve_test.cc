@@ -333,6 +333,13 @@ TEST(AnchoredSolve, VelocitySmoothingDampsFlickerButFollowsSteadyMotion) {
   SetAnchoredSolveSetting(settings, "velocity_smoothing", 0.0);
   EXPECT_EQ(settings.velocity_smoothing, 0.0);
   EXPECT_THROW(SetAnchoredSolveSetting(settings, "velocity_carry", 1.5), std::invalid_argument);
+  // The command line's form, NAME=VALUE (eval --solve, bench-model --solve).
+  SetAnchoredSolveSetting(settings, "velocity_smoothing=7.5");
+  EXPECT_EQ(settings.velocity_smoothing, 7.5);
+  for (const char* bad : {"velocity_smoothing", "velocity_smoothing=", "velocity_smoothing=7x",
+                          "velocity_smoothing=x", "no_such_setting=1"})
+    EXPECT_THROW(SetAnchoredSolveSetting(settings, std::string(bad)), std::invalid_argument) << bad;
+  EXPECT_EQ(settings.velocity_smoothing, 7.5);
   SetAnchoredSolveSetting(settings, "velocity_carry", 1.0);
   EXPECT_EQ(settings.velocity_carry, 1.0);
 }
