@@ -253,6 +253,7 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
   struct Field {
     const char* name;
     double AnchoredSolveSettings::*member;
+    bool zero_allowed = false;  // 0 means "at the origin" or "off" rather than nonsense
   };
   static const Field fields[] = {
       {"hmd_position_m", &AnchoredSolveSettings::hmd_position_m},
@@ -260,16 +261,16 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"grip_position_m", &AnchoredSolveSettings::grip_position_m},
       {"grip_rotation_deg", &AnchoredSolveSettings::grip_rotation_deg},
       {"grip_huber_m", &AnchoredSolveSettings::grip_huber_m},
-      {"floor_height_m", &AnchoredSolveSettings::floor_height_m},
+      {"floor_height_m", &AnchoredSolveSettings::floor_height_m, true},
       {"floor_m", &AnchoredSolveSettings::floor_m},
       {"ground_m", &AnchoredSolveSettings::ground_m},
       {"contact_m", &AnchoredSolveSettings::contact_m},
       {"contact_height_m", &AnchoredSolveSettings::contact_height_m},
       {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
       {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
-      {"smoothing", &AnchoredSolveSettings::smoothing},
+      {"smoothing", &AnchoredSolveSettings::smoothing, true},
       {"body_smoothing_scale", &AnchoredSolveSettings::body_smoothing_scale},
-      {"velocity_smoothing", &AnchoredSolveSettings::velocity_smoothing},
+      {"velocity_smoothing", &AnchoredSolveSettings::velocity_smoothing, true},
       {"root_position_m", &AnchoredSolveSettings::root_position_m},
       {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
@@ -300,8 +301,7 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
   }
   for (const auto& f : fields) {
     if (name != f.name) continue;
-    if (v < 0 || (v == 0 && name != "floor_height_m" && name != "smoothing" &&
-                   name != "velocity_smoothing"))
+    if (v < 0 || (v == 0 && !f.zero_allowed))
       throw std::invalid_argument("solve." + name + " must be positive");
     s.*f.member = v;
     return;
@@ -363,9 +363,8 @@ AnchoredSolver::AnchoredSolver(const AnchoredSolveSettings& settings) : settings
 }
 
 void AnchoredSolver::Reset() {
-  has_previous_ = false;
+  solved_frames_ = 0;
   for (auto& c : previous_correction_) c.setZero();
-  refined_frames_ = 0;
   planted_.fill(false);
   ground_share_.fill(0.0);
   plant_share_.fill(0.0);
@@ -399,8 +398,8 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   // b kappa (x - v)^2 = (1 + a + b) kappa (x - (a u + b v) / (1 + a + b))^2 + const, with u the
   // last correction (smoothing) and v the correction that continues the last two refined
   // rotations (velocity_smoothing).
-  const bool smooth = has_previous_ && s.smoothing > 0;
-  const bool extrapolate = refined_frames_ >= 2 && s.velocity_smoothing > 0;
+  const bool smooth = solved_frames_ > 0 && s.smoothing > 0;
+  const bool extrapolate = solved_frames_ >= 2 && s.velocity_smoothing > 0;
   std::array<Mat3, kNumJoints> predicted;  // where the refined rotations are heading
   for (int j = 0; j < kNumJoints && (smooth || extrapolate); ++j) {
     const bool arm = j >= kLeftShoulder;  // shoulders, elbows, wrists
@@ -444,7 +443,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   for (int f = 0; f < 4; ++f) {
     const Vec3 p = cold.p[kFloorJoints[f]];
     const double height = p.y() - pr.floor_y[f];
-    Vec3 step = has_previous_ ? Vec3(p - previous_network_[f]) : Vec3::Zero();
+    Vec3 step = solved_frames_ > 0 ? Vec3(p - previous_network_[f]) : Vec3::Zero();
     step.y() = 0;
     const bool low_and_slow =
         s.plant_feet && height < s.contact_height_m && step.norm() * s.fps < s.contact_speed_m_s;
@@ -476,28 +475,24 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   Body b = cold;
   double cost = Cost(pr, cold);
   const double initial_cost = cost;
-  if (has_previous_) {  // warm start: last frame's correction on this frame's mode
-    Body warm;
-    for (int j = 0; j < kNumJoints; ++j) warm.R[j] = pr.mode[j] * Exp(previous_correction_[j]);
-    warm.t = HeadAlignedRoot(warm, hmd.position);
-    warm.Update();
-    const double warm_cost = Cost(pr, warm);
-    if (warm_cost < cost) {
-      b = warm;
-      cost = warm_cost;
+  // Other starts than the cold one, taken when they cost less.
+  auto try_start = [&](const std::array<Mat3, kNumJoints>& rotations) {
+    Body start;
+    start.R = rotations;
+    start.t = HeadAlignedRoot(start, hmd.position);
+    start.Update();
+    const double start_cost = Cost(pr, start);
+    if (start_cost < cost) {
+      b = start;
+      cost = start_cost;
     }
+  };
+  if (solved_frames_ > 0) {  // warm start: last frame's correction on this frame's mode
+    std::array<Mat3, kNumJoints> warm;
+    for (int j = 0; j < kNumJoints; ++j) warm[j] = pr.mode[j] * Exp(previous_correction_[j]);
+    try_start(warm);
   }
-  if (extrapolate) {  // or where the motion prior says the pose is heading, if that is better
-    Body ahead;
-    ahead.R = predicted;
-    ahead.t = HeadAlignedRoot(ahead, hmd.position);
-    ahead.Update();
-    const double ahead_cost = Cost(pr, ahead);
-    if (ahead_cost < cost) {
-      b = ahead;
-      cost = ahead_cost;
-    }
-  }
+  if (extrapolate) try_start(predicted);  // where the motion prior says the pose is heading
 
   RowVector r;
   Rows J;
@@ -555,10 +550,11 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     previous_correction_[j] = Log(pr.mode[j].transpose() * b.R[j]);
     out.history_rotations[j] = (pr.mode[j] * Exp(fed * previous_correction_[j])).cast<float>();
   }
-  has_previous_ = true;
-  previous_refined_[1] = previous_refined_[0];
-  previous_refined_[0] = b.R;
-  refined_frames_ = std::min(refined_frames_ + 1, 2);
+  if (s.velocity_smoothing > 0) {  // only the motion prior reads them
+    previous_refined_[1] = previous_refined_[0];
+    previous_refined_[0] = b.R;
+  }
+  solved_frames_ = std::min(solved_frames_ + 1, 2);
   return out;
 }
 

@@ -159,11 +159,10 @@ class AnchoredSolver {
 
  private:
   AnchoredSolveSettings settings_;
-  bool has_previous_ = false;
+  int solved_frames_ = 0;  // since the last reset, counted up to 2
   std::array<Eigen::Vector3d, kNumJoints> previous_correction_;
   // The refined local rotations of the last two frames (velocity_smoothing), newest first.
   std::array<std::array<Eigen::Matrix3d, kNumJoints>, 2> previous_refined_;
-  int refined_frames_ = 0;
   std::array<Eigen::Vector3d, 4> previous_network_, anchor_;
   std::array<bool, 4> planted_{};
   std::array<double, 4> ground_share_{}, plant_share_{};
