@@ -19,7 +19,18 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
   torch::NoGradGuard no_grad;
   for (size_t i = 0; i < clips.size(); ++i) {
     auto& m = clips[i];
-    if (m.num_frames() < min_frames) continue;
+    // How often the clip is drawn: its number of windows, or for a clip held to the window's
+    // length (one window) its own frames, so that its motion is not drawn once in a thousand.
+    const int64_t frames = m.num_frames();
+    const int64_t draw_weight = frames >= min_frames ? frames - min_frames + 1 : frames;
+    if (m.num_frames() < min_frames) {
+      if (m.num_frames() < std::min(min_frames, kMinClipFrames)) {
+        ++skipped_clips_;
+        continue;
+      }
+      m = HoldToLength(m, min_frames);
+      ++held_clips_;
+    }
     const std::string collection = i < collections.size() ? collections[i] : "all";
     auto it = std::find_if(collections_.begin(), collections_.end(),
                            [&](const Collection& k) { return k.name == collection; });
@@ -39,8 +50,7 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
     c.contact = FootContactLabels(c.positions, floor, kModelFps);
     total_frames_ += c.motion.num_frames();
     it->frames += c.motion.num_frames();
-    it->cumulative.push_back((it->cumulative.empty() ? 0 : it->cumulative.back()) + c.motion.num_frames() -
-                             min_frames + 1);
+    it->cumulative.push_back((it->cumulative.empty() ? 0 : it->cumulative.back()) + draw_weight);
     it->clips.push_back(clips_.size());
     clips_.push_back(std::move(c));
   }

@@ -34,9 +34,13 @@ struct TrainingBatch {
 
 class TrainingSet {
  public:
-  // Clips shorter than min_frames are skipped. collections[i] names clip i's collection
-  // (empty: all one collection).
+  // Windows are min_frames long. A shorter clip (HDM05's cut clips: every squat is 68-86
+  // frames) stands still before and after to that length (HoldToLength) instead of being
+  // skipped, unless it is shorter than kMinClipFrames; it is drawn as often as a clip of its
+  // own length plus the window's would be. collections[i] names clip i's
+  // collection (empty: all one collection).
   TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections = {});
+  static constexpr int64_t kMinClipFrames = 15;  // a quarter of a second at 60 fps
 
   // Sampling weight of each collection (relative; a collection left out keeps weight 0 and
   // is never drawn). Default: proportional to the square root of its frames, so a large
@@ -46,7 +50,9 @@ class TrainingSet {
   std::map<std::string, std::pair<int64_t, double>> CollectionSummary() const;
 
   size_t size() const { return clips_.size(); }
-  int64_t total_frames() const { return total_frames_; }
+  int64_t total_frames() const { return total_frames_; }   // held frames included
+  size_t held_clips() const { return held_clips_; }        // clips lengthened by HoldToLength
+  size_t skipped_clips() const { return skipped_clips_; }  // clips shorter than kMinClipFrames
   const SmplMotion& clip(size_t i) const { return clips_[i].motion; }
   const torch::Tensor& positions(size_t i) const { return clips_[i].positions; }
   const torch::Tensor& tracker_positions(size_t i) const { return clips_[i].tracker_positions; }
@@ -71,13 +77,14 @@ class TrainingSet {
   struct Collection {
     std::string name;
     std::vector<size_t> clips;
-    std::vector<int64_t> cumulative;  // window starts per clip, cumulative
+    std::vector<int64_t> cumulative;  // draw weights per clip (window starts), cumulative
     int64_t frames = 0;
     double weight = 0;
   };
   std::vector<Clip> clips_;
   std::vector<Collection> collections_;
   int64_t total_frames_ = 0;
+  size_t held_clips_ = 0, skipped_clips_ = 0;
   int64_t min_frames_;
 };
 

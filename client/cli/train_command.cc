@@ -128,6 +128,9 @@ int RunTrain(int argc, char** argv) {
             << " validation clips" << std::endl;
   TrainingSet train(std::move(train_clips), o.sample.frames, std::move(train_collections));
   train.SetCollectionWeights(weights);
+  std::cout << "  " << train.held_clips() << " clips shorter than " << o.sample.frames
+            << " frames stand still before and after to that length; " << train.skipped_clips()
+            << " shorter than " << TrainingSet::kMinClipFrames << " frames left out" << std::endl;
   for (const auto& [name, fw] : train.CollectionSummary())
     std::cout << "  draws from " << name << ": " << std::setprecision(1) << 100.0 * fw.second << " % ("
               << fw.first << " frames)" << std::endl;

@@ -111,6 +111,50 @@ TEST(TrainingData, RealismPerturbsInputsNotTargets) {
   EXPECT_TRUE(torch::equal(a.p, b.p));
 }
 
+// A clip shorter than the windows (HDM05's squats at 160-frame windows) is trained on: it
+// stands still before and after to the window's length. Only a fragment is left out.
+TEST(TrainingData, ShortClipsStandStillToTheWindowsLength) {
+  const auto walk = ProceduralWalk(30, 60.0);
+  const SmplMotion clip{"short walk", 60.0, walk.world_local_rotations, walk.root_positions};
+  const auto fragment = ProceduralWalk(TrainingSet::kMinClipFrames - 1, 60.0);
+  const TrainingSet set(
+      {clip, {"fragment", 60.0, fragment.world_local_rotations, fragment.root_positions}}, 80);
+  ASSERT_EQ(set.size(), 1u);
+  EXPECT_EQ(set.held_clips(), 1u);
+  EXPECT_EQ(set.skipped_clips(), 1u);
+  const SmplMotion& held = set.clip(0);
+  ASSERT_EQ(held.num_frames(), 80);
+  // 50 frames missing: 25 before (the first pose), the clip, 25 after (the last pose).
+  for (int64_t f : {0, 24}) {
+    EXPECT_TRUE(torch::equal(held.world_local_rotations[f], clip.world_local_rotations[0])) << f;
+    EXPECT_TRUE(torch::equal(held.root_positions[f], clip.root_positions[0])) << f;
+  }
+  EXPECT_TRUE(
+      torch::equal(held.world_local_rotations.narrow(0, 25, 30), clip.world_local_rotations));
+  EXPECT_TRUE(torch::equal(held.root_positions.narrow(0, 25, 30), clip.root_positions));
+  for (int64_t f : {55, 79}) {
+    EXPECT_TRUE(torch::equal(held.world_local_rotations[f], clip.world_local_rotations[29])) << f;
+    EXPECT_TRUE(torch::equal(held.root_positions[f], clip.root_positions[29])) << f;
+  }
+  // A window over the whole of it has the targets of a person standing, then walking.
+  SampleOptions so;
+  so.frames = 80;
+  std::mt19937_64 rng(1);
+  const auto b = set.Windows({{0, 0}}, so, rng);
+  EXPECT_EQ(b.x.size(1), 80);
+  EXPECT_TRUE(torch::isfinite(b.x).all().item<bool>());
+  EXPECT_TRUE(torch::isfinite(b.p).all().item<bool>());
+  // Drawn as often as a clip with as many windows as it has frames: here as often as a clip of
+  // 109 frames (30 windows), not once per 30 draws of it.
+  const auto long_walk = ProceduralWalk(109, 60.0);
+  const TrainingSet mixed(
+      {{"long walk", 60.0, long_walk.world_local_rotations, long_walk.root_positions}, clip}, 80);
+  const auto drawn = mixed.Sample(400, so, rng).clip_index;
+  const double held_share = (drawn == 1).sum().item<double>() / 400.0;
+  EXPECT_GT(held_share, 0.4);
+  EXPECT_LT(held_share, 0.6);
+}
+
 TEST(Training, TinyTrainingLowersTheLossAndResumesExactly) {
   std::vector<SmplMotion> clips;
   for (int k = 0; k < 3; ++k) {

@@ -3,6 +3,8 @@
 // model, the way a headset's client would send them. Each action is judged for anatomical
 // sense and the figures are printed as a table (docs/results/scripted-headset.md is written
 // when FISHERPOSER_SCRIPTED_TABLE names a file: deploy/scripts/scripted-headset).
+// FISHERPOSER_SCRIPTED_MODEL names another checkpoint to judge (e.g. one written while a
+// retrain runs) in place of the shipped one.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -198,7 +200,10 @@ Figures Judge(const std::vector<v1::PoseFrame>& poses, const Action& action) {
 
 TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
   auto cfg = testing::TestDaemonConfig();
-  cfg.model_path = std::string(FISHERPOSER_SOURCE_DIR) + "/model/weights/fisherposer-default.fpck";
+  const char* model = std::getenv("FISHERPOSER_SCRIPTED_MODEL");
+  cfg.model_path =
+      model ? std::string(model)
+            : std::string(FISHERPOSER_SOURCE_DIR) + "/model/weights/fisherposer-default.fpck";
   auto daemon = testing::StartTestDaemon(cfg);
   client::TrackingClient c(testing::LocalClient(*daemon));
   std::ostringstream table;
