@@ -243,6 +243,11 @@ AnchoredPose ToPose(const Body& b) {
   return out;
 }
 
+bool IsLegJoint(int j) {
+  return j == kLeftHip || j == kRightHip || j == kLeftKnee || j == kRightKnee || j == kLeftAnkle ||
+         j == kRightAnkle || j == kLeftFoot || j == kRightFoot;
+}
+
 Vec3 AxisKappa(const Eigen::Vector3f& s) {
   return Vec3(s[1] + s[2], s[0] + s[2], s[0] + s[1]).cast<double>();
 }
@@ -278,7 +283,8 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
   for (auto [share, member] :
        {std::pair{"history_correction", &AnchoredSolveSettings::history_correction},
-        std::pair{"velocity_carry", &AnchoredSolveSettings::velocity_carry}}) {
+        std::pair{"velocity_carry", &AnchoredSolveSettings::velocity_carry},
+        std::pair{"leg_velocity_share", &AnchoredSolveSettings::leg_velocity_share}}) {
     if (name != share) continue;
     if (v < 0 || v > 1) throw std::invalid_argument("solve." + name + " must be 0..1");
     s.*member = v;
@@ -404,7 +410,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   for (int j = 0; j < kNumJoints && (smooth || extrapolate); ++j) {
     const bool arm = j >= kLeftShoulder;  // shoulders, elbows, wrists
     const double a = smooth ? (arm ? s.smoothing : s.smoothing * s.body_smoothing_scale) : 0.0;
-    const double b = extrapolate ? s.velocity_smoothing : 0.0;
+    const double b = extrapolate ? s.velocity_smoothing * (IsLegJoint(j) ? s.leg_velocity_share : 1.0) : 0.0;
     Vec3 target = a * previous_correction_[j];
     if (extrapolate) {
       const Mat3& last = previous_refined_[0][j];

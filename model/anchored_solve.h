@@ -84,6 +84,9 @@ struct AnchoredSolveSettings {
   // which lags). 0: off.
   double velocity_smoothing = 0.0;
   double velocity_carry = 0.5;
+  // The share of velocity_smoothing the legs get (hips, knees, ankles, feet; 0..1). No tracker
+  // holds the legs, and fast leg motion (dance, jumps) is what the prior lags behind most.
+  double leg_velocity_share = 1.0;
   // How far the root may move from where the network's pose, hung from the HMD, puts it (one
   // standard deviation): the root is not observed, so a correction the trackers ask for comes
   // from the joints' rotations rather than from sliding the whole body (and its feet).

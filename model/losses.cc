@@ -35,12 +35,31 @@ torch::Tensor AlignedWorldPositions(const torch::Tensor& model_rotations, const 
   return pose.positions + (hmd_position - eyes).unsqueeze(-2);
 }
 
-torch::Tensor VelocityLoss(const torch::Tensor& pred, const torch::Tensor& gt, int stride) {
+namespace {
+
+// Mean of x over the entries where the weight w (broadcast to x) is non-zero, weighted.
+torch::Tensor WeightedMean(const torch::Tensor& x, const torch::Tensor& w) {
+  if (!w.defined()) return x.mean();
+  const auto weights = w.to(x.options()).expand_as(x);
+  return (x * weights).sum() / weights.sum().clamp_min(1.0);
+}
+
+// [B,T-l,1]: both frames of each pair (t, t+l) recorded; undefined when all are.
+torch::Tensor RecordedPairs(const torch::Tensor& recorded, int64_t stride) {
+  if (!recorded.defined()) return {};
+  const int64_t T = recorded.size(-1);
+  return (recorded.narrow(-1, stride, T - stride) * recorded.narrow(-1, 0, T - stride)).unsqueeze(-1);
+}
+
+}  // namespace
+
+torch::Tensor VelocityLoss(const torch::Tensor& pred, const torch::Tensor& gt, int stride,
+                           const torch::Tensor& recorded) {
   const int64_t T = pred.size(-3);
   if (T <= stride) return torch::zeros({}, pred.options());
   const auto dp = pred.narrow(-3, stride, T - stride) - pred.narrow(-3, 0, T - stride);
   const auto dg = gt.narrow(-3, stride, T - stride) - gt.narrow(-3, 0, T - stride);
-  return (dp - dg).abs().sum(-1).mean();
+  return WeightedMean((dp - dg).abs().sum(-1), RecordedPairs(recorded, stride));
 }
 
 LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& tg, ModelVariant variant,
@@ -48,10 +67,15 @@ LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& tg, ModelVaria
   LossTerms r;
   const auto& R = tg.model_rotations;
   // Mean of a per-joint term [B,T,22] over the measured joints (LossTargets::measured).
+  // ... and over the recorded frames (LossTargets::recorded).
+  const torch::Tensor frames = tg.recorded.defined() ? tg.recorded.unsqueeze(-1) : torch::Tensor();
   auto mean_over_measured = [&](const torch::Tensor& per_joint) {
-    if (!tg.measured.defined()) return per_joint.mean();
-    const auto mask = tg.measured.to(per_joint.options()).unsqueeze(1).expand_as(per_joint);
-    return (per_joint * mask).sum() / mask.sum().clamp_min(1.0);
+    torch::Tensor mask = frames;
+    if (tg.measured.defined()) {
+      const auto joints = tg.measured.to(per_joint.options()).unsqueeze(1);
+      mask = mask.defined() ? mask.to(per_joint.options()) * joints : joints;
+    }
+    return WeightedMean(per_joint, mask);
   };
   if (IsMatrixFisher(variant)) {
     r.terms["nll"] = mean_over_measured(MatrixFisherNllFactored(out.rotation, out.concentration, R));
@@ -65,13 +89,17 @@ LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& tg, ModelVaria
 
   const auto pred = AlignedWorldPositions(out.rotation, tg.yaw, tg.hmd_position);
   const auto hands = torch::tensor({kLeftWrist, kRightWrist}, torch::kLong).to(pred.device());
-  r.terms["hand"] = (pred.index_select(-2, hands) - tg.positions.index_select(-2, hands)).abs().sum(-1).mean();
-  for (int l : {1, 3, 5}) r.terms["vel" + std::to_string(l)] = VelocityLoss(pred, tg.positions, l);
+  r.terms["hand"] = WeightedMean(
+      (pred.index_select(-2, hands) - tg.positions.index_select(-2, hands)).abs().sum(-1), frames);
+  for (int l : {1, 3, 5})
+    r.terms["vel" + std::to_string(l)] = VelocityLoss(pred, tg.positions, l, tg.recorded);
   const int64_t T = pred.size(-3);
   const auto feet = pred.index_select(-2, torch::tensor({7, 8, 10, 11}, torch::kLong).to(pred.device()));
   if (T > 1) {
     const auto step = (feet.narrow(-3, 1, T - 1) - feet.narrow(-3, 0, T - 1)).abs().sum(-1);  // [B,T-1,4]
-    r.terms["fc"] = (step * tg.contact.narrow(-2, 0, T - 1)).sum(-1).mean();
+    const auto pairs = RecordedPairs(tg.recorded, 1);
+    r.terms["fc"] = WeightedMean((step * tg.contact.narrow(-2, 0, T - 1)).sum(-1),
+                                 pairs.defined() ? pairs.squeeze(-1) : pairs);
   } else {
     r.terms["fc"] = torch::zeros({}, pred.options());
   }

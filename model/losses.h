@@ -29,6 +29,10 @@ struct LossTargets {
   // 0 where the joint map left it out and the target is a made-up identity; the rotation
   // terms (likelihood, mode) average over measured joints only. Undefined: all measured.
   torch::Tensor measured;
+  // [B,T] 1 for recorded frames, 0 for the frames a short clip stands still for
+  // (HoldToLength): they are the network's context but no target, so that "perfectly still
+  // trackers" are not taught to mean a short clip's first or last pose. Undefined: all recorded.
+  torch::Tensor recorded;
 };
 
 struct LossTerms {
@@ -51,7 +55,9 @@ LossTerms ComputeLosses(const PoseOutput& out, const LossTargets& targets, Model
                         const LossWeights& weights = {});
 
 // The velocity term for one stride: mean_t || (p_{t+l} - p_t) - (q_{t+l} - q_t) ||_1, with the
-// L1 norm taken per joint (over x, y, z) and averaged over joints.
-torch::Tensor VelocityLoss(const torch::Tensor& pred, const torch::Tensor& gt, int stride);
+// L1 norm taken per joint (over x, y, z) and averaged over joints; with `recorded` [B,T], over
+// the pairs of recorded frames only.
+torch::Tensor VelocityLoss(const torch::Tensor& pred, const torch::Tensor& gt, int stride,
+                           const torch::Tensor& recorded = {});
 
 }  // namespace fisherposer

@@ -144,6 +144,7 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
     b.targets.contact = b.targets.contact.to(device);
     b.targets.hmd_position = b.targets.hmd_position.to(device);
     b.targets.measured = b.targets.measured.to(device);
+    b.targets.recorded = b.targets.recorded.to(device);
     return b;
   };
 
@@ -166,7 +167,10 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
       const auto terms = ComputeLosses(out, b.targets, o.model.variant);
       const auto pred = AlignedWorldPositions(out.rotation, b.targets.yaw, b.targets.hmd_position);
       loss += terms.total.item<double>() * chunk.size();
-      mpjpe += (pred - b.targets.positions).norm(2, -1).mean().item<double>() * 100 * chunk.size();
+      const auto frame_error = (pred - b.targets.positions).norm(2, -1).mean(-1);  // [B,T]
+      const auto& recorded = b.targets.recorded;  // held frames are no targets
+      mpjpe += ((frame_error * recorded).sum() / recorded.sum().clamp_min(1.0)).item<double>() * 100 *
+               chunk.size();
       n += static_cast<int64_t>(chunk.size());
     }
     net->train();

@@ -23,19 +23,22 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
     // length (one window) its own frames, so that its motion is not drawn once in a thousand.
     const int64_t frames = m.num_frames();
     const int64_t draw_weight = frames >= min_frames ? frames - min_frames + 1 : frames;
-    if (m.num_frames() < min_frames) {
-      if (m.num_frames() < std::min(min_frames, kMinClipFrames)) {
+    Clip c;
+    c.recorded_end = frames;
+    if (frames < min_frames) {
+      if (frames < std::min(min_frames, kMinClipFrames)) {
         ++skipped_clips_;
         continue;
       }
       m = HoldToLength(m, min_frames);
+      c.recorded_begin = (min_frames - frames) / 2;  // as HoldToLength splits the held frames
+      c.recorded_end = c.recorded_begin + frames;
       ++held_clips_;
     }
     const std::string collection = i < collections.size() ? collections[i] : "all";
     auto it = std::find_if(collections_.begin(), collections_.end(),
                            [&](const Collection& k) { return k.name == collection; });
     if (it == collections_.end()) it = collections_.insert(collections_.end(), Collection{collection, {}, {}, 0, 0});
-    Clip c;
     c.motion = std::move(m);
     const auto pose = ForwardKinematics(c.motion.world_local_rotations, c.motion.root_positions, RestOffsets());
     c.positions = pose.positions.contiguous();
@@ -101,7 +104,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
                                    const SampleOptions& options, std::mt19937_64& rng) const {
   torch::NoGradGuard no_grad;
   const int64_t T = options.frames;
-  std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact, hmd, measured;
+  std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact, hmd, measured, recorded;
   std::vector<int64_t> ci_list, start_list;
   std::normal_distribution<double> normal(0.0, 1.0);
   for (const auto& [ci, start] : picks) {
@@ -144,6 +147,9 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
     std::vector<float> mask(kNumJoints);
     for (int j = 0; j < kNumJoints; ++j) mask[j] = c.motion.mapped(j) ? 1.0f : 0.0f;
     measured.push_back(torch::tensor(mask));
+    recorded.push_back(((torch::arange(start, start + T) >= c.recorded_begin) &
+                        (torch::arange(start, start + T) < c.recorded_end))
+                           .to(torch::kFloat32));
     ci_list.push_back(static_cast<int64_t>(ci));
     start_list.push_back(start);
   }
@@ -156,6 +162,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
   b.targets.contact = torch::stack(contact);
   b.targets.hmd_position = torch::stack(hmd);
   b.targets.measured = torch::stack(measured);
+  b.targets.recorded = torch::stack(recorded);
   b.clip_index = torch::tensor(ci_list);
   b.start = torch::tensor(start_list);
   return b;

@@ -232,6 +232,9 @@ const std::vector<Option>& Options() {
       FP_SOLVE_NUM("velocity_carry", velocity_carry,
                    "share of the last angular velocity that extrapolation carries (1: constant "
                    "velocity, 0: the last pose)"),
+      FP_SOLVE_NUM("leg_velocity_share", leg_velocity_share,
+                   "share of solve.velocity_smoothing that the hips, knees, ankles and feet get "
+                   "(0..1)"),
       FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
       FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
       FP_SOLVE_NUM("contact_m", contact_m, "how firmly a planted foot is held, one sigma (m)"),

@@ -288,10 +288,11 @@ TEST(AnchoredSolve, VelocitySmoothingDampsFlickerButFollowsSteadyMotion) {
   struct Result {
     double max_acceleration_deg = 0, mean_error_deg = 0;
   };
-  auto run = [](double velocity_smoothing, double carry = 1.0) {
+  auto run = [](double velocity_smoothing, double carry = 1.0, double leg_share = 1.0) {
     AnchoredSolveSettings settings;
     settings.velocity_smoothing = velocity_smoothing;
     settings.velocity_carry = carry;
+    settings.leg_velocity_share = leg_share;
     settings.ground_feet = settings.plant_feet = false;
     AnchoredSolver solver(settings);
     Result r;
@@ -328,11 +329,18 @@ TEST(AnchoredSolve, VelocitySmoothingDampsFlickerButFollowsSteadyMotion) {
   const Result damped = run(30.0, 0.5);
   EXPECT_LT(damped.max_acceleration_deg, 0.5 * plain.max_acceleration_deg);
   EXPECT_GT(damped.mean_error_deg, 2.0 * plain.mean_error_deg) << "half the velocity must lag";
+  // leg_velocity_share: the knee is a leg joint; without its share it flickers as without
+  // the prior, with half of it it is damped less than with all.
+  const Result legs_free = run(30.0, 1.0, 0.0), legs_half = run(30.0, 1.0, 0.5);
+  EXPECT_NEAR(legs_free.max_acceleration_deg, plain.max_acceleration_deg, 0.05 * plain.max_acceleration_deg);
+  EXPECT_GT(legs_half.max_acceleration_deg, smooth.max_acceleration_deg);
+  EXPECT_LT(legs_half.max_acceleration_deg, 0.6 * plain.max_acceleration_deg);
   AnchoredSolveSettings settings;
   EXPECT_THROW(SetAnchoredSolveSetting(settings, "velocity_smoothing", -1.0), std::invalid_argument);
   SetAnchoredSolveSetting(settings, "velocity_smoothing", 0.0);
   EXPECT_EQ(settings.velocity_smoothing, 0.0);
   EXPECT_THROW(SetAnchoredSolveSetting(settings, "velocity_carry", 1.5), std::invalid_argument);
+  EXPECT_THROW(SetAnchoredSolveSetting(settings, "leg_velocity_share", -0.1), std::invalid_argument);
   // The command line's form, NAME=VALUE (eval --solve, bench-model --solve).
   SetAnchoredSolveSetting(settings, "velocity_smoothing=7.5");
   EXPECT_EQ(settings.velocity_smoothing, 7.5);

@@ -144,6 +144,27 @@ TEST(TrainingData, ShortClipsStandStillToTheWindowsLength) {
   EXPECT_EQ(b.x.size(1), 80);
   EXPECT_TRUE(torch::isfinite(b.x).all().item<bool>());
   EXPECT_TRUE(torch::isfinite(b.p).all().item<bool>());
+  // The held frames are context, not targets: a prediction wrong only there costs nothing.
+  ASSERT_TRUE(b.targets.recorded.defined());
+  EXPECT_EQ(b.targets.recorded.sum().item<float>(), 30.0f);
+  EXPECT_EQ(b.targets.recorded[0][24].item<float>(), 0.0f);
+  EXPECT_EQ(b.targets.recorded[0][25].item<float>(), 1.0f);
+  EXPECT_EQ(b.targets.recorded[0][55].item<float>(), 0.0f);
+  PoseOutput out;
+  out.rotation = b.targets.model_rotations.clone();
+  out.rotation.narrow(1, 0, 25).copy_(
+      torch::matmul(AxisAngleToMatrix(torch::tensor({0.0f, 0.0f, 0.3f})), out.rotation.narrow(1, 0, 25)));
+  out.concentration = torch::full({1, 80, 22, 3}, 50.0);
+  const auto held_wrong = ComputeLosses(out, b.targets, ModelVariant::kFull);
+  PoseOutput exact = out;
+  exact.rotation = b.targets.model_rotations;
+  const auto right = ComputeLosses(exact, b.targets, ModelVariant::kFull);
+  for (const char* term : {"nll", "mode", "hand", "vel1", "vel5", "fc"})
+    EXPECT_NEAR(held_wrong.terms.at(term).item<float>(), right.terms.at(term).item<float>(), 1e-5)
+        << term;
+  LossTargets all_recorded = b.targets;
+  all_recorded.recorded = torch::Tensor();
+  EXPECT_GT(ComputeLosses(out, all_recorded, ModelVariant::kFull).terms.at("mode").item<float>(), 0.05);
   // Drawn as often as a clip with as many windows as it has frames: here as often as a clip of
   // 109 frames (30 windows), not once per 30 draws of it.
   const auto long_walk = ProceduralWalk(109, 60.0);
