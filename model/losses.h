@@ -29,9 +29,9 @@ struct LossTargets {
   // 0 where the joint map left it out and the target is a made-up identity; the rotation
   // terms (likelihood, mode) average over measured joints only. Undefined: all measured.
   torch::Tensor measured;
-  // [B,T] 1 for recorded frames, 0 for the frames a short clip stands still for
-  // (HoldToLength): they are the network's context but no target, so that "perfectly still
-  // trackers" are not taught to mean a short clip's first or last pose. Undefined: all recorded.
+  // [B,T] 1 for recorded frames, 0 for the frames a short clip is held for after its end
+  // (HoldToLength): no targets, so that "perfectly still trackers" are not taught to mean a
+  // short clip's last pose. Undefined: all recorded.
   torch::Tensor recorded;
 };
 

@@ -59,17 +59,15 @@ SmplMotion SliceMotion(const SmplMotion& m, int64_t begin, int64_t end) {
 SmplMotion HoldToLength(const SmplMotion& m, int64_t frames) {
   const int64_t n = m.num_frames();
   if (n >= frames || n == 0) return m;
-  const int64_t before = (frames - n) / 2, after = frames - n - before;
-  auto hold = [](const torch::Tensor& t, int64_t frame, int64_t count) {
-    return t.narrow(0, frame, 1).expand({count, -1}).contiguous();
+  auto held = [&](const torch::Tensor& t) {
+    auto last = t.narrow(0, n - 1, 1);
+    std::vector<int64_t> size(last.sizes().begin(), last.sizes().end());
+    size[0] = frames - n;
+    return torch::cat({t, last.expand(size)}).contiguous();
   };
   SmplMotion out = m;
-  const auto rotations = m.world_local_rotations.reshape({n, -1});
-  out.world_local_rotations =
-      torch::cat({hold(rotations, 0, before), rotations, hold(rotations, n - 1, after)})
-          .reshape({frames, m.world_local_rotations.size(1), 3, 3});
-  out.root_positions = torch::cat(
-      {hold(m.root_positions, 0, before), m.root_positions, hold(m.root_positions, n - 1, after)});
+  out.world_local_rotations = held(m.world_local_rotations);
+  out.root_positions = held(m.root_positions);
   return out;
 }
 

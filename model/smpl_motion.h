@@ -30,9 +30,8 @@ struct SmplMotion {
 SmplMotion ResampleMotion(const SmplMotion& motion, double fps);
 // Frames [begin, end).
 SmplMotion SliceMotion(const SmplMotion& motion, int64_t begin, int64_t end);
-// The motion lengthened to `frames` by standing still before and after it (its first pose
-// held for half the missing frames, its last pose for the rest); a motion at least that long
-// is returned as is.
+// The motion lengthened to `frames` by holding its last pose; a motion at least that long is
+// returned as is.
 SmplMotion HoldToLength(const SmplMotion& motion, int64_t frames);
 
 // The preprocessed cache: many clips in one file (LibTorch archive + a small header).

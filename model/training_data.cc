@@ -30,9 +30,7 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
         ++skipped_clips_;
         continue;
       }
-      m = HoldToLength(m, min_frames);
-      c.recorded_begin = (min_frames - frames) / 2;  // as HoldToLength splits the held frames
-      c.recorded_end = c.recorded_begin + frames;
+      m = HoldToLength(m, min_frames);  // recorded: [0, frames)
       ++held_clips_;
     }
     const std::string collection = i < collections.size() ? collections[i] : "all";
@@ -147,9 +145,7 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
     std::vector<float> mask(kNumJoints);
     for (int j = 0; j < kNumJoints; ++j) mask[j] = c.motion.mapped(j) ? 1.0f : 0.0f;
     measured.push_back(torch::tensor(mask));
-    recorded.push_back(((torch::arange(start, start + T) >= c.recorded_begin) &
-                        (torch::arange(start, start + T) < c.recorded_end))
-                           .to(torch::kFloat32));
+    recorded.push_back((torch::arange(start, start + T) < c.recorded_end).to(torch::kFloat32));
     ci_list.push_back(static_cast<int64_t>(ci));
     start_list.push_back(start);
   }

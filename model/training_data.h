@@ -35,10 +35,12 @@ struct TrainingBatch {
 class TrainingSet {
  public:
   // Windows are min_frames long. A shorter clip (HDM05's cut clips: every squat is 68-86
-  // frames) stands still before and after to that length (HoldToLength) instead of being
-  // skipped, unless it is shorter than kMinClipFrames; it is drawn as often as a clip of its
-  // own length plus the window's would be, and the held frames are context, not targets
-  // (LossTargets::recorded). collections[i] names clip i's
+  // frames) is held at its last pose to that length (HoldToLength) instead of being skipped,
+  // unless it is shorter than kMinClipFrames. The held frames are no targets
+  // (LossTargets::recorded), and as they come after the recorded ones, a causal network's
+  // outputs on those never see them: the clip trains as a window of its own length would.
+  // (Held frames *before* a clip taught "perfectly still trackers: copy the history with
+  // great confidence".) It is drawn as often as a clip of its own length plus the window's. collections[i] names clip i's
   // collection (empty: all one collection).
   TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections = {});
   static constexpr int64_t kMinClipFrames = 15;  // a quarter of a second at 60 fps
@@ -74,7 +76,7 @@ class TrainingSet {
     torch::Tensor tracker_rotations;  // [F,3,3,3]
     torch::Tensor x, yaw;             // [F,45], [F] features as the live path computes them
     torch::Tensor contact;            // [F,4]
-    int64_t recorded_begin = 0, recorded_end = 0;  // frames not held by HoldToLength
+    int64_t recorded_end = 0;  // frames from here on are held by HoldToLength
   };
   struct Collection {
     std::string name;

@@ -111,9 +111,9 @@ TEST(TrainingData, RealismPerturbsInputsNotTargets) {
   EXPECT_TRUE(torch::equal(a.p, b.p));
 }
 
-// A clip shorter than the windows (HDM05's squats at 160-frame windows) is trained on: it
-// stands still before and after to the window's length. Only a fragment is left out.
-TEST(TrainingData, ShortClipsStandStillToTheWindowsLength) {
+// A clip shorter than the windows (HDM05's squats at 160-frame windows) is trained on: it is
+// held at its last pose to the window's length. Only a fragment is left out.
+TEST(TrainingData, ShortClipsAreHeldToTheWindowsLength) {
   const auto walk = ProceduralWalk(30, 60.0);
   const SmplMotion clip{"short walk", 60.0, walk.world_local_rotations, walk.root_positions};
   const auto fragment = ProceduralWalk(TrainingSet::kMinClipFrames - 1, 60.0);
@@ -124,19 +124,13 @@ TEST(TrainingData, ShortClipsStandStillToTheWindowsLength) {
   EXPECT_EQ(set.skipped_clips(), 1u);
   const SmplMotion& held = set.clip(0);
   ASSERT_EQ(held.num_frames(), 80);
-  // 50 frames missing: 25 before (the first pose), the clip, 25 after (the last pose).
-  for (int64_t f : {0, 24}) {
-    EXPECT_TRUE(torch::equal(held.world_local_rotations[f], clip.world_local_rotations[0])) << f;
-    EXPECT_TRUE(torch::equal(held.root_positions[f], clip.root_positions[0])) << f;
-  }
-  EXPECT_TRUE(
-      torch::equal(held.world_local_rotations.narrow(0, 25, 30), clip.world_local_rotations));
-  EXPECT_TRUE(torch::equal(held.root_positions.narrow(0, 25, 30), clip.root_positions));
-  for (int64_t f : {55, 79}) {
+  EXPECT_TRUE(torch::equal(held.world_local_rotations.narrow(0, 0, 30), clip.world_local_rotations));
+  EXPECT_TRUE(torch::equal(held.root_positions.narrow(0, 0, 30), clip.root_positions));
+  for (int64_t f : {30, 79}) {
     EXPECT_TRUE(torch::equal(held.world_local_rotations[f], clip.world_local_rotations[29])) << f;
     EXPECT_TRUE(torch::equal(held.root_positions[f], clip.root_positions[29])) << f;
   }
-  // A window over the whole of it has the targets of a person standing, then walking.
+  // A window over all of it: the clip, then its last pose held.
   SampleOptions so;
   so.frames = 80;
   std::mt19937_64 rng(1);
@@ -147,13 +141,12 @@ TEST(TrainingData, ShortClipsStandStillToTheWindowsLength) {
   // The held frames are context, not targets: a prediction wrong only there costs nothing.
   ASSERT_TRUE(b.targets.recorded.defined());
   EXPECT_EQ(b.targets.recorded.sum().item<float>(), 30.0f);
-  EXPECT_EQ(b.targets.recorded[0][24].item<float>(), 0.0f);
-  EXPECT_EQ(b.targets.recorded[0][25].item<float>(), 1.0f);
-  EXPECT_EQ(b.targets.recorded[0][55].item<float>(), 0.0f);
+  EXPECT_EQ(b.targets.recorded[0][29].item<float>(), 1.0f);
+  EXPECT_EQ(b.targets.recorded[0][30].item<float>(), 0.0f);
   PoseOutput out;
   out.rotation = b.targets.model_rotations.clone();
-  out.rotation.narrow(1, 0, 25).copy_(
-      torch::matmul(AxisAngleToMatrix(torch::tensor({0.0f, 0.0f, 0.3f})), out.rotation.narrow(1, 0, 25)));
+  out.rotation.narrow(1, 30, 50).copy_(torch::matmul(
+      AxisAngleToMatrix(torch::tensor({0.0f, 0.0f, 0.3f})), out.rotation.narrow(1, 30, 50)));
   out.concentration = torch::full({1, 80, 22, 3}, 50.0);
   const auto held_wrong = ComputeLosses(out, b.targets, ModelVariant::kFull);
   PoseOutput exact = out;
