@@ -14,7 +14,8 @@
 
 namespace fisherposer {
 
-TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections)
+TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections,
+                         bool hold_short)
     : min_frames_(min_frames) {
   torch::NoGradGuard no_grad;
   for (size_t i = 0; i < clips.size(); ++i) {
@@ -26,7 +27,7 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
     Clip c;
     c.recorded_end = frames;
     if (frames < min_frames) {
-      if (frames < std::min(min_frames, kMinClipFrames)) {
+      if (!hold_short || frames < std::min(min_frames, kMinClipFrames)) {
         ++skipped_clips_;
         continue;
       }

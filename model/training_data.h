@@ -34,15 +34,15 @@ struct TrainingBatch {
 
 class TrainingSet {
  public:
-  // Windows are min_frames long. A shorter clip (HDM05's cut clips: every squat is 68-86
-  // frames) is held at its last pose to that length (HoldToLength) instead of being skipped,
-  // unless it is shorter than kMinClipFrames. The held frames are no targets
+  // Windows are min_frames long. With hold_short, a shorter clip (HDM05's cut clips: every
+  // squat is 68-86 frames) is held at its last pose to that length (HoldToLength) unless it
+  // is shorter than kMinClipFrames; without, it is left out. The held frames are no targets
   // (LossTargets::recorded), and as they come after the recorded ones, a causal network's
-  // outputs on those never see them: the clip trains as a window of its own length would.
-  // (Held frames *before* a clip taught "perfectly still trackers: copy the history with
-  // great confidence".) It is drawn as often as a clip of its own length plus the window's. collections[i] names clip i's
-  // collection (empty: all one collection).
-  TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections = {});
+  // outputs on those never see them: the clip trains as a window of its own length would. It
+  // is drawn as often as a clip of its own length plus the window's. collections[i] names
+  // clip i's collection (empty: all one collection).
+  TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std::vector<std::string> collections = {},
+              bool hold_short = true);
   static constexpr int64_t kMinClipFrames = 15;  // a quarter of a second at 60 fps
 
   // Sampling weight of each collection (relative; a collection left out keeps weight 0 and
@@ -55,7 +55,7 @@ class TrainingSet {
   size_t size() const { return clips_.size(); }
   int64_t total_frames() const { return total_frames_; }   // held frames included
   size_t held_clips() const { return held_clips_; }        // clips lengthened by HoldToLength
-  size_t skipped_clips() const { return skipped_clips_; }  // clips shorter than kMinClipFrames
+  size_t skipped_clips() const { return skipped_clips_; }  // clips left out for their length
   const SmplMotion& clip(size_t i) const { return clips_[i].motion; }
   const torch::Tensor& positions(size_t i) const { return clips_[i].positions; }
   const torch::Tensor& tracker_positions(size_t i) const { return clips_[i].tracker_positions; }

@@ -27,6 +27,7 @@ int RunTrain(int argc, char** argv) {
   std::vector<std::string> holdout = DefaultHoldoutPatterns(), weight_args;
   bool mirror = true;
   double speed_min = 0.8, speed_max = 1.25;
+  std::string short_clips = "hold";
   TrainOptions o;
   po::options_description opts("fisherposer train --data CACHE... --state FILE [options]");
   opts.add_options()("help,h", "show this help")(
@@ -64,6 +65,9 @@ int RunTrain(int argc, char** argv) {
       "speed-min", po::value(&speed_min)->default_value(0.8), "time warp: add a copy of every training clip at a "
       "random speed in [speed-min, speed-max] (speed-min = speed-max = 1: none)")(
       "speed-max", po::value(&speed_max)->default_value(1.25), "see speed-min")(
+      "short-clips", po::value(&short_clips)->default_value("hold"),
+      "clips shorter than --clip-frames: hold (held at their last pose, the held frames no "
+      "targets) or skip (left out, as before session 19)")(
       "init", po::value(&o.init_path)->default_value(""), "start a new training from this checkpoint's weights")(
       "seed", po::value(&o.seed)->default_value(1), "training seed")(
       "validate-every", po::value(&o.validate_every)->default_value(200), "steps between validations")(
@@ -89,6 +93,9 @@ int RunTrain(int argc, char** argv) {
     weights[w.substr(0, eq)] = std::stod(w.substr(eq + 1));
   }
   if (!(speed_min > 0) || speed_max < speed_min) throw std::invalid_argument("need 0 < speed-min <= speed-max");
+  if (short_clips != "hold" && short_clips != "skip")
+    throw std::invalid_argument("--short-clips is hold or skip, got '" + short_clips + "'");
+  const bool hold_short = short_clips == "hold";
 
   std::vector<SmplMotion> train_clips, val_clips;
   std::vector<std::string> train_collections, val_collections;
@@ -126,15 +133,16 @@ int RunTrain(int argc, char** argv) {
   }
   std::cout << train_clips.size() << " train clips (with mirror/time-warp copies), " << val_clips.size()
             << " validation clips" << std::endl;
-  TrainingSet train(std::move(train_clips), o.sample.frames, std::move(train_collections));
+  TrainingSet train(std::move(train_clips), o.sample.frames, std::move(train_collections), hold_short);
   train.SetCollectionWeights(weights);
   std::cout << "  " << train.held_clips() << " clips shorter than " << o.sample.frames
             << " frames stand still before and after to that length; " << train.skipped_clips()
-            << " shorter than " << TrainingSet::kMinClipFrames << " frames left out" << std::endl;
+            << " left out (shorter than " << (hold_short ? TrainingSet::kMinClipFrames : o.sample.frames)
+            << " frames)" << std::endl;
   for (const auto& [name, fw] : train.CollectionSummary())
     std::cout << "  draws from " << name << ": " << std::setprecision(1) << 100.0 * fw.second << " % ("
               << fw.first << " frames)" << std::endl;
-  const TrainingSet val(std::move(val_clips), o.sample.frames, std::move(val_collections));
+  const TrainingSet val(std::move(val_clips), o.sample.frames, std::move(val_collections), hold_short);
   const auto summary = Train(o, train, val, [](const std::string& line) { std::cout << line << std::endl; });
   std::cout << (summary.finished ? "finished" : "paused") << " at step " << summary.step << "/" << summary.total_steps
             << " after " << summary.wall_seconds / 60.0 << " min" << std::endl;

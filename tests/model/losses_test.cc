@@ -122,6 +122,9 @@ TEST(TrainingData, ShortClipsAreHeldToTheWindowsLength) {
   ASSERT_EQ(set.size(), 1u);
   EXPECT_EQ(set.held_clips(), 1u);
   EXPECT_EQ(set.skipped_clips(), 1u);
+  const TrainingSet skipping({clip}, 80, {}, /*hold_short=*/false);
+  EXPECT_EQ(skipping.size(), 0u);
+  EXPECT_EQ(skipping.skipped_clips(), 1u);
   const SmplMotion& held = set.clip(0);
   ASSERT_EQ(held.num_frames(), 80);
   EXPECT_TRUE(torch::equal(held.world_local_rotations.narrow(0, 0, 30), clip.world_local_rotations));
