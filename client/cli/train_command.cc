@@ -136,7 +136,8 @@ int RunTrain(int argc, char** argv) {
   TrainingSet train(std::move(train_clips), o.sample.frames, std::move(train_collections), hold_short);
   train.SetCollectionWeights(weights);
   std::cout << "  " << train.held_clips() << " clips shorter than " << o.sample.frames
-            << " frames stand still before and after to that length; " << train.skipped_clips()
+            << " frames held at their last pose to that length (held frames no targets); "
+            << train.skipped_clips()
             << " left out (shorter than " << (hold_short ? TrainingSet::kMinClipFrames : o.sample.frames)
             << " frames)" << std::endl;
   for (const auto& [name, fw] : train.CollectionSummary())
