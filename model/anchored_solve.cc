@@ -7,6 +7,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "model/text_format.h"
+
 namespace fisherposer {
 namespace {
 
@@ -316,20 +318,8 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
 }
 
 void SetAnchoredSolveSetting(AnchoredSolveSettings& settings, const std::string& name_value) {
-  const auto eq = name_value.find('=');
-  if (eq == std::string::npos)
-    throw std::invalid_argument("a solve setting is NAME=VALUE, got '" + name_value + "'");
-  const std::string value = name_value.substr(eq + 1);
-  size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(value, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != value.size())
-    throw std::invalid_argument("solve setting '" + name_value + "': '" + value + "' is not a number");
-  SetAnchoredSolveSetting(settings, name_value.substr(0, eq), v);
+  const auto [name, value] = ParseNameNumber(name_value, "solve setting");
+  SetAnchoredSolveSetting(settings, name, value);
 }
 
 double RestJointHeight(int joint) {

@@ -126,13 +126,13 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
   }
 
   // Fixed validation windows.
-  std::vector<std::pair<size_t, int64_t>> val_windows;
+  std::vector<WindowPick> val_windows;
   if (val.size() > 0) {
     std::mt19937_64 vrng(o.seed + 77);
     for (int64_t i = 0; i < o.validation_windows; ++i) {
       const size_t ci = std::uniform_int_distribution<size_t>(0, val.size() - 1)(vrng);
       const int64_t max_start = val.clip(ci).num_frames() - T;
-      val_windows.emplace_back(ci, std::uniform_int_distribution<int64_t>(0, max_start)(vrng));
+      val_windows.push_back({ci, std::uniform_int_distribution<int64_t>(0, max_start)(vrng)});
     }
   }
   auto to_device = [&](TrainingBatch b) {
@@ -160,8 +160,8 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
     vs.history_noise_deg = 0;
     std::mt19937_64 rng(0);
     for (size_t i = 0; i < val_windows.size(); i += 64) {
-      std::vector<std::pair<size_t, int64_t>> chunk(val_windows.begin() + i,
-                                                    val_windows.begin() + std::min(val_windows.size(), i + 64));
+      std::vector<WindowPick> chunk(val_windows.begin() + i,
+                                    val_windows.begin() + std::min(val_windows.size(), i + 64));
       const auto b = to_device(val.Windows(chunk, vs, rng));
       const auto out = net->forward(b.x, b.p);
       const auto terms = ComputeLosses(out, b.targets, o.model.variant);

@@ -23,8 +23,8 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
     // How often the clip is drawn: its number of windows, or for a clip held to the window's
     // length (one window) its own frames, so that its motion is not drawn once in a thousand.
     const int64_t frames = m.num_frames();
-    const int64_t draw_weight = frames >= min_frames ? frames - min_frames + 1 : frames;
     Clip c;
+    c.draw_weight = static_cast<double>(frames >= min_frames ? frames - min_frames + 1 : frames);
     c.recorded_end = frames;
     if (frames < min_frames) {
       if (!hold_short || frames < std::min(min_frames, kMinClipFrames)) {
@@ -52,7 +52,7 @@ TrainingSet::TrainingSet(std::vector<SmplMotion> clips, int64_t min_frames, std:
     c.contact = FootContactLabels(c.positions, floor, kModelFps);
     total_frames_ += c.motion.num_frames();
     it->frames += c.motion.num_frames();
-    it->cumulative.push_back((it->cumulative.empty() ? 0 : it->cumulative.back()) + draw_weight);
+    it->cumulative.push_back((it->cumulative.empty() ? 0 : it->cumulative.back()) + c.draw_weight);
     it->clips.push_back(clips_.size());
     clips_.push_back(std::move(c));
   }
@@ -71,6 +71,31 @@ void TrainingSet::SetCollectionWeights(const std::map<std::string, double>& weig
   }
 }
 
+std::vector<size_t> TrainingSet::SetClipWeights(
+    const std::vector<std::pair<std::string, double>>& weights) {
+  std::vector<size_t> matched(weights.size(), 0);
+  for (const auto& [pattern, w] : weights)
+    if (!(w >= 0) || !std::isfinite(w))
+      throw std::invalid_argument("clip weight for '" + pattern + "' must be >= 0");
+  for (auto& c : clips_) {
+    for (size_t k = 0; k < weights.size(); ++k) {
+      if (c.motion.name.find(weights[k].first) == std::string::npos) continue;
+      c.draw_weight *= weights[k].second;
+      ++matched[k];
+      break;
+    }
+  }
+  for (size_t k = 0; k < weights.size(); ++k)
+    if (matched[k] == 0)
+      throw std::invalid_argument("no training clip's name contains '" + weights[k].first + "'");
+  for (auto& col : collections_) {
+    double sum = 0;
+    for (size_t i = 0; i < col.clips.size(); ++i)
+      col.cumulative[i] = sum += clips_[col.clips[i]].draw_weight;
+  }
+  return matched;
+}
+
 std::map<std::string, std::pair<int64_t, double>> TrainingSet::CollectionSummary() const {
   double total = 0;
   for (const auto& k : collections_) total += k.weight;
@@ -85,34 +110,46 @@ TrainingBatch TrainingSet::Sample(int64_t batch, const SampleOptions& options, s
   for (const auto& k : collections_) weights.push_back(k.weight);
   if (std::all_of(weights.begin(), weights.end(), [](double w) { return w <= 0; }))
     throw std::runtime_error("every collection has weight 0");
+  for (size_t k = 0; k < collections_.size(); ++k)
+    if (!(collections_[k].cumulative.back() > 0)) weights[k] = 0;  // every clip weighted 0
+  if (std::all_of(weights.begin(), weights.end(), [](double w) { return w <= 0; }))
+    throw std::runtime_error("every clip has draw weight 0");
   std::discrete_distribution<size_t> which(weights.begin(), weights.end());
-  std::vector<std::pair<size_t, int64_t>> picks;
+  std::vector<WindowPick> picks;
   std::uniform_real_distribution<double> u(0.0, 1.0);
   for (int64_t b = 0; b < batch; ++b) {
     const auto& col = collections_[which(rng)];
-    const int64_t k = std::uniform_int_distribution<int64_t>(0, col.cumulative.back() - 1)(rng);
-    const size_t ci = col.clips[std::upper_bound(col.cumulative.begin(), col.cumulative.end(), k) - col.cumulative.begin()];
+    const double k = std::uniform_real_distribution<double>(0.0, col.cumulative.back())(rng);
+    const size_t ci = col.clips[std::min<size_t>(
+        std::upper_bound(col.cumulative.begin(), col.cumulative.end(), k) - col.cumulative.begin(),
+        col.clips.size() - 1)];
     const int64_t max_start = clips_[ci].motion.num_frames() - options.frames;
-    int64_t start = u(rng) < options.session_start_probability ? 0 : std::uniform_int_distribution<int64_t>(0, max_start)(rng);
-    picks.emplace_back(ci, start);
+    const bool session_start = u(rng) < options.session_start_probability;
+    const int64_t start =
+        session_start ? 0 : std::uniform_int_distribution<int64_t>(0, max_start)(rng);
+    // A held clip has one window (max_start 0): were each draw a session start, HDM05's short
+    // clips would be most of the session starts the network sees.
+    const bool held = clips_[ci].recorded_end < clips_[ci].motion.num_frames();
+    picks.push_back({ci, start, held && !session_start});
   }
   return Windows(picks, options, rng);
 }
 
-TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>& picks,
+TrainingBatch TrainingSet::Windows(const std::vector<WindowPick>& picks,
                                    const SampleOptions& options, std::mt19937_64& rng) const {
   torch::NoGradGuard no_grad;
   const int64_t T = options.frames;
   std::vector<torch::Tensor> xs, ps, rots, yaws, pos, contact, hmd, measured, recorded;
   std::vector<int64_t> ci_list, start_list;
   std::normal_distribution<double> normal(0.0, 1.0);
-  for (const auto& [ci, start] : picks) {
+  for (const auto& [ci, start, continues] : picks) {
     const auto& c = clips_.at(ci);
     if (start < 0 || start + T > c.motion.num_frames()) throw std::out_of_range("window outside clip");
     auto world = c.motion.world_local_rotations.narrow(0, start, T);
     const auto yaw = c.yaw.narrow(0, start, T);
-    torch::Tensor prev;
-    if (start > 0) prev = c.motion.world_local_rotations[start - 1];
+    const bool session_start = start == 0 && !continues;
+    torch::Tensor prev;  // the frame before the window; at a continued start 0, the first pose held
+    if (!session_start) prev = c.motion.world_local_rotations[start > 0 ? start - 1 : 0];
     // The history the network sees is perturbed; the targets are not.
     auto hist_world = world;
     if (options.history_noise_deg > 0) {
@@ -131,8 +168,9 @@ TrainingBatch TrainingSet::Windows(const std::vector<std::pair<size_t, int64_t>>
       const auto noisy = ApplyTrackerRealism(
           {c.tracker_positions.narrow(0, from, n), c.tracker_rotations.narrow(0, from, n)}, r);
       const auto pos_w = noisy.positions.narrow(0, n - T, T), rot_w = noisy.rotations.narrow(0, n - T, T);
-      xs.push_back(start > 0 ? ComputeTrackerFeatures(pos_w, rot_w, noisy.positions[0]).x
-                             : ComputeTrackerFeatures(pos_w, rot_w).x);
+      // At a continued start 0, noisy.positions[0] is the window's first frame: no velocity.
+      xs.push_back(!session_start ? ComputeTrackerFeatures(pos_w, rot_w, noisy.positions[0]).x
+                                  : ComputeTrackerFeatures(pos_w, rot_w).x);
     } else if (start > 0) {
       xs.push_back(c.x.narrow(0, start, T));
     } else {

@@ -25,6 +25,17 @@ struct SampleOptions {
   double history_noise_deg = 0.0;      // per-joint random rotation added to the GT history
 };
 
+// One window: clip, first frame, and whether the window starts its session (rest-pose
+// history, no tracker velocity). A window from frame 0 of a long clip starts it; a held short
+// clip is always cut from frame 0 and starts one only as often as any window does
+// (SampleOptions::session_start_probability): otherwise it continues a session in which the
+// person stood in the clip's first pose (history: that pose; velocity: none).
+struct WindowPick {
+  size_t clip = 0;
+  int64_t start = 0;
+  bool continues = false;  // at start 0: mid-session, history the first pose (start > 0: always)
+};
+
 struct TrainingBatch {
   torch::Tensor x, p;   // [B,T,45], [B,T,198]
   LossTargets targets;
@@ -49,6 +60,10 @@ class TrainingSet {
   // is never drawn). Default: proportional to the square root of its frames, so a large
   // collection still leads but small ones are seen far more often than by length.
   void SetCollectionWeights(const std::map<std::string, double>& weights);
+  // (PATTERN, W): a clip whose name contains PATTERN is drawn W times as often within its
+  // collection (e.g. {"hopBothLegs", 0.3}); the first matching pattern counts. Returns how many
+  // clips each pattern matched. Throws on W < 0 or a pattern that matches no clip.
+  std::vector<size_t> SetClipWeights(const std::vector<std::pair<std::string, double>>& weights);
   // name -> (frames, share of draws), for the log.
   std::map<std::string, std::pair<int64_t, double>> CollectionSummary() const;
 
@@ -62,11 +77,11 @@ class TrainingSet {
   const torch::Tensor& tracker_rotations(size_t i) const { return clips_[i].tracker_rotations; }
 
   // B random windows (collection by weight, then clip in proportion to its length, uniform
-  // start).
+  // start; a held clip from frame 0, continuing a session unless it draws a session start).
   TrainingBatch Sample(int64_t batch, const SampleOptions& options, std::mt19937_64& rng) const;
   // Specific windows (for validation and tests).
-  TrainingBatch Windows(const std::vector<std::pair<size_t, int64_t>>& clip_and_start,
-                        const SampleOptions& options, std::mt19937_64& rng) const;
+  TrainingBatch Windows(const std::vector<WindowPick>& picks, const SampleOptions& options,
+                        std::mt19937_64& rng) const;
 
  private:
   struct Clip {
@@ -77,11 +92,12 @@ class TrainingSet {
     torch::Tensor x, yaw;             // [F,45], [F] features as the live path computes them
     torch::Tensor contact;            // [F,4]
     int64_t recorded_end = 0;  // frames from here on are held by HoldToLength
+    double draw_weight = 0;    // window starts (a held clip: its frames), times its clip weight
   };
   struct Collection {
     std::string name;
     std::vector<size_t> clips;
-    std::vector<int64_t> cumulative;  // draw weights per clip (window starts), cumulative
+    std::vector<double> cumulative;  // the clips' draw weights, cumulative
     int64_t frames = 0;
     double weight = 0;
   };

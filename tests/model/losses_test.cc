@@ -170,6 +170,47 @@ TEST(TrainingData, ShortClipsAreHeldToTheWindowsLength) {
   const double held_share = (drawn == 1).sum().item<double>() / 400.0;
   EXPECT_GT(held_share, 0.4);
   EXPECT_LT(held_share, 0.6);
+  // A held clip starts a session only as often as any window does; otherwise it continues
+  // one in which the person stood in its first pose (history: that pose, not the rest pose).
+  const auto fresh = set.Windows({{0, 0, /*continues=*/false}}, so, rng).p[0][0];
+  const auto continued = set.Windows({{0, 0, /*continues=*/true}}, so, rng).p[0][0];
+  EXPECT_FALSE(torch::allclose(fresh, continued));
+  so.session_start_probability = 0.1;
+  const auto p0 = set.Sample(400, so, rng).p.select(1, 0);  // [400,198]
+  int starts = 0, continuing = 0;
+  for (int64_t k = 0; k < 400; ++k) {
+    starts += torch::allclose(p0[k], fresh);
+    continuing += torch::allclose(p0[k], continued);
+  }
+  EXPECT_EQ(starts + continuing, 400);
+  EXPECT_GT(starts, 15);
+  EXPECT_LT(starts, 70);
+}
+
+TEST(TrainingData, ClipWeightsScaleHowOftenAClipIsDrawn) {
+  const auto walk = ProceduralWalk(100, 60.0);
+  const SmplMotion a{"hdm05/bd/HDM_bd_hopBothLegs1hops_001_120.amc", 60.0,
+                     walk.world_local_rotations, walk.root_positions};
+  SmplMotion b = a, c = a;
+  b.name = "hdm05/bd/HDM_bd_squat1Reps_001_120.amc";
+  c.name = "hdm05/bk/HDM_bk_squat1Reps_002_120.amc";
+  TrainingSet set({a, b, c}, 40);
+  SampleOptions so;
+  so.frames = 40;
+  std::mt19937_64 rng(3);
+  const auto share = [&](int64_t clip) {
+    return (set.Sample(600, so, rng).clip_index == clip).sum().item<double>() / 600;
+  };
+  EXPECT_NEAR(share(0), 1.0 / 3, 0.08);
+  // Hops drawn a quarter as often as a squat; squats of actor bk not at all.
+  const auto matched = set.SetClipWeights({{"hopBothLegs", 0.25}, {"HDM_bk_", 0.0}});
+  EXPECT_EQ(matched, (std::vector<size_t>{1, 1}));
+  EXPECT_NEAR(share(0), 0.2, 0.06);
+  EXPECT_EQ(share(2), 0.0);
+  EXPECT_THROW(set.SetClipWeights({{"no such clip", 1.0}}), std::invalid_argument);
+  EXPECT_THROW(set.SetClipWeights({{"squat", -1.0}}), std::invalid_argument);
+  set.SetClipWeights({{"HDM_bd_", 0.0}});  // now every clip has weight 0
+  EXPECT_THROW(set.Sample(1, so, rng), std::runtime_error);
 }
 
 TEST(Training, TinyTrainingLowersTheLossAndResumesExactly) {
