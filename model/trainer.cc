@@ -187,6 +187,9 @@ TrainSummary Train(const TrainOptions& o, const TrainingSet& train, const Traini
       net->SetMetadata("validation_loss", std::to_string(summary.last_validation_loss));
       net->SetMetadata("validation_teacher_forced_mpjpe_cm", std::to_string(summary.last_validation_mpjpe_cm));
       SaveCheckpoint(o.model_path, net);
+      log("wrote " + o.model_path +
+          " (no confidence recalibration yet: fit it with 'eval --fit-confidence' "
+          "before serving or judging it with the solve on)");
       net->to(device);
     }
   };

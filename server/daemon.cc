@@ -128,6 +128,14 @@ void Daemon::Start() {
   model_description_ =
       path + " (" + VariantName(mc.variant) + ", " + std::to_string(parameters) + " parameters)";
   log->info("model {}; {}", model_description_, DescribeTorchThreads());
+  if (!loaded.network->confidence_calibration() && config_.solve_refine)
+    log->warn(
+        "model {} has no confidence recalibration: the solve weighs the network's own "
+        "concentrations "
+        "(over-confident after training: wrists centimetres off the grips); fit one with "
+        "'fisherposer eval --data CACHE... --split validation --refine off --model {} "
+        "--fit-confidence OUT'",
+        path, path);
 
   TrackingCoreOptions o;
   o.session.window = mc.window;
