@@ -77,17 +77,18 @@ std::vector<size_t> TrainingSet::SetClipWeights(
   for (const auto& [pattern, w] : weights)
     if (!(w >= 0) || !std::isfinite(w))
       throw std::invalid_argument("clip weight for '" + pattern + "' must be >= 0");
-  for (auto& c : clips_) {
-    for (size_t k = 0; k < weights.size(); ++k) {
-      if (c.motion.name.find(weights[k].first) == std::string::npos) continue;
-      c.draw_weight *= weights[k].second;
-      ++matched[k];
-      break;
-    }
+  // Which pattern each clip matches first (weights.size(): none), all checked before any change.
+  std::vector<size_t> match(clips_.size(), weights.size());
+  for (size_t i = 0; i < clips_.size(); ++i) {
+    for (size_t k = 0; k < weights.size() && match[i] == weights.size(); ++k)
+      if (clips_[i].motion.name.find(weights[k].first) != std::string::npos) match[i] = k;
+    if (match[i] < weights.size()) ++matched[match[i]];
   }
   for (size_t k = 0; k < weights.size(); ++k)
     if (matched[k] == 0)
       throw std::invalid_argument("no training clip's name contains '" + weights[k].first + "'");
+  for (size_t i = 0; i < clips_.size(); ++i)
+    if (match[i] < weights.size()) clips_[i].draw_weight *= weights[match[i]].second;
   for (auto& col : collections_) {
     double sum = 0;
     for (size_t i = 0; i < col.clips.size(); ++i)

@@ -207,7 +207,10 @@ TEST(TrainingData, ClipWeightsScaleHowOftenAClipIsDrawn) {
   EXPECT_EQ(matched, (std::vector<size_t>{1, 1}));
   EXPECT_NEAR(share(0), 0.2, 0.06);
   EXPECT_EQ(share(2), 0.0);
-  EXPECT_THROW(set.SetClipWeights({{"no such clip", 1.0}}), std::invalid_argument);
+  // A bad pattern changes nothing, even after a good one.
+  EXPECT_THROW(set.SetClipWeights({{"HDM_bd_", 0.0}, {"no such clip", 1.0}}),
+               std::invalid_argument);
+  EXPECT_NEAR(share(0), 0.2, 0.06);
   EXPECT_THROW(set.SetClipWeights({{"squat", -1.0}}), std::invalid_argument);
   set.SetClipWeights({{"HDM_bd_", 0.0}});  // now every clip has weight 0
   EXPECT_THROW(set.Sample(1, so, rng), std::runtime_error);
