@@ -107,14 +107,11 @@ std::map<std::string, std::pair<int64_t, double>> TrainingSet::CollectionSummary
 
 TrainingBatch TrainingSet::Sample(int64_t batch, const SampleOptions& options, std::mt19937_64& rng) const {
   if (clips_.empty()) throw std::runtime_error("training set is empty");
+  // A collection whose clips all have draw weight 0 (SetClipWeights) is not drawn either.
   std::vector<double> weights;
-  for (const auto& k : collections_) weights.push_back(k.weight);
+  for (const auto& k : collections_) weights.push_back(k.cumulative.back() > 0 ? k.weight : 0.0);
   if (std::all_of(weights.begin(), weights.end(), [](double w) { return w <= 0; }))
-    throw std::runtime_error("every collection has weight 0");
-  for (size_t k = 0; k < collections_.size(); ++k)
-    if (!(collections_[k].cumulative.back() > 0)) weights[k] = 0;  // every clip weighted 0
-  if (std::all_of(weights.begin(), weights.end(), [](double w) { return w <= 0; }))
-    throw std::runtime_error("every clip has draw weight 0");
+    throw std::runtime_error("every collection has weight 0, or only clips of weight 0");
   std::discrete_distribution<size_t> which(weights.begin(), weights.end());
   std::vector<WindowPick> picks;
   std::uniform_real_distribution<double> u(0.0, 1.0);

@@ -131,10 +131,9 @@ void Daemon::Start() {
   if (!loaded.network->confidence_calibration() && config_.solve_refine)
     log->warn(
         "model {} has no confidence recalibration: the solve weighs the network's own "
-        "concentrations "
-        "(over-confident after training: wrists centimetres off the grips); fit one with "
-        "'fisherposer eval --data CACHE... --split validation --refine off --model {} "
-        "--fit-confidence OUT'",
+        "concentrations, over-confident after training (wrists centimetres off the grips); "
+        "fit one with 'fisherposer eval --data CACHE... --split validation --refine off "
+        "--model {} --fit-confidence OUT'",
         path, path);
 
   TrackingCoreOptions o;
