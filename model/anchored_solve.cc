@@ -280,6 +280,7 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"velocity_smoothing", &AnchoredSolveSettings::velocity_smoothing, true},
       {"root_position_m", &AnchoredSolveSettings::root_position_m},
       {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
+      {"ground_release_frames", &AnchoredSolveSettings::ground_release_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
   };
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
@@ -455,14 +456,17 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
     }
     previous_network_[f] = p;
-    // Terms come in and go out over constraint_ramp_frames frames: a joint crossing the
-    // contact height does not make the pose jump.
-    const double ramp = 1.0 / std::max(1.0, s.constraint_ramp_frames);
-    auto approach = [&](double& share, bool on) {
-      share = on ? std::min(1.0, share + ramp) : std::max(0.0, share - ramp);
+    // Terms come in (and planted ones go out) over constraint_ramp_frames frames: a joint
+    // crossing the contact height does not make the pose jump. A grounded term goes out over
+    // ground_release_frames: a foot the network lifts (a run's swing) is let go before it has
+    // been held down for long (docs/results/anchored-solve.md).
+    auto approach = [](double& share, bool on, double in_frames, double out_frames) {
+      share = on ? std::min(1.0, share + 1.0 / std::max(1.0, in_frames))
+                 : std::max(0.0, share - 1.0 / std::max(1.0, out_frames));
     };
-    approach(ground_share_[f], s.ground_feet && height < s.contact_height_m);
-    approach(plant_share_[f], planted_[f]);
+    approach(ground_share_[f], s.ground_feet && height < s.contact_height_m,
+             s.constraint_ramp_frames, s.ground_release_frames);
+    approach(plant_share_[f], planted_[f], s.constraint_ramp_frames, s.constraint_ramp_frames);
     pr.ground_share[f] = ground_share_[f];
     pr.plant_share[f] = plant_share_[f];
     pr.anchor[f] = anchor_[f];

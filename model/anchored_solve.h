@@ -81,20 +81,27 @@ struct AnchoredSolveSettings {
   // jitter is, sudden changes of angular velocity, whoever causes them (the network's mode or
   // the correction). The extrapolation carries `velocity_carry` of the last frame's angular
   // velocity (1: constant velocity, which overshoots and rings when strong; 0: the last pose,
-  // which lags). 0: off.
-  double velocity_smoothing = 0.0;
+  // which lags). 0: off. The default (20, half of it on the legs, 4 iterations) keeps jitter
+  // at or below the network's own on every held-out collection
+  // (docs/results/anchored-solve.md).
+  double velocity_smoothing = 20.0;
   double velocity_carry = 0.5;
   // The share of velocity_smoothing the legs get (hips, knees, ankles, feet; 0..1). No tracker
   // holds the legs, and fast leg motion (dance, jumps) is what the prior lags behind most.
-  double leg_velocity_share = 1.0;
+  double leg_velocity_share = 0.5;
   // How far the root may move from where the network's pose, hung from the HMD, puts it (one
   // standard deviation): the root is not observed, so a correction the trackers ask for comes
   // from the joints' rotations rather than from sliding the whole body (and its feet).
   double root_position_m = 1.0;
-  // The grounded and planted terms switch on and off over this many frames instead of at
-  // once (1: at once): a foot crossing the contact height does not make the pose jump.
+  // The grounded and planted terms switch on (and planted ones off) over this many frames
+  // instead of at once (1: at once): a foot crossing the contact height does not make the
+  // pose jump.
   double constraint_ramp_frames = 15.0;
-  int iterations = 3;
+  // A grounded term switches off over this many frames: a foot the network lifts is let go
+  // within a run's swing. Released over the 15 ramp frames, a swing foot stayed held near the
+  // floor and the lower body was worse than without the solve on runs (daz_extra).
+  double ground_release_frames = 3.0;
+  int iterations = 4;
   // Per-axis concentration assumed for models that predict none.
   double default_concentration = 200.0;
   double fps = 60.0;

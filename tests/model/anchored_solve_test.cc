@@ -237,6 +237,37 @@ TEST(AnchoredSolve, FootTermsRampInInsteadOfJumping) {
   EXPECT_LT(ramped, 0.5 * at_once) << "ramped " << ramped << " m, at once " << at_once << " m";
 }
 
+// A run's swing: the network lifts a grounded foot 10 cm in 4 frames while the trackers hold
+// still. The grounded term lets it go over ground_release_frames; released over the 15 ramp
+// frames, it held the foot near the floor for most of a swing.
+TEST(AnchoredSolve, LiftedFootIsLetGoWithinTheReleaseFrames) {
+  auto lag_after_lift = [](double release_frames) {
+    AnchoredSolveSettings settings;
+    settings.plant_feet = false;  // grounding alone, without the motion prior's own lag
+    settings.velocity_smoothing = 0;
+    settings.ground_release_frames = release_frames;
+    AnchoredSolver solver(settings);
+    const auto devices = DevicesOf(Standing(), kRoot);
+    double lag = 0;  // summed over the 8 frames after the lift: network foot height - refined
+    for (int frame = 0; frame < 40; ++frame) {
+      JointRotations network = Standing();
+      const float bend = 60.0f * std::clamp((frame - 28) / 4.0f, 0.0f, 1.0f);
+      network[kLeftKnee] = Rot(bend, Vector3f::UnitX());
+      const auto in = InputOf(network, devices);
+      const auto out = solver.Solve(in);
+      ExpectFinite(out);
+      if (frame >= 32)
+        lag += HeadAlignedPose(in).positions[kLeftAnkle].y() - out.positions[kLeftAnkle].y();
+    }
+    return lag / 8;
+  };
+  const double slow = lag_after_lift(15),
+               fast = lag_after_lift(AnchoredSolveSettings{}.ground_release_frames);
+  EXPECT_GT(slow, 0.02) << "the scenario must hold the lifted foot down when released slowly";
+  EXPECT_LT(fast, 0.5 * slow) << "mean lag " << fast << " m, released over 15 frames " << slow
+                              << " m";
+}
+
 // The network's arm pose flickers by 8 deg from frame to frame while the trackers hold
 // still: the correction that keeps the hands on the grips flickers with it. With
 // body_smoothing_scale the torso leaves that correction to the arms and holds still too,
