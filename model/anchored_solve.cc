@@ -282,6 +282,7 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
       {"ground_release_frames", &AnchoredSolveSettings::ground_release_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
+      {"min_improvement", &AnchoredSolveSettings::min_improvement, true},
   };
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
   for (auto [share, member] :
@@ -504,6 +505,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     const VarVector delta = Step(L, J, r, x, pr.D);
     if (!delta.allFinite()) break;
     bool improved = false;
+    const double cost_before = cost;
     for (double alpha = 1.0; alpha > 0.1; alpha *= 0.5) {  // backtracking
       Body trial = b;
       Apply(trial, delta, alpha);
@@ -516,6 +518,10 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       }
     }
     if (!improved || delta.squaredNorm() < 1e-12) break;
+    if (cost_before - cost < s.min_improvement * cost_before) {  // converged: stop early
+      ++iterations;
+      break;
+    }
   }
 
   // Posterior at the solution: marginal variance per rotation axis.

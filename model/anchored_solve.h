@@ -102,6 +102,10 @@ struct AnchoredSolveSettings {
   // floor and the lower body was worse than without the solve on runs (daz_extra).
   double ground_release_frames = 3.0;
   int iterations = 4;
+  // The iterations stop early once one lowers the cost by less than this fraction of it: a
+  // warm-started frame is often solved in fewer (about 12 % less solve time in `bench`). 0:
+  // always all iterations.
+  double min_improvement = 1e-4;
   // Per-axis concentration assumed for models that predict none.
   double default_concentration = 200.0;
   double fps = 60.0;

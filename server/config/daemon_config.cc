@@ -237,6 +237,9 @@ const std::vector<Option>& Options() {
                    "share of solve.velocity_smoothing that the hips, knees, ankles and feet get "
                    "(0..1)"),
       FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
+      FP_SOLVE_NUM("min_improvement", min_improvement,
+                   "stop iterating once an iteration lowers the cost by less than this fraction "
+                   "(0: always solve.iterations)"),
       FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
       FP_SOLVE_NUM("contact_m", contact_m, "how firmly a planted foot is held, one sigma (m)"),
       FP_SOLVE_NUM("constraint_ramp_frames", constraint_ramp_frames,

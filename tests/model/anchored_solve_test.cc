@@ -268,6 +268,38 @@ TEST(AnchoredSolve, LiftedFootIsLetGoWithinTheReleaseFrames) {
                               << " m";
 }
 
+// A grip the network misses, moving slowly: the first frame takes several iterations, the
+// warm-started frames after it stop early (min_improvement) near the cost all ten iterations
+// reach.
+TEST(AnchoredSolve, StopsIteratingOnceConverged) {
+  auto solve = [](double min_improvement) {
+    AnchoredSolveSettings settings;
+    settings.iterations = 10;
+    settings.min_improvement = min_improvement;
+    AnchoredSolver solver(settings);
+    std::vector<std::pair<AnchoredPose, double>> frames;  // pose, left grip distance
+    for (int frame = 0; frame < 10; ++frame) {
+      JointRotations truth = Standing();
+      truth[kLeftShoulder] = Rot(-45.0f + 0.5f * frame, Vector3f::UnitZ());  // arm raised, moving
+      const auto devices = DevicesOf(truth, kRoot);
+      const auto out = solver.Solve(InputOf(Standing(), devices));
+      frames.emplace_back(out, TargetDistance(out, devices, 1));
+    }
+    return frames;
+  };
+  const auto early = solve(AnchoredSolveSettings{}.min_improvement), all = solve(0);
+  int early_iterations = 0, all_iterations = 0;
+  for (size_t i = 1; i < early.size(); ++i) {
+    early_iterations += early[i].first.iterations;
+    all_iterations += all[i].first.iterations;
+  }
+  EXPECT_GE(early.front().first.iterations, 2);
+  EXPECT_LT(early_iterations, all_iterations) << "warm-started frames";
+  EXPECT_LT(early.back().second, 0.01);
+  EXPECT_NEAR(early.back().first.final_cost, all.back().first.final_cost,
+              1e-3 * all.back().first.final_cost);
+}
+
 // The network's arm pose flickers by 8 deg from frame to frame while the trackers hold
 // still: the correction that keeps the hands on the grips flickers with it. With
 // body_smoothing_scale the torso leaves that correction to the arms and holds still too,
