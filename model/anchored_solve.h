@@ -82,8 +82,8 @@ struct AnchoredSolveSettings {
   // the correction). The extrapolation carries `velocity_carry` of the last frame's angular
   // velocity (1: constant velocity, which overshoots and rings when strong; 0: the last pose,
   // which lags). 0: off. The default (20, half of it on the legs, 4 iterations) keeps jitter
-  // at or below the network's own on every held-out collection
-  // (docs/results/anchored-solve.md).
+  // at or below the network's own on every collection's validation split, not yet on every
+  // training-split sequence (docs/results/anchored-solve.md).
   double velocity_smoothing = 20.0;
   double velocity_carry = 0.5;
   // The share of velocity_smoothing the legs get (hips, knees, ankles, feet; 0..1). No tracker
