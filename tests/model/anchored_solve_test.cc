@@ -237,9 +237,10 @@ TEST(AnchoredSolve, FootTermsRampInInsteadOfJumping) {
   EXPECT_LT(ramped, 0.5 * at_once) << "ramped " << ramped << " m, at once " << at_once << " m";
 }
 
-// A run's swing: the network lifts a grounded foot 10 cm in 4 frames while the trackers hold
-// still. The grounded term lets it go over ground_release_frames; released over the 15 ramp
-// frames, it held the foot near the floor for most of a swing.
+// A run's swing: the network bends a grounded leg's knee 60 deg in 4 frames (the ankle rises
+// about 20 cm) while the trackers hold still. The grounded term lets it go over
+// ground_release_frames; released over the 15 ramp frames, it held the foot near the floor for most
+// of a swing.
 TEST(AnchoredSolve, LiftedFootIsLetGoWithinTheReleaseFrames) {
   auto lag_after_lift = [](double release_frames) {
     AnchoredSolveSettings settings;
@@ -248,7 +249,7 @@ TEST(AnchoredSolve, LiftedFootIsLetGoWithinTheReleaseFrames) {
     settings.ground_release_frames = release_frames;
     AnchoredSolver solver(settings);
     const auto devices = DevicesOf(Standing(), kRoot);
-    double lag = 0;  // summed over the 8 frames after the lift: network foot height - refined
+    double lag = 0;  // network ankle height - refined, over the 8 frames after the lift
     for (int frame = 0; frame < 40; ++frame) {
       JointRotations network = Standing();
       const float bend = 60.0f * std::clamp((frame - 28) / 4.0f, 0.0f, 1.0f);
