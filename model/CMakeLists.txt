@@ -75,12 +75,14 @@ fisherposer_model_part(fisherposer_motion_data
 )
 target_link_libraries(fisherposer_motion_data PUBLIC fisherposer_geometry PRIVATE PkgConfig::LIBZIP)
 
-# Training and evaluation: losses, batches from the motion caches, the trainer, metrics and
-# streaming evaluation (which runs the network as the daemon does).
+# Training and evaluation: losses, batches from the motion caches, the trainer, weight
+# interpolation between checkpoints, metrics and streaming evaluation (which runs the network
+# as the daemon does).
 fisherposer_model_part(fisherposer_training
   losses.cc
   training_data.cc
   trainer.cc
+  weight_interpolation.cc
   metrics.cc
   streaming_evaluation.cc
 )

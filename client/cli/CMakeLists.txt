@@ -7,6 +7,7 @@ add_executable(fisherposer
   demo_command.cc
   retarget_command.cc
   train_command.cc
+  blend_weights_command.cc
   eval_command.cc
   connection_options.cc
   serve_command.cc

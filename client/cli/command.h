@@ -14,6 +14,7 @@ struct Command {
 };
 
 int RunBenchModel(int argc, char** argv);
+int RunBlendWeights(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunRetarget(int argc, char** argv);
 int RunTrain(int argc, char** argv);

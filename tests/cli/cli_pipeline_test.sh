@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # End to end through the real program and real files: retarget a fixture into a cache,
-# train two steps, evaluate the checkpoint, check the JSON has every documented key.
+# train two steps, blend and evaluate the checkpoint, check the JSON has every documented key.
 set -euo pipefail
 bin="$1"
 data="$2"
@@ -10,7 +10,7 @@ trap 'rm -rf "$work"' EXIT
 # (output goes to files first: grep -q closing a pipe early would fail under pipefail)
 "$bin" --help > "$work/help.txt"
 grep -q "bench-model" "$work/help.txt"
-for c in demo retarget train eval bench-model; do
+for c in demo retarget train eval bench-model blend-weights; do
   "$bin" "$c" --help > "$work/help-$c.txt"
   grep -q -- "--help" "$work/help-$c.txt"
 done
@@ -29,6 +29,14 @@ test -s "$work/model.fpck"
 "$bin" train --data "$work/cache.fpmc" --state "$work/state.fpts" --out "$work/model.fpck" \
   --batch 2 --max-steps 2 --clip-frames 20 --holdout cmu_131_02 --validate-every 1 > "$work/resume.log"
 grep -q "resumed" "$work/resume.log"
+
+# A blend of two checkpoints of one architecture is a checkpoint eval runs; a weight outside
+# [0, 1] is refused.
+"$bin" blend-weights --from "$work/model.fpck" --to "$work/model.fpck" --weight 0.3 --out "$work/blend.fpck" > "$work/blend.log"
+grep -aq "weight_interpolation" "$work/blend.fpck"
+"$bin" eval --data "$work/cache.fpmc" --split all --model "$work/blend.fpck" > "$work/blend-eval.log" 2>&1
+if "$bin" blend-weights --from "$work/model.fpck" --to "$work/model.fpck" --weight 1.2 --out "$work/x.fpck" 2> "$work/err5.txt"; then exit 1; fi
+grep -q "must be in \[0, 1\]" "$work/err5.txt"
 
 "$bin" eval --data "$work/cache.fpmc" --split all --model "$work/model.fpck" --json "$work/m.json" \
   --plot "$work/box.svg" --markdown "$work/m.md" --trace "$work/trace.csv"
