@@ -3,6 +3,7 @@
 // from and where it ended, to keep what the start could do.
 #include <boost/program_options.hpp>
 
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 
@@ -30,10 +31,13 @@ int RunBlendWeights(int argc, char** argv) {
   const LoadedModel a = LoadCheckpoint(from_path), b = LoadCheckpoint(to_path);
   FisherPoserNetwork blended = InterpolateWeights(a.network, b.network, weight);
   std::ostringstream note;
-  note << weight << " of the way from " << from_path << " to " << to_path;
+  // File names, not paths: where the two lay when blending says nothing to a later reader.
+  note << weight << " of the way from " << std::filesystem::path(from_path).filename().string()
+       << " to " << std::filesystem::path(to_path).filename().string();
   blended->SetMetadata("weight_interpolation", note.str());
   SaveCheckpoint(out_path, blended);
-  std::cout << "wrote " << out_path << ": weights " << note.str() << "\n"
+  std::cout << "wrote " << out_path << ": weights " << weight << " of the way from " << from_path
+            << " to " << to_path << "\n"
             << "it has no confidence recalibration: fit one (eval --fit-confidence, or "
                "deploy/scripts/judge-checkpoint) before the solve uses it\n";
   return 0;
