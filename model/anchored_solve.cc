@@ -186,6 +186,15 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
   return cost;
 }
 
+// Whether a foot joint is further below the floor than the solve tolerates (half the 1 cm at
+// which the evaluation counts a frame as penetrating).
+bool FootBelowFloor(const Problem& pr, const Body& b) {
+  constexpr double kTolerance = 0.005;  // m
+  for (int f = 0; f < 4; ++f)
+    if (b.p[kFloorJoints[f]].y() - pr.floor_y[f] < -kTolerance) return true;
+  return false;
+}
+
 double Cost(const Problem& pr, const Body& b) {
   RowVector r;
   const double constraints = Constraints(pr, b, r, nullptr);
@@ -294,10 +303,13 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
     s.*member = v;
     return;
   }
-  if (name == "iterations") {
+  for (auto [count, member] :
+       {std::pair{"iterations", &AnchoredSolveSettings::iterations},
+        std::pair{"floor_iterations", &AnchoredSolveSettings::floor_iterations}}) {
+    if (name != count) continue;
     if (v < 0 || v > 50 || v != std::floor(v))
-      throw std::invalid_argument("solve.iterations must be 0..50");
-    s.iterations = static_cast<int>(v);
+      throw std::invalid_argument("solve." + name + " must be 0..50");
+    s.*member = static_cast<int>(v);
     return;
   }
   for (auto [flag, member] :
@@ -498,7 +510,8 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   RowVector r;
   Rows J;
   int iterations = 0;
-  for (; iterations < s.iterations; ++iterations) {
+  for (; iterations < s.iterations + s.floor_iterations; ++iterations) {
+    if (iterations >= s.iterations && !FootBelowFloor(pr, b)) break;
     Constraints(pr, b, r, &J);
     const VarVector x = PriorOffsets(pr, b);
     const Linearization L = Factor(pr, J);

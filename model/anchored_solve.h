@@ -102,6 +102,10 @@ struct AnchoredSolveSettings {
   // floor and the lower body was worse than without the solve on runs (daz_extra).
   double ground_release_frames = 3.0;
   int iterations = 4;
+  // Up to this many further iterations while a foot joint is still more than 5 mm below the
+  // floor: 4 iterations left a foot through the floor on a few frames of hdm05 and daz_extra
+  // (0.05 and 0.12 % of frames), and running 6 on every frame cost salsa 0.27 cm of MPJPE.
+  int floor_iterations = 4;
   // The iterations stop early once one lowers the cost by less than this fraction of it: a
   // warm-started frame is often solved in fewer (about 12 % less solve time in `bench`). 0:
   // always all iterations.

@@ -237,6 +237,9 @@ const std::vector<Option>& Options() {
                    "share of solve.velocity_smoothing that the hips, knees, ankles and feet get "
                    "(0..1)"),
       FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
+      FP_SOLVE_NUM("floor_iterations", floor_iterations,
+                   "up to this many further iterations while a foot is more than 5 mm below the "
+                   "floor"),
       FP_SOLVE_NUM("min_improvement", min_improvement,
                    "stop iterating once an iteration lowers the cost by less than this fraction "
                    "(0: always solve.iterations)"),

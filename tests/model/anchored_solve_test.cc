@@ -178,6 +178,38 @@ TEST(AnchoredSolve, FeetDoNotSinkBelowTheFloor) {
   EXPECT_GT(AngleDeg(out.rotations[kRightKnee], Matrix3f::Identity()), 25.0);
 }
 
+// A sudden 40 cm crouch on a session's first frame: the iterations solve.iterations allows
+// leave the feet through the floor; floor_iterations goes on until they are within 5 mm of it.
+TEST(AnchoredSolve, KeepsIteratingWhileAFootIsBelowTheFloor) {
+  const JointRotations network = Standing();
+  const auto devices = DevicesOf(network, kRoot - Vector3f(0, 0.4f, 0));
+  auto in = InputOf(network, devices, 1000.0f);
+  for (int j : {kLeftHip, kRightHip, kLeftKnee, kRightKnee, kLeftAnkle, kRightAnkle})
+    in.concentration[j].setConstant(30.0f);
+  auto lowest = [&](int floor_iterations, int* iterations) {
+    AnchoredSolveSettings settings;
+    settings.iterations = 2;
+    settings.floor_iterations = floor_iterations;
+    const auto out = AnchoredSolver(settings).Solve(in);
+    ExpectFinite(out);
+    ExpectBonesKept(out);
+    *iterations = out.iterations;
+    double depth = 1e9;  // height of the lowest floor joint above where it stands on the floor
+    for (int f = 0; f < 4; ++f) {
+      const int j = kFloorJoints[f];
+      depth = std::min(depth, static_cast<double>(out.positions[j].y()) - RestJointHeight(j));
+    }
+    return depth;
+  };
+  int without_iterations = 0, with_iterations = 0;
+  const double without = lowest(0, &without_iterations), with = lowest(20, &with_iterations);
+  EXPECT_LT(without, -0.01) << "the test needs a frame that 2 iterations leave below the floor";
+  EXPECT_EQ(without_iterations, 2);
+  EXPECT_GT(with, -0.005);
+  EXPECT_GT(with_iterations, 2);
+  EXPECT_LE(with_iterations, 22);
+}
+
 TEST(AnchoredSolve, PlantedFootStaysPutWhileTheNetworkSlides) {
   // Largest drift of a floor joint after 20 frames in which the whole body slides 3 mm per
   // frame (18 cm/s, below the contact speed) with the trackers.
