@@ -113,6 +113,11 @@ VarVector PriorOffsets(const Problem& pr, const Body& b) {
 
 // Constraint residuals and (if J is given) their Jacobian at b, ready for Gauss-Newton
 // (robust terms reweighted); returns the constraints' cost.
+// Height of floor joint f above where it stands on the floor (negative: below it).
+double FloorClearance(const Problem& pr, const Body& b, int f) {
+  return b.p[kFloorJoints[f]].y() - pr.floor_y[f];
+}
+
 double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
   const auto& chain = AncestorOrSelf();
   int m = 0;
@@ -159,7 +164,7 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
   }
   for (int f = 0; f < 4; ++f) {
     const int k = kFloorJoints[f];
-    const double h = b.p[k].y() - pr.floor_y[f];
+    const double h = FloorClearance(pr, b, f);
     if (h < 0) {
       position_rows(k, pr.w_floor, 1, 1);
       r(m) = pr.w_floor * h;
@@ -191,7 +196,7 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
 bool FootBelowFloor(const Problem& pr, const Body& b) {
   constexpr double kTolerance = 0.005;  // m
   for (int f = 0; f < 4; ++f)
-    if (b.p[kFloorJoints[f]].y() - pr.floor_y[f] < -kTolerance) return true;
+    if (FloorClearance(pr, b, f) < -kTolerance) return true;
   return false;
 }
 
@@ -452,7 +457,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   // Planted joints: low and slow in the network's pose; anchored where they were planted.
   for (int f = 0; f < 4; ++f) {
     const Vec3 p = cold.p[kFloorJoints[f]];
-    const double height = p.y() - pr.floor_y[f];
+    const double height = FloorClearance(pr, cold, f);
     Vec3 step = solved_frames_ > 0 ? Vec3(p - previous_network_[f]) : Vec3::Zero();
     step.y() = 0;
     const bool low_and_slow =
