@@ -13,7 +13,8 @@ namespace fisherposer {
 namespace {
 
 constexpr int kVars = 3 * kNumJoints + 3;                      // rotations, then the root position
-constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 4 + 3 * 4;  // targets, floor, grounded, planted
+// targets, floor, grounded, planted, followed
+constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 4 + 3 * 4 + 2 * 4;
 constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
 constexpr int kHmd = 0;  // device order: HMD, left grip, right grip
 
@@ -101,6 +102,10 @@ struct Problem {
   std::array<double, 4> ground_share{}, plant_share{};
   std::array<Vec3, 4> anchor;
   double w_ground = 0;
+  // Where each floor joint's horizontal position goes if it takes the network's step from the
+  // last refined pose (foot_follow_m); w_follow 0: no rows.
+  std::array<Vec3, 4> follow_target;
+  double w_follow = 0;
 };
 
 // Prior residual vector x (so that the prior's cost is 1/2 sum D_i x_i^2).
@@ -184,6 +189,17 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
       r.segment<3>(m) = w * (b.p[k] - pr.anchor[f]);
       cost += 0.5 * r.segment<3>(m).squaredNorm();
       m += 3;
+    }
+  }
+  if (pr.w_follow > 0) {
+    for (int f = 0; f < 4; ++f) {
+      const int k = kFloorJoints[f];
+      for (int axis : {0, 2}) {  // horizontal only: the floor terms hold the height
+        position_rows(k, pr.w_follow, axis, 1);
+        r(m) = pr.w_follow * (b.p[k](axis) - pr.follow_target[f](axis));
+        cost += 0.5 * r(m) * r(m);
+        m += 1;
+      }
     }
   }
   r.conservativeResize(m);
@@ -289,6 +305,7 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"contact_height_m", &AnchoredSolveSettings::contact_height_m},
       {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
       {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
+      {"foot_follow_m", &AnchoredSolveSettings::foot_follow_m, true},
       {"smoothing", &AnchoredSolveSettings::smoothing, true},
       {"body_smoothing_scale", &AnchoredSolveSettings::body_smoothing_scale},
       {"velocity_smoothing", &AnchoredSolveSettings::velocity_smoothing, true},
@@ -445,6 +462,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   pr.w_floor = 1.0 / s.floor_m;
   pr.w_contact = 1.0 / s.contact_m;
   pr.w_ground = 1.0 / s.ground_m;
+  pr.w_follow = s.foot_follow_m > 0 && solved_frames_ > 0 ? 1.0 / s.foot_follow_m : 0.0;
   for (int f = 0; f < 4; ++f) pr.floor_y[f] = s.floor_height_m + RestJointHeight(kFloorJoints[f]);
 
   // The network's pose, head-aligned: where contact is judged and the cold start.
@@ -473,6 +491,8 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       // The network insists the foot is elsewhere: the anchor is dragged along (no jump).
       anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
     }
+    if (s.foot_follow_m > 0 && solved_frames_ > 0)
+      pr.follow_target[f] = previous_solved_feet_[f] + (p - previous_network_[f]);
     previous_network_[f] = p;
     // Terms come in (and planted ones go out) over constraint_ramp_frames frames: a joint
     // crossing the contact height does not make the pose jump. A grounded term goes out over
@@ -578,6 +598,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     previous_refined_[1] = previous_refined_[0];
     previous_refined_[0] = b.R;
   }
+  for (int f = 0; f < 4; ++f) previous_solved_feet_[f] = b.p[kFloorJoints[f]];
   solved_frames_ = std::min(solved_frames_ + 1, 2);
   return out;
 }

@@ -64,6 +64,13 @@ struct AnchoredSolveSettings {
   double contact_height_m = 0.03;
   double contact_speed_m_s = 0.3;
   double contact_release_m = 0.08;
+  // Every ankle and foot joint's horizontal step from the last frame follows the network's own
+  // step (one standard deviation per frame, m; 0: off). The solve's corrections for the
+  // trackers turn the torso, and hung from the HMD that sweeps the feet across the floor:
+  // without this term they slid faster with the solve than without it on every collection.
+  // Only the step is held, not the position, so the solve may still move a foot away from
+  // where the network puts it (docs/results/anchored-solve.md, "Feet that follow").
+  double foot_follow_m = 0.03;
   // The correction (refined rotation against the mode) changes smoothly: its change from the
   // previous frame costs `smoothing` times the joint's own concentration. Keeps the solve
   // from switching between near-equal solutions frame to frame (jitter) without holding the
@@ -182,6 +189,7 @@ class AnchoredSolver {
   // The refined local rotations of the last two frames (velocity_smoothing), newest first.
   std::array<std::array<Eigen::Matrix3d, kNumJoints>, 2> previous_refined_;
   std::array<Eigen::Vector3d, 4> previous_network_, anchor_;
+  std::array<Eigen::Vector3d, 4> previous_solved_feet_;  // kFloorJoints in the last refined pose
   std::array<bool, 4> planted_{};
   std::array<double, 4> ground_share_{}, plant_share_{};
 };

@@ -245,6 +245,10 @@ const std::vector<Option>& Options() {
                    "(0: always solve.iterations)"),
       FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
       FP_SOLVE_NUM("contact_m", contact_m, "how firmly a planted foot is held, one sigma (m)"),
+      FP_SOLVE_NUM("foot_follow_m", foot_follow_m,
+                   "how closely each foot's horizontal step follows the network's own step, one "
+                   "sigma per frame (m; 0: off): the corrections for the trackers do not sweep "
+                   "the feet across the floor"),
       FP_SOLVE_NUM("constraint_ramp_frames", constraint_ramp_frames,
                    "frames over which the grounded and planted foot terms come in (and planted "
                    "ones go out)"),

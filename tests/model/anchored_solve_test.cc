@@ -242,6 +242,58 @@ TEST(AnchoredSolve, PlantedFootStaysPutWhileTheNetworkSlides) {
   EXPECT_LT(drift_after_20_frames(AnchoredSolveSettings{}), 0.8f * network_drift);
 }
 
+// The trackers hold still while the network's shoulders flicker 8 deg from frame to frame:
+// the solve's correction for the grips changes every frame, the torso takes part of it, and
+// hung from the HMD the legs swing with the torso. With foot_follow_m the feet take only the
+// network's own step (none here) and the hips turn instead. The floor terms are off so that
+// only this term holds the feet.
+TEST(AnchoredSolve, FeetTakeTheNetworksStepWhileTheTorsoIsCorrected) {
+  struct Motion {
+    double foot_step_m = 0, hand_error_m = 0;
+  };
+  auto run = [](double foot_follow_m) {
+    AnchoredSolveSettings settings;
+    settings.ground_feet = settings.plant_feet = false;
+    settings.foot_follow_m = foot_follow_m;
+    AnchoredSolver solver(settings);
+    const JointRotations truth = Standing();
+    const auto devices = DevicesOf(truth, kRoot);
+    Motion m;
+    std::array<Vector3f, 4> previous;
+    for (int frame = 0; frame < 40; ++frame) {
+      JointRotations network = truth;
+      const float sign = frame % 2 ? 1.0f : -1.0f;
+      for (int j : {kLeftShoulder, kRightShoulder})
+        network[j] = network[j] * Rot(8.0f * sign, Vector3f(0.3f, 1.0f, 0.2f));
+      const auto out = solver.Solve(InputOf(network, devices, 100.0f));
+      ExpectFinite(out);
+      ExpectBonesKept(out);
+      for (int f = 0; f < 4; ++f) {
+        const Vector3f p = out.positions[kFloorJoints[f]];
+        if (frame >= 20) {  // after the start-up
+          const Vector3f step = p - previous[f];
+          m.foot_step_m = std::max(m.foot_step_m,
+                                   static_cast<double>(Eigen::Vector2f(step.x(), step.z()).norm()));
+          for (int d = 1; d < 3; ++d)
+            m.hand_error_m = std::max(m.hand_error_m, TargetDistance(out, devices, d));
+        }
+        previous[f] = p;
+      }
+    }
+    return m;
+  };
+  const Motion free = run(0.0), firm = run(0.003),
+               followed = run(AnchoredSolveSettings{}.foot_follow_m);
+  EXPECT_GT(free.foot_step_m, 1e-3) << "the scenario must swing the feet without the term";
+  EXPECT_LT(firm.foot_step_m, 0.3 * free.foot_step_m)
+      << "firm " << firm.foot_step_m << " m per frame, free " << free.foot_step_m;
+  // The default is soft (a firmer one cost MPJPE on hdm05 and cmu_asf), and still takes out
+  // a good part of the swing.
+  EXPECT_LT(followed.foot_step_m, 0.75 * free.foot_step_m)
+      << "followed " << followed.foot_step_m << " m per frame, free " << free.foot_step_m;
+  for (const Motion& m : {firm, followed}) EXPECT_LT(m.hand_error_m, 0.015);  // hands on the grips
+}
+
 // A foot sinking toward the floor crosses the contact height: with the terms switched on in
 // one frame the solve pulls it to the floor at once (a visible jump); ramped over
 // constraint_ramp_frames it arrives over several frames.
@@ -249,6 +301,7 @@ TEST(AnchoredSolve, FootTermsRampInInsteadOfJumping) {
   auto largest_step = [](double ramp_frames) {
     AnchoredSolveSettings settings;
     settings.plant_feet = false;  // grounding alone
+    settings.foot_follow_m = 0;
     settings.constraint_ramp_frames = ramp_frames;
     AnchoredSolver solver(settings);
     const JointRotations network = Standing();
