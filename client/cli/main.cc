@@ -40,7 +40,8 @@ const Command kCommands[] = {
 
 void PrintUsage(std::ostream& os) {
   os << "usage: fisherposer <command> [options]\n\ncommands:\n";
-  for (const auto& c : kCommands) os << "  " << c.name << std::string(14 - std::strlen(c.name), ' ') << c.summary << "\n";
+  for (const auto& c : kCommands)
+    os << "  " << c.name << std::string(16 - std::strlen(c.name), ' ') << c.summary << "\n";
   os << "\nRun 'fisherposer <command> --help' for a command's options.\n";
 }
 

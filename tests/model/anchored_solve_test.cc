@@ -88,6 +88,16 @@ double TargetDistance(const AnchoredPose& p, const std::array<DevicePose, kNumDe
 
 const Vector3f kRoot(0, kRestPelvisHeight, 0);
 
+// The network's pose with both shoulders 8 deg off, to one side on even frames and to the
+// other on odd ones: a hand error that changes every frame under still grips.
+JointRotations FlickeringShoulders(const JointRotations& truth, int frame) {
+  JointRotations network = truth;
+  const float sign = frame % 2 ? 1.0f : -1.0f;
+  for (int j : {kLeftShoulder, kRightShoulder})
+    network[j] = network[j] * Rot(8.0f * sign, Vector3f(0.3f, 1.0f, 0.2f));
+  return network;
+}
+
 TEST(AnchoredSolve, ReachesReachableTargetsWithTheUncertainJoints) {
   std::mt19937 rng(7);
   std::normal_distribution<float> n(0.0f, 1.0f);
@@ -261,11 +271,7 @@ TEST(AnchoredSolve, FeetTakeTheNetworksStepWhileTheTorsoIsCorrected) {
     Motion m;
     std::array<Vector3f, 4> previous;
     for (int frame = 0; frame < 40; ++frame) {
-      JointRotations network = truth;
-      const float sign = frame % 2 ? 1.0f : -1.0f;
-      for (int j : {kLeftShoulder, kRightShoulder})
-        network[j] = network[j] * Rot(8.0f * sign, Vector3f(0.3f, 1.0f, 0.2f));
-      const auto out = solver.Solve(InputOf(network, devices, 100.0f));
+      const auto out = solver.Solve(InputOf(FlickeringShoulders(truth, frame), devices, 100.0f));
       ExpectFinite(out);
       ExpectBonesKept(out);
       for (int f = 0; f < 4; ++f) {
@@ -404,11 +410,7 @@ TEST(AnchoredSolve, BodySmoothingKeepsTheArmsCorrectionOutOfTheTorso) {
     Motion m;
     Vector3f previous = Vector3f::Zero();
     for (int frame = 0; frame < 40; ++frame) {
-      JointRotations network = truth;
-      const float sign = frame % 2 ? 1.0f : -1.0f;
-      for (int j : {kLeftShoulder, kRightShoulder})
-        network[j] = network[j] * Rot(8.0f * sign, Vector3f(0.3f, 1.0f, 0.2f));
-      const auto out = solver.Solve(InputOf(network, devices, 100.0f));
+      const auto out = solver.Solve(InputOf(FlickeringShoulders(truth, frame), devices, 100.0f));
       ExpectFinite(out);
       const Vector3f spine = out.positions[kSpine3] - out.positions[kHead];
       if (frame >= 20) {  // after the start-up
