@@ -69,7 +69,7 @@ struct AnchoredSolveSettings {
   // trackers turn the torso, and hung from the HMD that sweeps the feet across the floor:
   // without this term they slid faster with the solve than without it on every collection.
   // Only the step is held, not the position, so the solve may still move a foot away from
-  // where the network puts it (docs/results/anchored-solve.md, "Feet that follow").
+  // where the network puts it (docs/results/anchored-solve.md, "Defaults of session 23").
   double foot_follow_m = 0.03;
   // The correction (refined rotation against the mode) changes smoothly: its change from the
   // previous frame costs `smoothing` times the joint's own concentration. Keeps the solve
