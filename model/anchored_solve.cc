@@ -235,9 +235,12 @@ Linearization Factor(const Problem& pr, const Rows& J) {
   Linearization L;
   L.Dinv = pr.D.cwiseInverse();
   L.JD = J * L.Dinv.asDiagonal();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows> S =
-      L.JD * J.transpose();
-  S.diagonal().array() += 1.0;
+  // S = I + (J D^-1/2)(J D^-1/2)^T, only its lower half (all the Cholesky reads): half the
+  // products of a full J D^-1 J^T.
+  const Rows half = J * L.Dinv.cwiseSqrt().asDiagonal();
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows> S;
+  S.setIdentity(J.rows(), J.rows());
+  S.selfadjointView<Eigen::Lower>().rankUpdate(half);
   L.S.compute(S);
   return L;
 }
@@ -251,11 +254,12 @@ VarVector Step(const Linearization& L, const Rows& J, const RowVector& r, const 
   return -(a - L.JD.transpose() * c);
 }
 
-// diag(H^-1).
+// diag(H^-1) = D^-1 - diag((J D^-1)^T S^-1 (J D^-1)), and with S = L L^T the second term is
+// the squared column norms of L^-1 J D^-1: one triangular solve instead of two.
 VarVector PosteriorVariance(const Linearization& L) {
   if (L.JD.rows() == 0) return L.Dinv;
-  const Rows B = L.S.solve(L.JD);
-  return L.Dinv - L.JD.cwiseProduct(B).colwise().sum().transpose();
+  const Rows B = L.S.matrixL().solve(L.JD);
+  return L.Dinv - B.colwise().squaredNorm().transpose();
 }
 
 void Apply(Body& b, const VarVector& delta, double alpha) {
