@@ -116,13 +116,13 @@ VarVector PriorOffsets(const Problem& pr, const Body& b) {
   return x - pr.c;
 }
 
-// Constraint residuals and (if J is given) their Jacobian at b, ready for Gauss-Newton
-// (robust terms reweighted); returns the constraints' cost.
 // Height of floor joint f above where it stands on the floor (negative: below it).
 double FloorClearance(const Problem& pr, const Body& b, int f) {
   return b.p[kFloorJoints[f]].y() - pr.floor_y[f];
 }
 
+// Constraint residuals and (if J is given) their Jacobian at b, ready for Gauss-Newton
+// (robust terms reweighted); returns the constraints' cost.
 double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
   const auto& chain = AncestorOrSelf();
   int m = 0;
@@ -495,8 +495,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       // The network insists the foot is elsewhere: the anchor is dragged along (no jump).
       anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
     }
-    if (s.foot_follow_m > 0 && solved_frames_ > 0)
-      pr.follow_target[f] = previous_solved_feet_[f] + (p - previous_network_[f]);
+    if (pr.w_follow > 0) pr.follow_target[f] = previous_solved_feet_[f] + step;  // horizontal
     previous_network_[f] = p;
     // Terms come in (and planted ones go out) over constraint_ramp_frames frames: a joint
     // crossing the contact height does not make the pose jump. A grounded term goes out over
