@@ -1,10 +1,10 @@
 #include "model/anchored_solve.h"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "model/text_format.h"
@@ -13,8 +13,9 @@ namespace fisherposer {
 namespace {
 
 constexpr int kVars = 3 * kNumJoints + 3;                      // rotations, then the root position
-// targets, floor, grounded, planted, followed
-constexpr int kMaxRows = 6 * kNumDevicePoses + 4 + 4 + 3 * 4 + 2 * 4;
+// the device targets, then per floor joint its floor, grounded, planted and followed terms
+// added up per coordinate (Constraints)
+constexpr int kMaxRows = 6 * kNumDevicePoses + 3 * 4;
 constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
 constexpr int kHmd = 0;  // device order: HMD, left grip, right grip
 
@@ -24,6 +25,14 @@ using Rows = Eigen::Matrix<double, Eigen::Dynamic, kVars, Eigen::RowMajor, kMaxR
 using RowVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxRows, 1>;
 using VarVector = Eigen::Matrix<double, kVars, 1>;
 
+// A constraint Jacobian: its rows, and for each row the joint whose ancestors (and itself) are
+// the only rotations it depends on (plus the root position). The rows are sparse in that way,
+// and Factor uses it.
+struct Jacobian {
+  Rows rows;
+  std::array<int, kMaxRows> joint;
+};
+
 Mat3 Hat(const Vec3& v) {
   Mat3 m;
   m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
@@ -31,7 +40,17 @@ Mat3 Hat(const Vec3& v) {
 }
 
 Vec3 Log(const Mat3& R) {
-  const Eigen::AngleAxisd aa(R);  // through a quaternion: stable near 0 and pi
+  // R - R^T = 2 sin(a) [axis]x and trace R = 1 + 2 cos(a): one atan2, half the time of the
+  // quaternion route. Near pi sin(a) carries too few digits of the axis; there the quaternion
+  // route (stable near 0 and pi) takes over.
+  const Vec3 v(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));
+  const double cos_a = 0.5 * (R.trace() - 1.0);
+  if (cos_a > -0.9) {
+    const double two_sin_a = v.norm();
+    if (two_sin_a == 0.0) return Vec3::Zero();
+    return std::atan2(0.5 * two_sin_a, cos_a) / two_sin_a * v;
+  }
+  const Eigen::AngleAxisd aa(R);
   return aa.angle() * aa.axis();
 }
 
@@ -123,24 +142,26 @@ double FloorClearance(const Problem& pr, const Body& b, int f) {
 
 // Constraint residuals and (if J is given) their Jacobian at b, ready for Gauss-Newton
 // (robust terms reweighted); returns the constraints' cost.
-double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
+double Constraints(const Problem& pr, const Body& b, RowVector& r, Jacobian* J) {
   const auto& chain = AncestorOrSelf();
   int m = 0;
   double cost = 0;
   r.resize(kMaxRows);
   if (J) {
-    J->resize(kMaxRows, kVars);
-    J->setZero();
+    J->rows.resize(kMaxRows, kVars);
+    J->rows.setZero();
   }
   // Rows of d(position of k)/d(vars), scaled by w, for the components in `axes`.
   auto position_rows = [&](int k, double w, int first_axis, int n_axes) {
     if (!J) return;
+    for (int i = 0; i < n_axes; ++i) J->joint[m + i] = k;
     for (int j = 0; j <= k; ++j) {
       if (!chain[k][j] || j == k) continue;
       const Mat3 d = -w * Hat(b.p[k] - b.p[j]) * b.G[j];
-      J->block(m, 3 * j, n_axes, 3) = d.middleRows(first_axis, n_axes);
+      J->rows.block(m, 3 * j, n_axes, 3) = d.middleRows(first_axis, n_axes);
     }
-    J->block(m, 3 * kNumJoints, n_axes, 3) = w * Mat3::Identity().middleRows(first_axis, n_axes);
+    J->rows.block(m, 3 * kNumJoints, n_axes, 3) =
+        w * Mat3::Identity().middleRows(first_axis, n_axes);
   };
   for (int d = 0; d < kNumDevicePoses; ++d) {
     if (!pr.has_target[d]) continue;
@@ -153,57 +174,52 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Rows* J) {
     if (d != kHmd && e > huber) {
       const double irls = std::sqrt(huber / e);
       r.segment<3>(m) *= irls;
-      if (J) J->middleRows(m, 3) *= irls;
+      if (J) J->rows.middleRows(m, 3) *= irls;
       cost += huber * e - 0.5 * huber * huber;
     } else {
       cost += 0.5 * e * e;
     }
     m += 3;
     if (J) {
+      for (int i = 0; i < 3; ++i) J->joint[m + i] = k;
       for (int j = 0; j <= k; ++j)
-        if (chain[k][j]) J->block<3, 3>(m, 3 * j) = pr.w_rot[d] * b.G[k].transpose() * b.G[j];
+        if (chain[k][j]) J->rows.block<3, 3>(m, 3 * j) = pr.w_rot[d] * b.G[k].transpose() * b.G[j];
     }
     r.segment<3>(m) = pr.w_rot[d] * Log(pr.target_R[d].transpose() * b.G[k]);
     cost += 0.5 * r.segment<3>(m).squaredNorm();
     m += 3;
   }
+  // A floor joint's terms (floor, grounded, planted, followed) are each 1/2 w_i^2 (p - t_i)^2
+  // in one coordinate of its position. Per coordinate they add up to one row W (p - t), with
+  // W^2 = sum w_i^2 and t = sum w_i^2 t_i / W^2 (the rest is constant): the same Gauss-Newton
+  // step from at most 3 rows per joint instead of 7, and the cost is each term's.
   for (int f = 0; f < 4; ++f) {
     const int k = kFloorJoints[f];
-    const double h = FloorClearance(pr, b, f);
-    if (h < 0) {
-      position_rows(k, pr.w_floor, 1, 1);
-      r(m) = pr.w_floor * h;
-      cost += 0.5 * r(m) * r(m);
-      m += 1;
-    }
-    if (pr.ground_share[f] > 0) {
-      const double w = pr.w_ground * std::sqrt(pr.ground_share[f]);
-      position_rows(k, w, 1, 1);
-      r(m) = w * h;
-      cost += 0.5 * r(m) * r(m);
-      m += 1;
-    }
+    Vec3 w2 = Vec3::Zero(), w2t = Vec3::Zero();
+    auto add = [&](int axis, double w, double target) {
+      const double e = b.p[k](axis) - target;
+      cost += 0.5 * w * w * e * e;
+      w2(axis) += w * w;
+      w2t(axis) += w * w * target;
+    };
+    if (FloorClearance(pr, b, f) < 0) add(1, pr.w_floor, pr.floor_y[f]);
+    if (pr.ground_share[f] > 0) add(1, pr.w_ground * std::sqrt(pr.ground_share[f]), pr.floor_y[f]);
     if (pr.plant_share[f] > 0) {  // a released anchor still holds while it fades
       const double w = pr.w_contact * std::sqrt(pr.plant_share[f]);
-      position_rows(k, w, 0, 3);
-      r.segment<3>(m) = w * (b.p[k] - pr.anchor[f]);
-      cost += 0.5 * r.segment<3>(m).squaredNorm();
-      m += 3;
+      for (int axis = 0; axis < 3; ++axis) add(axis, w, pr.anchor[f](axis));
     }
-  }
-  if (pr.w_follow > 0) {
-    for (int f = 0; f < 4; ++f) {
-      const int k = kFloorJoints[f];
-      for (int axis : {0, 2}) {  // horizontal only: the floor terms hold the height
-        position_rows(k, pr.w_follow, axis, 1);
-        r(m) = pr.w_follow * (b.p[k](axis) - pr.follow_target[f](axis));
-        cost += 0.5 * r(m) * r(m);
-        m += 1;
-      }
+    if (pr.w_follow > 0)  // horizontal only: the floor terms hold the height
+      for (int axis : {0, 2}) add(axis, pr.w_follow, pr.follow_target[f](axis));
+    for (int axis = 0; axis < 3; ++axis) {
+      if (w2(axis) == 0) continue;
+      const double w = std::sqrt(w2(axis));
+      position_rows(k, w, axis, 1);
+      r(m) = w * (b.p[k](axis) - w2t(axis) / w2(axis));
+      m += 1;
     }
   }
   r.conservativeResize(m);
-  if (J) J->conservativeResize(m, kVars);
+  if (J) J->rows.conservativeResize(m, kVars);
   return cost;
 }
 
@@ -216,49 +232,113 @@ bool FootBelowFloor(const Problem& pr, const Body& b) {
   return false;
 }
 
-double Cost(const Problem& pr, const Body& b) {
+// The cost at b, and its prior offsets in x (the next Gauss-Newton step starts from them).
+double Cost(const Problem& pr, const Body& b, VarVector& x) {
   RowVector r;
   const double constraints = Constraints(pr, b, r, nullptr);
-  const VarVector x = PriorOffsets(pr, b);
+  x = PriorOffsets(pr, b);
   return 0.5 * x.cwiseProduct(x).dot(pr.D) + constraints;
 }
 
 // One Gauss-Newton linearisation solved through Woodbury's identity: H = D + J^T J with D
 // diagonal, so only an m x m system (m <= kMaxRows constraint rows) is factored.
+using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows>;
+
 struct Linearization {
-  Rows JD;  // J D^-1
-  Eigen::LLT<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows>> S;
+  Rows JD;   // J D^-1
+  Square L;  // S = I + J D^-1 J^T = L L^T, L lower triangular
   VarVector Dinv;
 };
 
-Linearization Factor(const Problem& pr, const Rows& J) {
-  Linearization L;
-  L.Dinv = pr.D.cwiseInverse();
-  L.JD = J * L.Dinv.asDiagonal();
-  // S = I + (J D^-1/2)(J D^-1/2)^T, only its lower half (all the Cholesky reads): half the
-  // products of a full J D^-1 J^T.
-  const Rows half = J * L.Dinv.cwiseSqrt().asDiagonal();
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows> S;
-  S.setIdentity(J.rows(), J.rows());
-  S.selfadjointView<Eigen::Lower>().rankUpdate(half);
-  L.S.compute(S);
-  return L;
+// Lower Cholesky factor in place (the upper half is left as it is), left-looking, one
+// matrix-vector product per column. At this size Eigen's blocked LLT spends more on setting up
+// its matrix products than on the arithmetic. A matrix that is not positive definite (only
+// from NaN input: S is I plus a Gram matrix) gives NaN, which the caller's checks catch.
+void CholeskyInPlace(Square& A) {
+  const int n = static_cast<int>(A.rows());
+  for (int k = 0; k < n; ++k) {
+    if (k > 0)
+      A.col(k).tail(n - k).noalias() -= A.block(k, 0, n - k, k) * A.row(k).head(k).transpose();
+    const double d = A(k, k);
+    A(k, k) = d > 0 ? std::sqrt(d) : std::numeric_limits<double>::quiet_NaN();
+    A.col(k).tail(n - k - 1) /= A(k, k);
+  }
 }
 
-VarVector Step(const Linearization& L, const Rows& J, const RowVector& r, const VarVector& x,
-               const VarVector& D) {
+// The joints whose rotation moves both joint a and joint b: their common ancestors (and the
+// lower of the two where one is the other's ancestor).
+struct SharedChain {
+  std::array<int, kNumJoints> joints;
+  int count = 0;
+};
+
+const std::array<std::array<SharedChain, kNumJoints>, kNumJoints>& SharedChains() {
+  static const auto table = [] {
+    std::array<std::array<SharedChain, kNumJoints>, kNumJoints> t{};
+    const auto& chain = AncestorOrSelf();
+    for (int a = 0; a < kNumJoints; ++a)
+      for (int b = 0; b < kNumJoints; ++b)
+        for (int j = 0; j < kNumJoints; ++j)
+          if (chain[a][j] && chain[b][j]) t[a][b].joints[t[a][b].count++] = j;
+    return t;
+  }();
+  return table;
+}
+
+void Factor(const Problem& pr, const Jacobian& J, Linearization& L) {
+  L.Dinv = pr.D.cwiseInverse();
+  L.JD = J.rows * L.Dinv.asDiagonal();
+  // S = I + J D^-1 J^T, its lower half (all the Cholesky reads). Entry (a, b) sums only over
+  // the rotations both rows depend on, and the root position: a wrist row and a foot row
+  // share the pelvis alone, so this is a few times fewer products than a dense J D^-1 J^T
+  // (and no matrix-product set-up for such small matrices).
+  const int m = static_cast<int>(J.rows.rows());
+  const auto& shared = SharedChains();
+  constexpr int kRoot = 3 * kNumJoints;
+  Square& S = L.L;
+  S.resize(m, m);
+  for (int a = 0; a < m; ++a) {
+    const double* ja = J.rows.row(a).data();
+    for (int b = 0; b <= a; ++b) {
+      const double* jb = L.JD.row(b).data();
+      double sum = a == b ? 1.0 : 0.0;
+      sum += ja[kRoot] * jb[kRoot] + ja[kRoot + 1] * jb[kRoot + 1] + ja[kRoot + 2] * jb[kRoot + 2];
+      const SharedChain& chain = shared[J.joint[a]][J.joint[b]];
+      for (int i = 0; i < chain.count; ++i) {
+        const int c = 3 * chain.joints[i];
+        sum += ja[c] * jb[c] + ja[c + 1] * jb[c + 1] + ja[c + 2] * jb[c + 2];
+      }
+      S(a, b) = sum;
+    }
+  }
+  CholeskyInPlace(S);
+}
+
+VarVector Step(const Linearization& L, const Jacobian& jacobian, const RowVector& r,
+               const VarVector& x, const VarVector& D) {
+  const Rows& J = jacobian.rows;
   const VarVector g = D.cwiseProduct(x) + J.transpose() * r;
   const VarVector a = L.Dinv.cwiseProduct(g);
   if (J.rows() == 0) return -a;
-  const RowVector c = L.S.solve(J * a);
+  RowVector c = J * a;
+  L.L.triangularView<Eigen::Lower>().solveInPlace(c);
+  L.L.triangularView<Eigen::Lower>().transpose().solveInPlace(c);
   return -(a - L.JD.transpose() * c);
 }
 
 // diag(H^-1) = D^-1 - diag((J D^-1)^T S^-1 (J D^-1)), and with S = L L^T the second term is
 // the squared column norms of L^-1 J D^-1: one triangular solve instead of two.
 VarVector PosteriorVariance(const Linearization& L) {
-  if (L.JD.rows() == 0) return L.Dinv;
-  const Rows B = L.S.matrixL().solve(L.JD);
+  const int m = static_cast<int>(L.JD.rows());
+  if (m == 0) return L.Dinv;
+  // B = L^-1 J D^-1 row by row (forward substitution, a matrix-vector product per row): Eigen's
+  // triangular matrix solve sets up blocked products that cost more than they save here.
+  Rows B(m, kVars);
+  for (int i = 0; i < m; ++i) {
+    B.row(i) = L.JD.row(i);
+    if (i > 0) B.row(i).noalias() -= L.L.row(i).head(i) * B.topRows(i);
+    B.row(i) /= L.L(i, i);
+  }
   return L.Dinv - B.colwise().squaredNorm().transpose();
 }
 
@@ -514,7 +594,8 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   }
 
   Body b = cold;
-  double cost = Cost(pr, cold);
+  VarVector x;  // b's prior offsets
+  double cost = Cost(pr, cold, x);
   const double initial_cost = cost;
   // Other starts than the cold one, taken when they cost less.
   auto try_start = [&](const std::array<Mat3, kNumJoints>& rotations) {
@@ -522,9 +603,11 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     start.R = rotations;
     start.t = HeadAlignedRoot(start, hmd.position);
     start.Update();
-    const double start_cost = Cost(pr, start);
+    VarVector start_x;
+    const double start_cost = Cost(pr, start, start_x);
     if (start_cost < cost) {
       b = start;
+      x = start_x;
       cost = start_cost;
     }
   };
@@ -536,13 +619,15 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   if (extrapolate) try_start(predicted);  // where the motion prior says the pose is heading
 
   RowVector r;
-  Rows J;
+  Jacobian J;
+  Linearization L;
+  bool linearized = false;  // L is b's linearisation or the one before the last step
   int iterations = 0;
   for (; iterations < s.iterations + s.floor_iterations; ++iterations) {
     if (iterations >= s.iterations && !FootBelowFloor(pr, b)) break;
     Constraints(pr, b, r, &J);
-    const VarVector x = PriorOffsets(pr, b);
-    const Linearization L = Factor(pr, J);
+    Factor(pr, J, L);
+    linearized = true;
     const VarVector delta = Step(L, J, r, x, pr.D);
     if (!delta.allFinite()) break;
     bool improved = false;
@@ -550,9 +635,11 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     for (double alpha = 1.0; alpha > 0.1; alpha *= 0.5) {  // backtracking
       Body trial = b;
       Apply(trial, delta, alpha);
-      const double c = Cost(pr, trial);
+      VarVector trial_x;
+      const double c = Cost(pr, trial, trial_x);
       if (c < cost) {
         b = trial;
+        x = trial_x;
         cost = c;
         improved = true;
         break;
@@ -565,9 +652,15 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     }
   }
 
-  // Posterior at the solution: marginal variance per rotation axis.
-  Constraints(pr, b, r, &J);
-  const VarVector var = PosteriorVariance(Factor(pr, J));
+  // The posterior's marginal variance per rotation axis, from the last iteration's
+  // linearisation: one step before the solution, where the Jacobian is all but the same (the
+  // published concentrations and the evaluation's calibration deciles agree to the printed
+  // digit), and one linearisation per frame fewer.
+  if (!linearized) {
+    Constraints(pr, b, r, &J);
+    Factor(pr, J, L);
+  }
+  const VarVector var = PosteriorVariance(L);
 
   AnchoredPose out = ToPose(b);
   out.refined = true;
@@ -594,7 +687,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   }
   const double fed = s.feed_refined_history ? s.history_correction : 0.0;
   for (int j = 0; j < kNumJoints; ++j) {
-    previous_correction_[j] = Log(pr.mode[j].transpose() * b.R[j]);
+    previous_correction_[j] = x.segment<3>(3 * j) + pr.c.segment<3>(3 * j);  // log(M^T R)
     out.history_rotations[j] = (pr.mode[j] * Exp(fed * previous_correction_[j])).cast<float>();
   }
   if (s.velocity_smoothing > 0) {  // only the motion prior reads them

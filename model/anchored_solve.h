@@ -12,7 +12,7 @@
 //
 // Gauss-Newton on right perturbations R_j <- R_j exp([d_j]): near the mode the MF
 // log-likelihood is -1/2 sum_i kappa_i w_i^2 with w = log(M^T R) and kappa_i = s_j + s_k.
-// The Hessian is that diagonal plus J^T J of at most 34 constraint rows, so each step is
+// The Hessian is that diagonal plus J^T J of at most 30 constraint rows, so each step is
 // solved in the constraints' dimension (Woodbury). Posterior concentrations come from the
 // same factorisation: a joint pinned by a tracker becomes more certain.
 //
