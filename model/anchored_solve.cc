@@ -265,24 +265,39 @@ void CholeskyInPlace(Square& A) {
   }
 }
 
-// The joints whose rotation moves both joint a and joint b: their common ancestors (and the
-// lower of the two where one is the other's ancestor).
-struct SharedChain {
+// The rotations that move joint k (its ancestors and itself), root to leaf. A parent's index is
+// below its children's, so the rotations that move both of two joints are the first
+// `SharedCount(a, b)` of either joint's chain.
+struct Chain {
   std::array<int, kNumJoints> joints;
   int count = 0;
 };
 
-const std::array<std::array<SharedChain, kNumJoints>, kNumJoints>& SharedChains() {
+const std::array<Chain, kNumJoints>& Chains() {
   static const auto table = [] {
-    std::array<std::array<SharedChain, kNumJoints>, kNumJoints> t{};
-    const auto& chain = AncestorOrSelf();
-    for (int a = 0; a < kNumJoints; ++a)
-      for (int b = 0; b < kNumJoints; ++b)
-        for (int j = 0; j < kNumJoints; ++j)
-          if (chain[a][j] && chain[b][j]) t[a][b].joints[t[a][b].count++] = j;
+    std::array<Chain, kNumJoints> t{};
+    const auto& moves = AncestorOrSelf();
+    for (int k = 0; k < kNumJoints; ++k)
+      for (int j = 0; j < kNumJoints; ++j)
+        if (moves[k][j]) t[k].joints[t[k].count++] = j;
     return t;
   }();
   return table;
+}
+
+int SharedCount(int a, int b) {
+  static const auto table = [] {
+    std::array<std::array<int, kNumJoints>, kNumJoints> t{};
+    const auto& chains = Chains();
+    for (int i = 0; i < kNumJoints; ++i)
+      for (int k = 0; k < kNumJoints; ++k) {
+        const Chain &ci = chains[i], &ck = chains[k];
+        int& n = t[i][k];
+        while (n < std::min(ci.count, ck.count) && ci.joints[n] == ck.joints[n]) ++n;
+      }
+    return t;
+  }();
+  return table[a][b];
 }
 
 void Factor(const Problem& pr, const Jacobian& J, Linearization& L) {
@@ -293,18 +308,18 @@ void Factor(const Problem& pr, const Jacobian& J, Linearization& L) {
   // share the pelvis alone, so this is a few times fewer products than a dense J D^-1 J^T
   // (and no matrix-product set-up for such small matrices).
   const int m = static_cast<int>(J.rows.rows());
-  const auto& shared = SharedChains();
   constexpr int kRoot = 3 * kNumJoints;
   Square& S = L.L;
   S.resize(m, m);
   for (int a = 0; a < m; ++a) {
     const double* ja = J.rows.row(a).data();
+    const Chain& chain = Chains()[J.joint[a]];
     for (int b = 0; b <= a; ++b) {
       const double* jb = L.JD.row(b).data();
       double sum = a == b ? 1.0 : 0.0;
       sum += ja[kRoot] * jb[kRoot] + ja[kRoot + 1] * jb[kRoot + 1] + ja[kRoot + 2] * jb[kRoot + 2];
-      const SharedChain& chain = shared[J.joint[a]][J.joint[b]];
-      for (int i = 0; i < chain.count; ++i) {
+      const int shared = SharedCount(J.joint[a], J.joint[b]);
+      for (int i = 0; i < shared; ++i) {
         const int c = 3 * chain.joints[i];
         sum += ja[c] * jb[c] + ja[c + 1] * jb[c + 1] + ja[c + 2] * jb[c + 2];
       }
