@@ -240,10 +240,10 @@ double Cost(const Problem& pr, const Body& b, VarVector& x) {
   return 0.5 * x.cwiseProduct(x).dot(pr.D) + constraints;
 }
 
-// One Gauss-Newton linearisation solved through Woodbury's identity: H = D + J^T J with D
-// diagonal, so only an m x m system (m <= kMaxRows constraint rows) is factored.
 using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows>;
 
+// One Gauss-Newton linearisation solved through Woodbury's identity: H = D + J^T J with D
+// diagonal, so only an m x m system (m <= kMaxRows constraint rows) is factored.
 struct Linearization {
   Rows JD;   // J D^-1
   Square L;  // S = I + J D^-1 J^T = L L^T, L lower triangular
