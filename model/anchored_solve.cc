@@ -63,15 +63,39 @@ Mat3 Exp(const Vec3& w) {
 bool Finite(const Mat3& m) { return m.allFinite(); }
 bool Finite(const Vec3& v) { return v.allFinite(); }
 
-// ancestor_or_self[k][j]: rotating joint j moves joint k.
-const std::array<std::array<bool, kNumJoints>, kNumJoints>& AncestorOrSelf() {
+// The rotations that move joint k (its ancestors and itself), root to leaf. A parent's index is
+// below its children's, so the rotations that move both of two joints are the first
+// `SharedCount(a, b)` of either joint's chain.
+struct Chain {
+  std::array<int, kNumJoints> joints;
+  int count = 0;
+};
+
+const std::array<Chain, kNumJoints>& Chains() {
   static const auto table = [] {
-    std::array<std::array<bool, kNumJoints>, kNumJoints> t{};
-    for (int k = 0; k < kNumJoints; ++k)
-      for (int j = k; j >= 0; j = kParents[j]) t[k][j] = true;
+    std::array<Chain, kNumJoints> t{};
+    for (int k = 0; k < kNumJoints; ++k) {
+      for (int j = k; j >= 0; j = kParents[j]) t[k].joints[t[k].count++] = j;
+      std::reverse(t[k].joints.begin(), t[k].joints.begin() + t[k].count);
+    }
     return t;
   }();
   return table;
+}
+
+int SharedCount(int a, int b) {
+  static const auto table = [] {
+    std::array<std::array<int, kNumJoints>, kNumJoints> t{};
+    const auto& chains = Chains();
+    for (int i = 0; i < kNumJoints; ++i)
+      for (int k = 0; k < kNumJoints; ++k) {
+        const Chain &ci = chains[i], &ck = chains[k];
+        int& n = t[i][k];
+        while (n < std::min(ci.count, ck.count) && ci.joints[n] == ck.joints[n]) ++n;
+      }
+    return t;
+  }();
+  return table[a][b];
 }
 
 struct Body {
@@ -143,7 +167,7 @@ double FloorClearance(const Problem& pr, const Body& b, int f) {
 // Constraint residuals and (if J is given) their Jacobian at b, ready for Gauss-Newton
 // (robust terms reweighted); returns the constraints' cost.
 double Constraints(const Problem& pr, const Body& b, RowVector& r, Jacobian* J) {
-  const auto& chain = AncestorOrSelf();
+  const auto& chain_of = Chains();
   int m = 0;
   double cost = 0;
   r.resize(kMaxRows);
@@ -151,22 +175,26 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Jacobian* J) 
     J->rows.resize(kMaxRows, kVars);
     J->rows.setZero();
   }
-  // Rows of d(position of k)/d(vars), scaled by w, for the components in `axes`.
-  auto position_rows = [&](int k, double w, int first_axis, int n_axes) {
+  // Rows of d(position of k)/d(vars): one per axis with a weight w(axis) > 0, scaled by it.
+  auto position_rows = [&](int k, const Vec3& w) {
     if (!J) return;
-    for (int i = 0; i < n_axes; ++i) J->joint[m + i] = k;
-    for (int j = 0; j <= k; ++j) {
-      if (!chain[k][j] || j == k) continue;
-      const Mat3 d = -w * Hat(b.p[k] - b.p[j]) * b.G[j];
-      J->rows.block(m, 3 * j, n_axes, 3) = d.middleRows(first_axis, n_axes);
+    const Chain& chain = chain_of[k];
+    for (int i = 0; i + 1 < chain.count; ++i) {  // the joint itself does not move its position
+      const int j = chain.joints[i];
+      const Mat3 d = -Hat(b.p[k] - b.p[j]) * b.G[j];
+      for (int axis = 0, row = m; axis < 3; ++axis)
+        if (w(axis) > 0) J->rows.block<1, 3>(row++, 3 * j) = w(axis) * d.row(axis);
     }
-    J->rows.block(m, 3 * kNumJoints, n_axes, 3) =
-        w * Mat3::Identity().middleRows(first_axis, n_axes);
+    for (int axis = 0, row = m; axis < 3; ++axis)
+      if (w(axis) > 0) {
+        J->rows(row, 3 * kNumJoints + axis) = w(axis);
+        J->joint[row++] = k;
+      }
   };
   for (int d = 0; d < kNumDevicePoses; ++d) {
     if (!pr.has_target[d]) continue;
     const int k = kTrackerJoints[d];
-    position_rows(k, pr.w_pos[d], 0, 3);
+    position_rows(k, Vec3::Constant(pr.w_pos[d]));
     r.segment<3>(m) = pr.w_pos[d] * (b.p[k] - pr.target_p[d]);
     // Huber beyond grip_huber_m (AnchoredSolveSettings).
     const double e = r.segment<3>(m).norm();
@@ -182,8 +210,10 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Jacobian* J) 
     m += 3;
     if (J) {
       for (int i = 0; i < 3; ++i) J->joint[m + i] = k;
-      for (int j = 0; j <= k; ++j)
-        if (chain[k][j]) J->rows.block<3, 3>(m, 3 * j) = pr.w_rot[d] * b.G[k].transpose() * b.G[j];
+      for (int i = 0; i < chain_of[k].count; ++i) {
+        const int j = chain_of[k].joints[i];
+        J->rows.block<3, 3>(m, 3 * j) = pr.w_rot[d] * b.G[k].transpose() * b.G[j];
+      }
     }
     r.segment<3>(m) = pr.w_rot[d] * Log(pr.target_R[d].transpose() * b.G[k]);
     cost += 0.5 * r.segment<3>(m).squaredNorm();
@@ -210,13 +240,10 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Jacobian* J) 
     }
     if (pr.w_follow > 0)  // horizontal only: the floor terms hold the height
       for (int axis : {0, 2}) add(axis, pr.w_follow, pr.follow_target[f](axis));
-    for (int axis = 0; axis < 3; ++axis) {
-      if (w2(axis) == 0) continue;
-      const double w = std::sqrt(w2(axis));
-      position_rows(k, w, axis, 1);
-      r(m) = w * (b.p[k](axis) - w2t(axis) / w2(axis));
-      m += 1;
-    }
+    const Vec3 w = w2.cwiseSqrt();
+    position_rows(k, w);
+    for (int axis = 0; axis < 3; ++axis)
+      if (w2(axis) > 0) r(m++) = w(axis) * (b.p[k](axis) - w2t(axis) / w2(axis));
   }
   r.conservativeResize(m);
   if (J) J->rows.conservativeResize(m, kVars);
@@ -263,41 +290,6 @@ void CholeskyInPlace(Square& A) {
     A(k, k) = d > 0 ? std::sqrt(d) : std::numeric_limits<double>::quiet_NaN();
     A.col(k).tail(n - k - 1) /= A(k, k);
   }
-}
-
-// The rotations that move joint k (its ancestors and itself), root to leaf. A parent's index is
-// below its children's, so the rotations that move both of two joints are the first
-// `SharedCount(a, b)` of either joint's chain.
-struct Chain {
-  std::array<int, kNumJoints> joints;
-  int count = 0;
-};
-
-const std::array<Chain, kNumJoints>& Chains() {
-  static const auto table = [] {
-    std::array<Chain, kNumJoints> t{};
-    const auto& moves = AncestorOrSelf();
-    for (int k = 0; k < kNumJoints; ++k)
-      for (int j = 0; j < kNumJoints; ++j)
-        if (moves[k][j]) t[k].joints[t[k].count++] = j;
-    return t;
-  }();
-  return table;
-}
-
-int SharedCount(int a, int b) {
-  static const auto table = [] {
-    std::array<std::array<int, kNumJoints>, kNumJoints> t{};
-    const auto& chains = Chains();
-    for (int i = 0; i < kNumJoints; ++i)
-      for (int k = 0; k < kNumJoints; ++k) {
-        const Chain &ci = chains[i], &ck = chains[k];
-        int& n = t[i][k];
-        while (n < std::min(ci.count, ck.count) && ci.joints[n] == ck.joints[n]) ++n;
-      }
-    return t;
-  }();
-  return table[a][b];
 }
 
 void Factor(const Problem& pr, const Jacobian& J, Linearization& L) {
