@@ -270,10 +270,13 @@ double Cost(const Problem& pr, const Body& b, VarVector& x) {
 using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRows, kMaxRows>;
 
 // One Gauss-Newton linearisation solved through Woodbury's identity: H = D + J^T J with D
-// diagonal, so only an m x m system (m <= kMaxRows constraint rows) is factored.
+// diagonal, so only an m x m system (m <= kMaxRows constraint rows) is factored. J itself is
+// not kept: Factor turns its rows into J D^-1 in place, and J x = (J D^-1)(D x); the
+// posterior then overwrites them. One 30 x 69 matrix instead of three matters after a network
+// step has evicted the caches (bench-model).
 struct Linearization {
-  Rows JD;   // J D^-1
-  Square L;  // S = I + J D^-1 J^T = L L^T, L lower triangular
+  Jacobian JD;  // Constraints writes J; Factor leaves J D^-1
+  Square L;     // S = I + J D^-1 J^T = L L^T, L lower triangular
   VarVector Dinv;
 };
 
@@ -292,57 +295,96 @@ void CholeskyInPlace(Square& A) {
   }
 }
 
-void Factor(const Problem& pr, const Jacobian& J, Linearization& L) {
+// Factors the Jacobian in L.JD (and leaves J D^-1 there).
+void Factor(const Problem& pr, Linearization& L) {
   L.Dinv = pr.D.cwiseInverse();
-  L.JD = J.rows * L.Dinv.asDiagonal();
   // S = I + J D^-1 J^T, its lower half (all the Cholesky reads). Entry (a, b) sums only over
   // the rotations both rows depend on, and the root position: a wrist row and a foot row
   // share the pelvis alone, so this is a few times fewer products than a dense J D^-1 J^T
-  // (and no matrix-product set-up for such small matrices).
-  const int m = static_cast<int>(J.rows.rows());
+  // (and no matrix-product set-up for such small matrices). Row a is still J's when row a is
+  // summed; the rows before it are already J D^-1.
+  Rows& rows = L.JD.rows;
+  const int m = static_cast<int>(rows.rows());
   constexpr int kRoot = 3 * kNumJoints;
+  const double* dinv = L.Dinv.data();
   Square& S = L.L;
   S.resize(m, m);
   for (int a = 0; a < m; ++a) {
-    const double* ja = J.rows.row(a).data();
-    const Chain& chain = Chains()[J.joint[a]];
-    for (int b = 0; b <= a; ++b) {
-      const double* jb = L.JD.row(b).data();
-      double sum = a == b ? 1.0 : 0.0;
-      sum += ja[kRoot] * jb[kRoot] + ja[kRoot + 1] * jb[kRoot + 1] + ja[kRoot + 2] * jb[kRoot + 2];
-      const int shared = SharedCount(J.joint[a], J.joint[b]);
+    double* ja = rows.row(a).data();
+    const Chain& chain = Chains()[L.JD.joint[a]];
+    for (int b = 0; b < a; ++b) {
+      const double* jb = rows.row(b).data();
+      double sum =
+          ja[kRoot] * jb[kRoot] + ja[kRoot + 1] * jb[kRoot + 1] + ja[kRoot + 2] * jb[kRoot + 2];
+      const int shared = SharedCount(L.JD.joint[a], L.JD.joint[b]);
       for (int i = 0; i < shared; ++i) {
         const int c = 3 * chain.joints[i];
         sum += ja[c] * jb[c] + ja[c + 1] * jb[c + 1] + ja[c + 2] * jb[c + 2];
       }
       S(a, b) = sum;
     }
+    // Row a's own entry, then the row becomes J D^-1: only its chain's and the root's columns
+    // can be nonzero (Jacobian), so only they are scaled.
+    double diagonal = 1.0;
+    auto scale = [&](int c) {
+      diagonal += ja[c] * ja[c] * dinv[c];
+      ja[c] *= dinv[c];
+    };
+    for (int c = kRoot; c < kRoot + 3; ++c) scale(c);
+    for (int i = 0; i < chain.count; ++i)
+      for (int c = 3 * chain.joints[i]; c < 3 * chain.joints[i] + 3; ++c) scale(c);
+    S(a, a) = diagonal;
   }
   CholeskyInPlace(S);
 }
 
-VarVector Step(const Linearization& L, const Jacobian& jacobian, const RowVector& r,
-               const VarVector& x, const VarVector& D) {
-  const Rows& J = jacobian.rows;
-  const VarVector g = D.cwiseProduct(x) + J.transpose() * r;
+// The prior's gradient in the step's coordinates (R_j Exp(delta_j)): per joint Jr^-T(y) D x with
+// y = log(M^T R) = x + c, since d log(M^T R Exp(delta)) = Jr^-1(y) delta. The Hessian keeps
+// the diagonal D (Woodbury needs it; Jr^-1 = I + O(|y|)). With the gradient D x alone the
+// iterations went to a point that is not the cost's minimum where the smoothing terms pull
+// (c != 0), and crawled toward it: far-off frames took all their iterations.
+VarVector PriorGradient(const VarVector& x, const VarVector& c, const VarVector& D) {
+  VarVector g = D.cwiseProduct(x);
+  for (int j = 0; j < kNumJoints; ++j) {
+    const Vec3 y = x.segment<3>(3 * j) + c.segment<3>(3 * j);
+    const double a2 = y.squaredNorm();
+    // Jr^-1(y) = I + 1/2 [y]x + beta [y]x^2, beta = 1/a^2 - (1 + cos a) / (2 a sin a); its series
+    // below 1 rad (error < 1e-9).
+    double beta =
+        1.0 / 12 + a2 * (1.0 / 720 + a2 * (1.0 / 30240 + a2 * (1.0 / 1209600 + a2 / 47900160)));
+    if (a2 >= 1.0) {
+      const double a = std::sqrt(a2);
+      beta = 1.0 / a2 - (1.0 + std::cos(a)) / (2.0 * a * std::sin(a));
+    }
+    const Vec3 u = g.segment<3>(3 * j);
+    const Vec3 yu = y.cross(u);
+    g.segment<3>(3 * j) = u - 0.5 * yu + beta * y.cross(yu);  // Jr^-T = Jr^-1(-y)
+  }
+  return g;
+}
+
+VarVector Step(const Linearization& L, const RowVector& r, const VarVector& x, const Problem& pr) {
+  const Rows& JD = L.JD.rows;
+  // g = prior gradient + J^T r, J^T r = D (J D^-1)^T r
+  const VarVector g = PriorGradient(x, pr.c, pr.D) + pr.D.cwiseProduct(JD.transpose() * r);
   const VarVector a = L.Dinv.cwiseProduct(g);
-  if (J.rows() == 0) return -a;
-  RowVector c = J * a;
+  if (JD.rows() == 0) return -a;
+  RowVector c = JD * g;  // J a
   L.L.triangularView<Eigen::Lower>().solveInPlace(c);
   L.L.triangularView<Eigen::Lower>().transpose().solveInPlace(c);
-  return -(a - L.JD.transpose() * c);
+  return -(a - JD.transpose() * c);
 }
 
 // diag(H^-1) = D^-1 - diag((J D^-1)^T S^-1 (J D^-1)), and with S = L L^T the second term is
-// the squared column norms of L^-1 J D^-1: one triangular solve instead of two.
-VarVector PosteriorVariance(const Linearization& L) {
-  const int m = static_cast<int>(L.JD.rows());
+// the squared column norms of L^-1 J D^-1: one triangular solve instead of two. It overwrites
+// L.JD with L^-1 J D^-1 (the linearisation's last use).
+VarVector PosteriorVariance(Linearization& L) {
+  Rows& B = L.JD.rows;
+  const int m = static_cast<int>(B.rows());
   if (m == 0) return L.Dinv;
-  // B = L^-1 J D^-1 row by row (forward substitution, a matrix-vector product per row): Eigen's
+  // Forward substitution row by row, in place (a matrix-vector product per row): Eigen's
   // triangular matrix solve sets up blocked products that cost more than they save here.
-  Rows B(m, kVars);
   for (int i = 0; i < m; ++i) {
-    B.row(i) = L.JD.row(i);
     if (i > 0) B.row(i).noalias() -= L.L.row(i).head(i) * B.topRows(i);
     B.row(i) /= L.L(i, i);
   }
@@ -626,20 +668,22 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   if (extrapolate) try_start(predicted);  // where the motion prior says the pose is heading
 
   RowVector r;
-  Jacobian J;
   Linearization L;
   bool linearized = false;  // L is b's linearisation or the one before the last step
   int iterations = 0;
   for (; iterations < s.iterations + s.floor_iterations; ++iterations) {
     if (iterations >= s.iterations && !FootBelowFloor(pr, b)) break;
-    Constraints(pr, b, r, &J);
-    Factor(pr, J, L);
+    Constraints(pr, b, r, &L.JD);
+    Factor(pr, L);
     linearized = true;
-    const VarVector delta = Step(L, J, r, x, pr.D);
+    const VarVector delta = Step(L, r, x, pr);
     if (!delta.allFinite()) break;
     bool improved = false;
     const double cost_before = cost;
-    for (double alpha = 1.0; alpha > 0.1; alpha *= 0.5) {  // backtracking
+    // Backtracking, down to 1/64 of the step: a far-off start (some hdm05 frames with the
+    // true history) can ask for a step of several radians that only a small fraction of
+    // lowers the cost; stopping at 1/8 there left a foot through the floor.
+    for (double alpha = 1.0; alpha > 0.01; alpha *= 0.5) {
       Body trial = b;
       Apply(trial, delta, alpha);
       VarVector trial_x;
@@ -653,7 +697,8 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       }
     }
     if (!improved || delta.squaredNorm() < 1e-12) break;
-    if (cost_before - cost < s.min_improvement * cost_before) {  // converged: stop early
+    // Converged: stop early, unless a foot is still below the floor (floor_iterations).
+    if (cost_before - cost < s.min_improvement * cost_before && !FootBelowFloor(pr, b)) {
       ++iterations;
       break;
     }
@@ -664,8 +709,8 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   // published concentrations and the evaluation's calibration deciles agree to the printed
   // digit), and one linearisation per frame fewer.
   if (!linearized) {
-    Constraints(pr, b, r, &J);
-    Factor(pr, J, L);
+    Constraints(pr, b, r, &L.JD);
+    Factor(pr, L);
   }
   const VarVector var = PosteriorVariance(L);
 

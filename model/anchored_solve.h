@@ -90,9 +90,10 @@ struct AnchoredSolveSettings {
   // velocity (1: constant velocity, which overshoots and rings when strong; 0: the last pose,
   // which lags). 0: off. The default (20, half of it on the legs, 4 iterations) keeps jitter
   // at or below the network's own on every collection's validation split, not yet on every
-  // training-split sequence (docs/results/anchored-solve.md).
+  // training-split sequence (docs/results/anchored-solve.md). The carry was 0.5 until the
+  // prior's gradient was made exact (session 25); at 0.5 that left salsa 0.13 cm worse.
   double velocity_smoothing = 20.0;
-  double velocity_carry = 0.5;
+  double velocity_carry = 0.6;
   // The share of velocity_smoothing the legs get (hips, knees, ankles, feet; 0..1). No tracker
   // holds the legs, and fast leg motion (dance, jumps) is what the prior lags behind most.
   double leg_velocity_share = 0.5;
@@ -113,10 +114,12 @@ struct AnchoredSolveSettings {
   // floor: 4 iterations left a foot through the floor on a few frames of hdm05 and daz_extra
   // (0.05 and 0.12 % of frames), and running 6 on every frame cost salsa 0.27 cm of MPJPE.
   int floor_iterations = 4;
-  // The iterations stop early once one lowers the cost by less than this fraction of it: a
-  // warm-started frame is often solved in fewer (about 12 % less solve time in `bench`). 0:
-  // always all iterations.
-  double min_improvement = 1e-4;
+  // The iterations stop early once one lowers the cost by less than this fraction of it (and
+  // no foot is below the floor): a warm-started frame is often solved in fewer. With the
+  // prior's exact gradient an iteration after the third lowers the cost by less than 1e-4 of
+  // it; 1e-3 ends most frames after three and moved no collection's MPJPE by more than 0.01 cm.
+  // 0: always all iterations.
+  double min_improvement = 1e-3;
   // Per-axis concentration assumed for models that predict none.
   double default_concentration = 200.0;
   double fps = 60.0;

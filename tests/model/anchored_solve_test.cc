@@ -362,7 +362,8 @@ TEST(AnchoredSolve, LiftedFootIsLetGoWithinTheReleaseFrames) {
 
 // A grip the network misses, moving slowly: the first frame takes several iterations, the
 // warm-started frames after it stop early (min_improvement) near the cost all ten iterations
-// reach.
+// reach (within 3 x min_improvement of it: each frame may stop that much short and warm-starts
+// the next).
 TEST(AnchoredSolve, StopsIteratingOnceConverged) {
   auto solve = [](double min_improvement) {
     AnchoredSolveSettings settings;
@@ -379,7 +380,8 @@ TEST(AnchoredSolve, StopsIteratingOnceConverged) {
     }
     return frames;
   };
-  const auto early = solve(AnchoredSolveSettings{}.min_improvement), all = solve(0);
+  const double min_improvement = AnchoredSolveSettings{}.min_improvement;
+  const auto early = solve(min_improvement), all = solve(0);
   int early_iterations = 0, all_iterations = 0;
   for (size_t i = 1; i < early.size(); ++i) {
     early_iterations += early[i].first.iterations;
@@ -389,7 +391,7 @@ TEST(AnchoredSolve, StopsIteratingOnceConverged) {
   EXPECT_LT(early_iterations, all_iterations) << "warm-started frames";
   EXPECT_LT(early.back().second, 0.01);
   EXPECT_NEAR(early.back().first.final_cost, all.back().first.final_cost,
-              1e-3 * all.back().first.final_cost);
+              3 * min_improvement * all.back().first.final_cost);
 }
 
 // The network's arm pose flickers by 8 deg from frame to frame while the trackers hold
