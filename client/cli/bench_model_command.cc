@@ -3,7 +3,9 @@
 // recomputes each window, a version 2 network steps its cache) at several batch sizes, the
 // achieved GFLOP/s against an estimate of the machine's peak, and the tracker-anchored
 // refinement's time per session-frame on one core after it. A benchmark, not a test: it
-// prints numbers.
+// prints numbers. The refinement's mean is over all frames; its p99 over the warm-started ones
+// (a session's first frame is a cold start, paid once: at 100 frames it alone would be the p99),
+// and that first frame has its own column.
 #include <boost/program_options.hpp>
 #include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/cuda.h>
@@ -208,21 +210,29 @@ int RunBenchModel(int argc, char** argv) {
   std::cout << "model: " << source << "\n"
             << "variant: " << VariantName(cfg.variant) << ", parameters: " << net->ParameterCount()
             << "\n"
-            << "confidence recalibration: " << (net->confidence_calibration() ? "on" : "off") << "\n"
-            << "model_version: " << cfg.model_version
-            << (cfg.model_version == 2 ? " (incremental step over cached keys/values)" : " (window recomputed)") << "\n"
-            << "torch: " << DescribeTorchThreads() << ", device " << device.str() << ", float32, matrix products in "
-            << DescribeMatmulProducts(net->matmul_precision(), device.is_cpu())
-            << (net->HasCpuIncrementalStep() && device.is_cpu() ? ", the step in plain C++" : "") << ", window " << W
+            << "confidence recalibration: " << (net->confidence_calibration() ? "on" : "off")
             << "\n"
-            << "work: " << std::fixed << std::setprecision(1) << flops / 1e6 << " MFLOP per session-frame; peak "
-            << std::setprecision(0) << estimate / 1e9 << " GFLOP/s = " << peak_how << "\n"
-            << "float32 GEMM (1024^3, these threads) measured: " << gemm / 1e9 << " GFLOP/s; \"of peak\" below is "
+            << "model_version: " << cfg.model_version
+            << (cfg.model_version == 2 ? " (incremental step over cached keys/values)"
+                                       : " (window recomputed)")
+            << "\n"
+            << "torch: " << DescribeTorchThreads() << ", device " << device.str()
+            << ", float32, matrix products in "
+            << DescribeMatmulProducts(net->matmul_precision(), device.is_cpu())
+            << (net->HasCpuIncrementalStep() && device.is_cpu() ? ", the step in plain C++" : "")
+            << ", window " << W << "\n"
+            << "work: " << std::fixed << std::setprecision(1) << flops / 1e6
+            << " MFLOP per session-frame; peak " << std::setprecision(0) << estimate / 1e9
+            << " GFLOP/s = " << peak_how << "\n"
+            << "float32 GEMM (1024^3, these threads) measured: " << gemm / 1e9
+            << " GFLOP/s; \"of peak\" below is "
             << "against " << peak / 1e9 << " GFLOP/s\n\n"
             << std::left << std::setw(8) << "batch" << std::setw(12) << "mean ms" << std::setw(12)
-            << "p50 ms" << std::setw(12) << "p95 ms" << std::setw(16) << "us/session" << std::setw(10)
-            << "GFLOP/s" << std::setw(10) << "of peak"
-            << std::setw(20) << "refine us/frame" << std::setw(20) << "refine p99 us" << "\n";
+            << "p50 ms" << std::setw(12) << "p95 ms" << std::setw(16) << "us/session"
+            << std::setw(10) << "GFLOP/s" << std::setw(10) << "of peak" << std::setw(20)
+            << "refine us/frame" << std::setw(20) << "refine p99 us" << std::setw(20)
+            << "refine first us"
+            << "\n";
   const auto devices = StandingDevices();
   const auto batches = ParseList(batches_text);
   for (const int64_t B : batches) {
@@ -241,7 +251,7 @@ int RunBenchModel(int argc, char** argv) {
       return out;
     };
     for (int64_t t = 0; t < W + 3; ++t) step(t);  // fill, then warm up
-    std::vector<double> ms, refine_us;
+    std::vector<double> ms, refine_us, refine_first_us;
     // One per session, warm-started frame to frame.
     std::vector<AnchoredSolver> solvers(static_cast<size_t>(B), AnchoredSolver(solve));
     std::unique_ptr<torch::autograd::profiler::RecordProfile> trace;
@@ -270,7 +280,11 @@ int RunBenchModel(int argc, char** argv) {
         }
         const auto r0 = std::chrono::steady_clock::now();
         const auto refined = solvers[b].Solve(in);
-        refine_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - r0).count());
+        const double us =
+            std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - r0)
+                .count();
+        refine_us.push_back(us);
+        if (i == 0) refine_first_us.push_back(us);
         (void)refined;
       }
     }
@@ -282,14 +296,22 @@ int RunBenchModel(int argc, char** argv) {
     double mean = 0, refine_mean = 0;
     for (double v : ms) mean += v / ms.size();
     for (double v : refine_us) refine_mean += v / refine_us.size();
+    double first_mean = 0;
+    for (double v : refine_first_us) first_mean += v / refine_first_us.size();
+    // The warm-started frames: all after each session's first (refine_us is frame-major).
+    const std::vector<double> warm(
+        refine_us.begin() + static_cast<std::ptrdiff_t>(refine_first_us.size()), refine_us.end());
     const double p50 = ms[ms.size() / 2], p95 = ms[std::min(ms.size() - 1, ms.size() * 95 / 100)];
-    std::cout << std::left << std::fixed << std::setprecision(2) << std::setw(8) << B << std::setw(12)
-              << mean << std::setw(12) << p50 << std::setw(12) << p95 << std::setw(16)
-              << std::setprecision(0) << mean * 1000.0 / B << std::setw(10) << std::setprecision(1)
-              << flops * B / (mean * 1e-3) / 1e9 << std::setw(10) << std::setprecision(0)
-              << std::to_string(static_cast<int>(100 * flops * B / (mean * 1e-3) / peak + 0.5)) + " %"
-              << std::setw(20) << std::setprecision(1)
-              << refine_mean << std::setw(20) << Percentile(refine_us, 0.99) << "\n";
+    std::cout << std::left << std::fixed << std::setprecision(2) << std::setw(8) << B
+              << std::setw(12) << mean << std::setw(12) << p50 << std::setw(12) << p95
+              << std::setw(16) << std::setprecision(0) << mean * 1000.0 / B << std::setw(10)
+              << std::setprecision(1) << flops * B / (mean * 1e-3) / 1e9 << std::setw(10)
+              << std::setprecision(0)
+              << std::to_string(static_cast<int>(100 * flops * B / (mean * 1e-3) / peak + 0.5)) +
+                     " %"
+              << std::setw(20) << std::setprecision(1) << refine_mean << std::setw(20)
+              << (warm.empty() ? first_mean : Percentile(warm, 0.99)) << std::setw(20) << first_mean
+              << "\n";
   }
   return 0;
 }
