@@ -117,8 +117,8 @@ struct AnchoredSolveSettings {
   // The iterations stop early once one lowers the cost by less than this fraction of it (and
   // no foot is below the floor): a warm-started frame is often solved in fewer. With the
   // prior's exact gradient an iteration after the third lowers the cost by less than 1e-4 of
-  // it; 1e-3 ends most frames after three and moved no collection's MPJPE by more than 0.01 cm.
-  // 0: always all iterations.
+  // it; 1e-3 ends most frames after three and moves each collection's MPJPE by 0.02 cm at most
+  // (cmu131; docs/results/anchored-solve.md). 0: always all iterations.
   double min_improvement = 1e-3;
   // Per-axis concentration assumed for models that predict none.
   double default_concentration = 200.0;

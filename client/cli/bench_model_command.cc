@@ -15,11 +15,12 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <thread>
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <numeric>
 #include <sstream>
+#include <thread>
 
 #include "client/cli/command.h"
 #include "client/cli/options.h"
@@ -251,7 +252,7 @@ int RunBenchModel(int argc, char** argv) {
       return out;
     };
     for (int64_t t = 0; t < W + 3; ++t) step(t);  // fill, then warm up
-    std::vector<double> ms, refine_us, refine_first_us;
+    std::vector<double> ms, refine_us;
     // One per session, warm-started frame to frame.
     std::vector<AnchoredSolver> solvers(static_cast<size_t>(B), AnchoredSolver(solve));
     std::unique_ptr<torch::autograd::profiler::RecordProfile> trace;
@@ -280,11 +281,9 @@ int RunBenchModel(int argc, char** argv) {
         }
         const auto r0 = std::chrono::steady_clock::now();
         const auto refined = solvers[b].Solve(in);
-        const double us =
+        refine_us.push_back(
             std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - r0)
-                .count();
-        refine_us.push_back(us);
-        if (i == 0) refine_first_us.push_back(us);
+                .count());
         (void)refined;
       }
     }
@@ -296,11 +295,11 @@ int RunBenchModel(int argc, char** argv) {
     double mean = 0, refine_mean = 0;
     for (double v : ms) mean += v / ms.size();
     for (double v : refine_us) refine_mean += v / refine_us.size();
-    double first_mean = 0;
-    for (double v : refine_first_us) first_mean += v / refine_first_us.size();
-    // The warm-started frames: all after each session's first (refine_us is frame-major).
-    const std::vector<double> warm(
-        refine_us.begin() + static_cast<std::ptrdiff_t>(refine_first_us.size()), refine_us.end());
+    // refine_us is frame-major: its first B entries are the sessions' cold first frames, the
+    // rest are warm-started.
+    const auto first_end = refine_us.begin() + B;
+    const double first_mean = std::accumulate(refine_us.begin(), first_end, 0.0) / B;
+    const std::vector<double> warm(first_end, refine_us.end());
     const double p50 = ms[ms.size() / 2], p95 = ms[std::min(ms.size() - 1, ms.size() * 95 / 100)];
     std::cout << std::left << std::fixed << std::setprecision(2) << std::setw(8) << B
               << std::setw(12) << mean << std::setw(12) << p50 << std::setw(12) << p95
