@@ -18,6 +18,7 @@ add_library(fisherposer_server_core
   net/sha256.cc
   auth/token_policy.cc
   health/stall_monitor.cc
+  health/pose_gap_monitor.cc
   publish/pose_hub.cc
   metrics/metrics_registry.cc
   metrics/drop_reason.cc
@@ -66,6 +67,8 @@ pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET GLOBAL liblo)
 add_library(fisherposer_server_edge
   outputs/vmc_output.cc
   edge/grpc/tracking_service.cc
+  edge/grpc/http2_frame_scanner.cc
+  edge/grpc/http2_guard.cc
   edge/udp/udp_listener.cc
   edge/http/url_query.cc
   edge/http/static_files.cc

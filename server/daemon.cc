@@ -10,10 +10,12 @@
 #include "model/checkpoint.h"
 #include "model/torch_threads.h"
 #include "server/cluster/cluster_node.h"
-#include "server/edge/http/http_endpoint.h"
+#include "server/edge/grpc/http2_guard.h"
 #include "server/edge/grpc/tracking_service.h"
+#include "server/edge/http/http_endpoint.h"
 #include "server/edge/udp/udp_listener.h"
 #include "server/inference/pose_solver.h"
+#include "server/logging/escaping_sink.h"
 #include "server/net/sha256.h"
 #include "server/outputs/vmc_output.h"
 #include "server/tracking_core.h"
@@ -44,12 +46,35 @@ std::shared_ptr<grpc::ServerCredentials> Credentials(const DaemonConfig& c) {
   return grpc::SslServerCredentials(o);
 }
 
+// "host:port" / "[v6]:port" -> host, port; ConfigError when the port is missing.
+std::pair<std::string, uint16_t> SplitHostPort(const std::string& listen) {
+  const auto colon = listen.rfind(':');
+  if (colon == std::string::npos) throw ConfigError("grpc.listen needs host:port: " + listen);
+  std::string host = listen.substr(0, colon);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  if (host.empty()) host = "0.0.0.0";
+  int port = -1;
+  try {
+    port = std::stoi(listen.substr(colon + 1));
+  } catch (const std::exception&) {
+  }
+  if (port < 0 || port > 65535) throw ConfigError("grpc.listen: bad port in " + listen);
+  return {host, static_cast<uint16_t>(port)};
+}
+
 }  // namespace
 
 void SetUpLogging(const std::string& level) {
+  // One sink for every logger: stderr, with client-supplied text unable to forge lines.
+  static const auto sink =
+      std::make_shared<EscapingSink>(std::make_shared<spdlog::sinks::stderr_color_sink_mt>());
   for (const char* name : {"daemon", "session", "inference", "net"}) {
     auto logger = spdlog::get(name);
-    if (!logger) logger = spdlog::stderr_color_mt(name);
+    if (!logger) {
+      logger = std::make_shared<spdlog::logger>(name, sink);
+      spdlog::register_logger(logger);
+    }
     logger->set_level(spdlog::level::from_str(level));
   }
 }
@@ -71,12 +96,19 @@ void Daemon::Start() {
   limits.max_streams = static_cast<size_t>(config_.subscribers_max);
   limits.max_streams_per_connection = static_cast<size_t>(config_.subscribers_max_per_connection);
   limits.max_filter_ids = static_cast<size_t>(config_.subscribers_max_filter_ids);
+  limits.max_subscribers_per_client = static_cast<size_t>(config_.subscribers_max_per_client);
+  // A headset may reconnect before its old stream is gone: two streams per session.
+  limits.max_headset_streams = static_cast<size_t>(2 * config_.sessions_max);
   service_ = std::make_unique<TrackingService>(BearerAuth(config_.auth_tokens),
                                                static_cast<size_t>(config_.subscribers_queue),
                                                limits, &metrics_);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(config_.grpc_listen, Credentials(config_), &grpc_port_);
+  // With the guard, gRPC listens on loopback only and the guard owns the public address.
+  const bool guarded = config_.grpc_guard && config_.tls_cert.empty();
+  int grpc_own_port = 0;
+  builder.AddListeningPort(guarded ? "127.0.0.1:0" : config_.grpc_listen, Credentials(config_),
+                           &grpc_own_port);
   builder.SetMaxReceiveMessageSize(static_cast<int>(config_.grpc_max_message_bytes));
   // Bounded resources: buffer memory, streams per connection, and keepalive so that a peer
   // that vanished without a FIN (a headset that lost Wi-Fi) frees its streams.
@@ -94,8 +126,37 @@ void Daemon::Start() {
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
-  if (!server_ || grpc_port_ == 0)
+  if (!server_ || grpc_own_port == 0)
     throw std::runtime_error("cannot listen for gRPC on " + config_.grpc_listen);
+  grpc_port_ = grpc_own_port;
+  if (guarded) {
+    const auto [host, port] = SplitHostPort(config_.grpc_listen);
+    Http2GuardOptions g;
+    g.listen_host = host;
+    g.listen_port = port;
+    g.upstream_port = static_cast<uint16_t>(grpc_own_port);
+    g.max_connections = static_cast<size_t>(config_.grpc_max_connections);
+    g.max_connections_per_address = static_cast<size_t>(config_.grpc_max_connections_per_address);
+    g.max_new_streams_per_s = config_.grpc_max_new_streams_per_s;
+    g.max_resets_per_s = config_.grpc_max_resets_per_s;
+    g.max_control_frames_per_s = config_.grpc_max_control_frames_per_s;
+    g.abuse_cooldown =
+        std::chrono::milliseconds(static_cast<int64_t>(config_.grpc_abuse_cooldown_s * 1000));
+    try {
+      guard_ = std::make_unique<Http2Guard>(g, metrics_);
+    } catch (const boost::system::system_error& e) {
+      throw std::runtime_error("cannot listen for gRPC on " + config_.grpc_listen + ": " +
+                               e.what());
+    }
+    grpc_port_ = guard_->port();
+    service_->SetPeerResolver(
+        [guard = guard_.get()](const std::string& peer) { return guard->ClientPeer(peer); });
+  } else if (config_.grpc_guard) {
+    log->warn(
+        "grpc.guard needs plaintext at the daemon; with tls.cert gRPC listens directly and "
+        "HTTP/2 rapid reset is not bounded here: put the shipped haproxy front before it "
+        "(docs/reliability.md)");
+  }
   server_->GetHealthCheckService()->SetServingStatus(false);
   if (config_.metrics_enabled) {
     HttpEndpointOptions h;
@@ -105,6 +166,12 @@ void Daemon::Start() {
     h.ready = [this] { return healthy(); };
     h.max_connections = static_cast<size_t>(config_.http_max_connections);
     h.max_header_bytes = static_cast<size_t>(config_.http_max_header_bytes);
+    h.max_connections_per_address = static_cast<size_t>(config_.http_max_connections_per_address);
+    h.request_timeout =
+        std::chrono::milliseconds(static_cast<int64_t>(config_.http_request_timeout_s * 1000));
+    h.idle_timeout =
+        std::chrono::milliseconds(static_cast<int64_t>(config_.http_idle_timeout_s * 1000));
+    h.allowed_hosts = config_.http_allowed_hosts;
     h.metrics = &metrics_;
     if (config_.viewer_enabled) h.viewer_root = config_.viewer_root;
     h.viewer_tokens = config_.auth_tokens;
@@ -118,7 +185,13 @@ void Daemon::Start() {
                                             : "mutual TLS",
             metrics_port_ ? std::to_string(metrics_port_) : "off");
 
-  // 2. The model: one replica per worker, threads chosen once for the process.
+  // 2. The model: one replica per worker, threads chosen once for the process. Workers by
+  // default: one per core on a CPU (each replica runs single-threaded), one on a GPU.
+  workers_ = static_cast<int>(config_.model_workers);
+  if (workers_ == 0)
+    workers_ = config_.model_device == "cpu"
+                   ? static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u))
+                   : 1;
   ConfigureTorchThreads(static_cast<int>(config_.model_threads));
   const std::string path = config_.model_path.empty() ? default_model_path_ : config_.model_path;
   auto loaded = LoadCheckpoint(path);
@@ -146,7 +219,7 @@ void Daemon::Start() {
   o.session.calibration_samples = static_cast<int>(config_.sessions_calibration_samples);
   o.session.refine = config_.solve_refine;
   o.session.solve = config_.solve;
-  o.workers.workers = static_cast<int>(config_.model_workers);
+  o.workers.workers = workers_;
   o.workers.batcher.max_batch = static_cast<size_t>(config_.batch_max);
   o.workers.batcher.max_queue_delay = std::chrono::microseconds(config_.batch_max_queue_delay_us);
   o.workers.batcher.max_queue = static_cast<size_t>(config_.batch_max_queue);
@@ -236,7 +309,7 @@ void Daemon::Start() {
   reaper_ = std::thread([this] { ReaperLoop(); });
   server_->GetHealthCheckService()->SetServingStatus(true);
   serving_ = true;
-  log->info("serving: {} workers on {}, UDP port {}", config_.model_workers, config_.model_device,
+  log->info("serving: {} workers on {}, UDP port {}", workers_, config_.model_device,
             udp_port_ ? std::to_string(udp_port_) : "off");
 }
 
@@ -250,6 +323,7 @@ void Daemon::ReaperLoop() {
       StallMonitor::Busy busy(&monitor_, "reaper");
       core_->ReapIdle();
     }
+    if (recorder_) recorder_->WriteDue();
     Watchdog();
     lock.lock();
   }
@@ -257,17 +331,26 @@ void Daemon::ReaperLoop() {
 
 void Daemon::Watchdog() {
   const auto stuck = monitor_.Stuck(static_cast<uint64_t>(config_.health_stall_timeout_s * 1e9));
-  const bool now_stalled = !stuck.empty();
+  const auto limit_ns = static_cast<uint64_t>(config_.health_max_pose_gap_s * 1e9);
+  const uint64_t gap_ns = core_->pose_gaps().LongestGapNs(clock_.NowNs(), limit_ns);
+  const bool starved = gap_ns > limit_ns;
+  const bool now_stalled = !stuck.empty() || starved;
   if (now_stalled == stalled_.exchange(now_stalled)) return;
   auto log = spdlog::get("daemon");
   if (now_stalled) {
     std::string which;
     for (const auto& s : stuck)
       which += (which.empty() ? "" : ", ") + s.name + " (" + std::to_string(s.busy_s) + " s)";
-    log->error("watchdog: stuck on one unit of work past {} s: {}; health is NOT_SERVING",
-               config_.health_stall_timeout_s, which);
+    if (!stuck.empty())
+      log->error("watchdog: stuck on one unit of work past {} s: {}; health is NOT_SERVING",
+                 config_.health_stall_timeout_s, which);
+    if (starved)
+      log->error(
+          "watchdog: a session still sending has had no pose for {:.1f} s "
+          "(health.max_pose_gap_s {}); health is NOT_SERVING",
+          static_cast<double>(gap_ns) * 1e-9, config_.health_max_pose_gap_s);
   } else {
-    log->warn("watchdog: no thread stuck any more; health is SERVING again");
+    log->warn("watchdog: no thread stuck and poses flowing again; health is SERVING again");
   }
   if (server_ && serving_) server_->GetHealthCheckService()->SetServingStatus(!now_stalled);
 }
@@ -308,6 +391,7 @@ void Daemon::Shutdown() {
     if (cluster_) cluster_->Stop();  // leave: elsewhere this daemon's sessions end at once
     if (service_) service_->BeginShutdown();  // streams end with UNAVAILABLE after their last write
     if (server_) server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    if (guard_) guard_->Stop();
     {
       std::lock_guard<std::mutex> lock(mu_);
       stop_reaper_ = true;

@@ -27,6 +27,7 @@ class TrackingCore;
 class TrackingService;
 class UdpListener;
 class HttpEndpoint;
+class Http2Guard;
 class VmcOutput;
 class IngressRecorder;
 namespace cluster {
@@ -57,6 +58,7 @@ class Daemon {
   MetricsRegistry& metrics() { return metrics_; }
   TrackingCore& core() { return *core_; }
   const std::string& model_description() const { return model_description_; }
+  int workers() const { return workers_; }
 
  private:
   void ReaperLoop();
@@ -72,6 +74,7 @@ class Daemon {
   std::atomic<bool> stalled_{false};
   std::unique_ptr<TrackingService> service_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<Http2Guard> guard_;  // in front of server_ (plaintext, grpc.guard)
   std::unique_ptr<TrackingCore> core_;
   std::unique_ptr<UdpListener> udp_;
   std::unique_ptr<HttpEndpoint> http_;
@@ -85,6 +88,7 @@ class Daemon {
   std::atomic<bool> serving_{false};
   std::once_flag shutdown_once_;
   int grpc_port_ = 0, udp_port_ = 0, metrics_port_ = 0;
+  int workers_ = 1;  // model.workers, 0 resolved
 };
 
 // Creates the named loggers (daemon, session, inference, net) at `level`.

@@ -93,6 +93,7 @@ void TrackingCore::Release(const LiveSessionHandle& h, const char* why) {
     if (s) s->MarkEnded();
   });
   workers_.Release(h->info.id);
+  pose_gaps_.Forget(h->info.id);
   if (on_release_) on_release_(h->info.id);
   // Subscribers (here and, through the cluster bus, elsewhere) learn that it ended.
   auto marker = std::make_shared<PoseResult>();
@@ -141,12 +142,14 @@ IngestVerdict TrackingCore::Ingest(const LiveSessionHandle& h, TrackerSample sam
     return v;
   }
   samples_accepted_.Inc();
+  pose_gaps_.SampleAccepted(h->info.id, clock_.NowNs());
   if (r.submit) workers_.Submit(h);
   return v;
 }
 
 void TrackingCore::Publish(const SharedPoseResult& pose) {
   poses_out_.Inc();
+  pose_gaps_.PosePublished(pose->session_id, clock_.NowNs());
   if (pose->published_ns > pose->received_ns)
     latency_.Observe((pose->published_ns - pose->received_ns) * 1e-9);
   deliveries_.Inc(hub_.Publish(pose));

@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 
+#include "server/health/pose_gap_monitor.h"
 #include "server/health/stall_monitor.h"
 #include "server/inference/worker_pool.h"
 #include "server/metrics/drop_reason.h"
@@ -77,6 +78,7 @@ class TrackingCore {
   const DropCounters& drops() const { return drops_; }
 
   PoseHub& hub() { return hub_; }
+  const PoseGapMonitor& pose_gaps() const { return pose_gaps_; }
   MetricsRegistry& metrics() { return metrics_; }
   const Clock& clock() const { return clock_; }
   size_t session_count() const { return sessions_.size(); }
@@ -92,6 +94,7 @@ class TrackingCore {
   MetricsRegistry& metrics_;
   LiveSessionRegistry sessions_;
   PoseHub hub_;
+  PoseGapMonitor pose_gaps_;
   WorkerPool workers_;
   std::atomic<bool> stopped_{false};
   std::function<void(const std::string&)> on_release_;

@@ -13,3 +13,8 @@ add_subdirectory(server)
 add_subdirectory(cli)
 add_subdirectory(adapters)
 add_subdirectory(viewer)
+
+# abuse-probe: issue 37's attacks against a running daemon (deploy/scripts/soak's abuse phase).
+add_executable(abuse-probe tools/abuse_probe.cc)
+target_link_libraries(abuse-probe PRIVATE fisherposer_model fisherposer_server fisherposer_client)
+fisherposer_target_defaults(abuse-probe)

@@ -55,7 +55,7 @@ int RunBench(int argc, char** argv) {
   std::vector<std::string> sets;
   bool search = false, external = false;
   double seconds = 8, p99_limit = 20;
-  int max_sessions = 64, workers = 1, delay_us = 1000, threads = 1;
+  int max_sessions = 64, workers = 0, delay_us = 1000, threads = 1;
   po::options_description opts("fisherposer bench [options]");
   opts.add_options()("help,h", "show this help")("sessions",
                                                  po::value(&sessions_list)->default_value("1,8,32"),
@@ -66,7 +66,8 @@ int RunBench(int argc, char** argv) {
       "max-sessions", po::value(&max_sessions)->default_value(64), "upper bound of the search")(
       "model", po::value(&model)->default_value(""),
       "in-process daemon: checkpoint (default: shipped)")(
-      "workers", po::value(&workers)->default_value(1), "in-process daemon: inference workers")(
+      "workers", po::value(&workers)->default_value(0),
+      "in-process daemon: inference workers (0: the daemon's default, one per core)")(
       "threads", po::value(&threads)->default_value(1),
       "in-process daemon: BLAS threads (0: one per core; 1: the daemon's default)")(
       "max-queue-delay-us", po::value(&delay_us)->default_value(1000),
@@ -98,7 +99,8 @@ int RunBench(int argc, char** argv) {
     daemon->Start();
     conn.target = "127.0.0.1:" + std::to_string(daemon->grpc_port());
     std::printf("bench: in-process daemon, %s, %d worker(s), %s\n",
-                daemon->model_description().c_str(), workers, DescribeTorchThreads().c_str());
+                daemon->model_description().c_str(), daemon->workers(),
+                DescribeTorchThreads().c_str());
   }
   client::TrackingClient client(conn);
   if (!client.WaitForConnected(10000)) throw std::runtime_error("cannot connect to " + conn.target);

@@ -110,6 +110,26 @@ const std::vector<Option>& Options() {
              "HTTP/2 streams (calls) open at once on one client connection"),
       FP_INT("grpc.memory_quota_mb", grpc_memory_quota_mb,
              "gRPC resource quota: memory for all connections' buffers (MiB)"),
+      FP_BOOL("grpc.guard", grpc_guard,
+              "relay gRPC through the HTTP/2 guard, which rate-limits each connection's new "
+              "streams, resets and control frames (HTTP/2 rapid reset) and caps connections; "
+              "plaintext only (with tls.cert gRPC listens directly: put a proxy in front)"),
+      FP_INT("grpc.max_connections", grpc_max_connections,
+             "gRPC client connections open at once (with grpc.guard)"),
+      FP_INT("grpc.max_connections_per_address", grpc_max_connections_per_address,
+             "gRPC client connections open at once from one client address (with grpc.guard)"),
+      FP_NUM("grpc.max_new_streams_per_s", grpc_max_new_streams_per_s,
+             "calls a connection may start per second (bursts of twice as many); over it the "
+             "connection gets GOAWAY and is closed (with grpc.guard)"),
+      FP_NUM("grpc.max_resets_per_s", grpc_max_resets_per_s,
+             "stream resets (RST_STREAM) a connection may send per second, bursts of twice "
+             "as many; over it the connection is closed (with grpc.guard)"),
+      FP_NUM("grpc.max_control_frames_per_s", grpc_max_control_frames_per_s,
+             "SETTINGS, PING, PRIORITY and empty DATA frames a "
+             "connection may send per second, bursts of twice as many (with grpc.guard)"),
+      FP_NUM("grpc.abuse_cooldown_s", grpc_abuse_cooldown_s,
+             "an address one of whose connections the guard ended is refused new connections "
+             "for this long (IPv6: its /64)"),
       FP_NUM("grpc.keepalive_time_s", grpc_keepalive_time_s,
              "keepalive ping interval on idle connections (vanished peers are found)"),
       FP_NUM("grpc.keepalive_timeout_s", grpc_keepalive_timeout_s,
@@ -133,6 +153,14 @@ const std::vector<Option>& Options() {
              "kernel backlog"),
       FP_INT("http.max_header_bytes", http_max_header_bytes,
              "largest HTTP request header; bigger requests get 431"),
+      FP_INT("http.max_connections_per_address", http_max_connections_per_address,
+             "HTTP connections (viewer WebSockets included) open at once from one client "
+             "address"),
+      FP_NUM("http.request_timeout_s", http_request_timeout_s,
+             "time for a request's header and body to arrive once it has begun; a slower "
+             "client is disconnected"),
+      FP_NUM("http.idle_timeout_s", http_idle_timeout_s,
+             "a kept-alive HTTP connection with no request for this long is closed"),
       FP_BOOL("viewer.enabled", viewer_enabled,
               "serve the live web viewer on the HTTP port (/viewer/, WebSocket /viewer/ws)"),
       FP_STR("viewer.root", viewer_root,
@@ -152,6 +180,17 @@ const std::vector<Option>& Options() {
                for (const auto& o : c.viewer_allowed_origins) out += (out.empty() ? "" : ",") + o;
                return out;
              }},
+      Option{
+          "http.allowed_hosts",
+          "Host names (without port) the HTTP side answers besides IP addresses and "
+          "localhost, e.g. the name a proxy or a probe uses (comma-separated); any other "
+          "Host gets 421, against DNS rebinding",
+          [](DaemonConfig& c, const std::string& v) { c.http_allowed_hosts = SplitCommaList(v); },
+          [](const DaemonConfig& c) {
+            std::string out;
+            for (const auto& o : c.http_allowed_hosts) out += (out.empty() ? "" : ",") + o;
+            return out;
+          }},
       Option{"auth.tokens",
              "bearer tokens accepted for opening, streaming, closing and subscribing; "
              "`TOKEN@room1|room2` limits one to those rooms (comma-separated on the command "
@@ -169,7 +208,8 @@ const std::vector<Option>& Options() {
              "precision of the network's wide matrix products: float32, bfloat16 (on a CPU with "
              "native bfloat16, AVX512-BF16 or AMX, a faster step and more sessions per box, for "
              "more jitter: docs/performance.md) or auto (bfloat16 where native, else float32)"),
-      FP_INT("model.workers", model_workers, "inference workers, each with its own model replica"),
+      FP_INT("model.workers", model_workers,
+             "inference workers, each with its own model replica (0: one per core, at most 8)"),
       FP_INT("model.threads", model_threads,
              "CPU threads for the BLAS (0: one per core); LibTorch ops run on the worker thread. 1 "
              "(the default) leaves the other cores to gRPC, ingest and the solve: OpenBLAS's idle "
@@ -205,14 +245,21 @@ const std::vector<Option>& Options() {
       FP_INT("subscribers.queue", subscribers_queue,
              "pose frames buffered per stream or subscriber; a slow reader loses the oldest"),
       FP_INT("subscribers.max", subscribers_max,
-             "Stream and Subscribe calls open at once, in total"),
+             "Subscribe calls open at once, in total (headset Streams have their own pool: "
+             "two per session of sessions.max)"),
       FP_INT("subscribers.max_per_connection", subscribers_max_per_connection,
              "Stream and Subscribe calls open at once on one client connection"),
+      FP_INT("subscribers.max_per_client", subscribers_max_per_client,
+             "Subscribe calls open at once from one client address, or with one bearer token "
+             "when auth.tokens are set"),
       FP_INT("subscribers.max_filter_ids", subscribers_max_filter_ids,
              "session ids in one SubscribeRequest at most"),
       FP_NUM("health.stall_timeout_s", health_stall_timeout_s,
              "a thread busy on one unit of work (datagram, ingest, batch) for longer makes "
              "/healthz and gRPC health NOT_SERVING, and the watchdog logs it"),
+      FP_NUM("health.max_pose_gap_s", health_max_pose_gap_s,
+             "a session still sending samples that has had no pose for longer makes /healthz "
+             "and gRPC health NOT_SERVING (poses stalled), and the watchdog logs it"),
       FP_BOOL("solve.refine", solve_refine,
               "tracker-anchored solve after the network: hands on the grips, head at the HMD, "
               "feet above the floor (false: the network's pose, head-aligned)"),
@@ -412,6 +459,7 @@ void DaemonConfig::Validate() const {
   positive("grpc.keepalive_time_s", grpc_keepalive_time_s);
   positive("grpc.keepalive_timeout_s", grpc_keepalive_timeout_s);
   positive("health.stall_timeout_s", health_stall_timeout_s);
+  positive("health.max_pose_gap_s", health_max_pose_gap_s);
   if (grpc_keepalive_time_s > 86400 || grpc_keepalive_timeout_s > 86400)
     throw ConfigError("grpc.keepalive_*_s must be at most 86400");
   int_range("grpc.max_message_bytes", grpc_max_message_bytes, 1024, 64ll << 20);
@@ -419,6 +467,16 @@ void DaemonConfig::Validate() const {
   int_range("grpc.memory_quota_mb", grpc_memory_quota_mb, 16, 1ll << 20);
   int_range("http.max_connections", http_max_connections, 1, 1 << 20);
   int_range("http.max_header_bytes", http_max_header_bytes, 1024, 1 << 20);
+  int_range("http.max_connections_per_address", http_max_connections_per_address, 1, 1 << 20);
+  positive("http.request_timeout_s", http_request_timeout_s);
+  positive("http.idle_timeout_s", http_idle_timeout_s);
+  int_range("grpc.max_connections", grpc_max_connections, 1, 1 << 20);
+  int_range("grpc.max_connections_per_address", grpc_max_connections_per_address, 1, 1 << 20);
+  positive("grpc.max_new_streams_per_s", grpc_max_new_streams_per_s);
+  positive("grpc.max_resets_per_s", grpc_max_resets_per_s);
+  positive("grpc.max_control_frames_per_s", grpc_max_control_frames_per_s);
+  non_negative("grpc.abuse_cooldown_s", grpc_abuse_cooldown_s);
+  int_range("subscribers.max_per_client", subscribers_max_per_client, 1, 1 << 20);
   int_range("model.threads", model_threads, 0, 1024);
   int_range("batch.max", batch_max, 1, 4096);
   int_range("batch.max_queue", batch_max_queue, 1, kIntMax);
@@ -460,7 +518,8 @@ void DaemonConfig::Validate() const {
   for (const auto& [name, port] :
        {std::pair<const char*, int64_t>{"udp.port", udp_port}, {"metrics.port", metrics_port}})
     if (port < 0 || port > 65535) throw ConfigError(std::string(name) + " must be 0..65535");
-  if (model_workers < 1 || model_workers > 64) throw ConfigError("model.workers must be 1..64");
+  if (model_workers < 0 || model_workers > 64)
+    throw ConfigError("model.workers must be 0 (one per core, at most 8) or 1..64");
   if (model_matmul_precision != "auto" && model_matmul_precision != "float32" &&
       model_matmul_precision != "bfloat16")
     throw ConfigError("model.matmul_precision must be auto, float32 or bfloat16");

@@ -29,6 +29,13 @@ struct DaemonConfig {
   int64_t grpc_max_message_bytes = 64 * 1024;
   int64_t grpc_max_concurrent_streams = 256;  // per HTTP/2 connection
   int64_t grpc_memory_quota_mb = 256;         // gRPC resource quota for buffers
+  bool grpc_guard = true;                     // the HTTP/2 guard in front (http2_guard.h)
+  int64_t grpc_max_connections = 1024;
+  int64_t grpc_max_connections_per_address = 64;
+  double grpc_max_new_streams_per_s = 1000;  // per connection, bursts of twice as many
+  double grpc_max_resets_per_s = 100;
+  double grpc_max_control_frames_per_s = 1000;
+  double grpc_abuse_cooldown_s = 10;          // an address whose connection was ended is refused
   double grpc_keepalive_time_s = 20;          // ping an idle connection this often
   double grpc_keepalive_timeout_s = 10;       // a peer that does not answer is dropped
   std::string tls_cert, tls_key, tls_client_ca;
@@ -40,6 +47,10 @@ struct DaemonConfig {
   int64_t metrics_port = 9464;
   int64_t http_max_connections = 64;
   int64_t http_max_header_bytes = 8192;
+  int64_t http_max_connections_per_address = 8;
+  double http_request_timeout_s = 5;            // a request's header and body, from its first byte
+  double http_idle_timeout_s = 30;              // a kept-alive connection between requests
+  std::vector<std::string> http_allowed_hosts;  // Host names besides addresses and localhost
   bool viewer_enabled = true;
   std::string viewer_root;  // empty: the build's share/viewer (set by `serve`)
   int64_t viewer_max_clients = 16;
@@ -49,7 +60,7 @@ struct DaemonConfig {
   std::string model_path;  // empty: the shipped model
   std::string model_device = "cpu";
   std::string model_matmul_precision = "float32";  // float32, bfloat16, auto
-  int64_t model_workers = 1;
+  int64_t model_workers = 0;                       // 0: one per core, at most 8
   int64_t model_threads = 1;
   int64_t batch_max = 32;
   int64_t batch_max_queue_delay_us = 1000;
@@ -68,7 +79,9 @@ struct DaemonConfig {
   int64_t subscribers_max = 1024;
   int64_t subscribers_max_per_connection = 256;
   int64_t subscribers_max_filter_ids = 64;
+  int64_t subscribers_max_per_client = 16;  // per client address, or bearer token with auth
   double health_stall_timeout_s = 5;
+  double health_max_pose_gap_s = 2;  // a still-sending session without poses this long
   bool solve_refine = true;    // the tracker-anchored solve after the network
   AnchoredSolveSettings solve;  // its settings (model/anchored_solve.h)
   double confidence_tracked_deg = 15;

@@ -8,6 +8,7 @@ std::optional<DropReason> ValidateSample(TrackerSample& s, const TrackerSample* 
                                          const ValidationLimits& limits) {
   if (s.sample_time_ns > limits.max_sample_time_ns) return DropReason::kBadTime;
   for (auto& d : s.devices) {
+    if (!d.tracked) continue;  // its pose means nothing (often all zeros): not_tracked later
     if (!d.position.allFinite() || !d.orientation.coeffs().allFinite())
       return DropReason::kNotFinite;
     const double n = d.orientation.norm();

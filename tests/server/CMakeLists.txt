@@ -47,3 +47,6 @@ add_executable(tracking_core_test tracking_core_test.cc)
 target_link_libraries(tracking_core_test PRIVATE fisherposer_server_inference GTest::gtest GTest::gtest_main)
 fisherposer_target_defaults(tracking_core_test)
 gtest_discover_tests(tracking_core_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+# issue 37's abuse findings: real daemons on loopback, raw sockets, bounded loops.
+fisherposer_add_test(abuse_test integration abuse_test.cc)
+target_link_libraries(abuse_test PRIVATE fisherposer_model fisherposer_server fisherposer_client)

@@ -267,6 +267,11 @@ TEST(Security, StatusMessagesDoNotEchoLongClientStrings) {
   SessionTicket t;
   t.id = id;
   EXPECT_EQ(c.Close(t).error_message().size() < 200, true);
+  // A real session's token (a stream whose token opens nothing is refused before its first
+  // frame), and the long id in the frame.
+  SessionTicket real;
+  ASSERT_TRUE(c.Open("", 1.7f, &real).ok());
+  t.token = real.token;
   auto s = c.Stream(t, nullptr);
   s->Send(Frame(WalkClip(2), 0, id));
   const auto status = s->Finish();
@@ -288,7 +293,9 @@ TEST(Security, ViewerOriginMustBeTheDaemonsAddressOrListed) {
                                            "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n");
   };
   // DNS rebinding: the attacker's name resolves here, so Host and Origin agree.
-  EXPECT_EQ(upgrade("evil.example:9464", "http://evil.example:9464"), "403");
+  EXPECT_EQ(upgrade("evil.example:9464", "http://evil.example:9464"), "421");  // unknown Host
+  const std::string own_port = std::to_string(d->metrics_port());
+  EXPECT_EQ(upgrade("127.0.0.1:" + own_port, "http://evil.example:9464"), "403");
   const std::string own = "127.0.0.1:" + std::to_string(d->metrics_port());
   EXPECT_EQ(upgrade(own, "http://" + own), "101");
 }

@@ -65,13 +65,13 @@ template <typename Reactor>
 class ServiceStream : public PoseStreamWriter<Reactor> {
  public:
   ServiceStream(TrackingService& service, TrackingCore& core, size_t capacity,
-                const std::string& peer)
+                const StreamSlot& slot)
       : PoseStreamWriter<Reactor>(
             capacity, core.metrics().GetCounter("fisherposer_subscriber_frames_dropped_total",
                                                 "Pose frames a slow reader lost (oldest first)")),
         service_(service),
         core_(core) {
-    service_.AddStream(this, peer);
+    service_.AddStream(this, slot);
   }
   void OnDone() override {
     if (token_) core_.hub().Remove(token_);
@@ -97,9 +97,9 @@ class TrackingService::StreamReactor final
     : public ServiceStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>> {
  public:
   StreamReactor(TrackingService& service, TrackingCore& core, size_t capacity,
-                IngressRecorder* recorder, const std::string& peer,
+                IngressRecorder* recorder, const StreamSlot& slot,
                 std::vector<SessionCredential> tokens)
-      : ServiceStream(service, core, capacity, peer),
+      : ServiceStream(service, core, capacity, slot),
         recorder_(recorder),
         tokens_(std::move(tokens)) {
     StartRead(&in_);
@@ -156,8 +156,8 @@ class TrackingService::SubscribeReactor final
     : public ServiceStream<grpc::ServerWriteReactor<v1::PoseFrame>> {
  public:
   SubscribeReactor(TrackingService& service, TrackingCore& core, size_t capacity,
-                   SubscriptionFilter filter, const std::string& peer)
-      : ServiceStream(service, core, capacity, peer) {
+                   SubscriptionFilter filter, const StreamSlot& slot)
+      : ServiceStream(service, core, capacity, slot) {
     Attach(std::move(filter));
   }
   void OnCancel() override { RequestFinish({grpc::StatusCode::CANCELLED, "subscriber cancelled"}); }
@@ -170,6 +170,9 @@ TrackingService::TrackingService(BearerAuth auth, size_t subscriber_queue, Servi
     const char* name = "fisherposer_refused_total";
     const char* help = "Calls and connections refused by a limit or a credential, by limit";
     refused_streams_ = &metrics->GetCounter(name, help, "limit=\"subscribers.max\"");
+    refused_headset_streams_ =
+        &metrics->GetCounter(name, help, "limit=\"headset_streams (2 x sessions.max)\"");
+    refused_per_client_ = &metrics->GetCounter(name, help, "limit=\"subscribers.max_per_client\"");
     refused_per_connection_ =
         &metrics->GetCounter(name, help, "limit=\"subscribers.max_per_connection\"");
     refused_filter_ = &metrics->GetCounter(name, help, "limit=\"subscribers.max_filter_ids\"");
@@ -196,20 +199,58 @@ grpc::Status TrackingService::Admit(const grpc::CallbackServerContext& ctx,
   return auth_.Check(ctx, grant);
 }
 
-grpc::Status TrackingService::AdmitStream(const std::string& peer) {
+grpc::Status TrackingService::AdmitStream(const StreamSlot& slot) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (reserved_streams_ >= limits_.max_streams) {
-    if (refused_streams_) refused_streams_->Inc();
-    return {grpc::StatusCode::RESOURCE_EXHAUSTED, "too many streams (subscribers.max)"};
+  const bool headset = slot.pool == StreamPool::kHeadset;
+  size_t& reserved = reserved_[headset ? 0 : 1];
+  if (headset && reserved >= limits_.max_headset_streams) {
+    if (refused_headset_streams_) refused_headset_streams_->Inc();
+    return {grpc::StatusCode::RESOURCE_EXHAUSTED, "too many tracker streams (2 x sessions.max)"};
   }
-  if (per_peer_[peer] >= limits_.max_streams_per_connection) {
+  if (!headset && reserved >= limits_.max_streams) {
+    if (refused_streams_) refused_streams_->Inc();
+    return {grpc::StatusCode::RESOURCE_EXHAUSTED, "too many subscribers (subscribers.max)"};
+  }
+  if (!headset && per_client_[slot.client] >= limits_.max_subscribers_per_client) {
+    if (refused_per_client_) refused_per_client_->Inc();
+    return {grpc::StatusCode::RESOURCE_EXHAUSTED,
+            "too many subscribers from this client (subscribers.max_per_client)"};
+  }
+  if (per_connection_[slot.connection] >= limits_.max_streams_per_connection) {
     if (refused_per_connection_) refused_per_connection_->Inc();
+    if (per_client_[slot.client] == 0) per_client_.erase(slot.client);
     return {grpc::StatusCode::RESOURCE_EXHAUSTED,
             "too many streams on this connection (subscribers.max_per_connection)"};
   }
-  ++per_peer_[peer];  // the reactor built next registers under this reservation
-  ++reserved_streams_;
+  // The reactor built next registers under this reservation.
+  ++per_connection_[slot.connection];
+  if (!headset) ++per_client_[slot.client];
+  ++reserved;
   return grpc::Status::OK;
+}
+
+void TrackingService::SetPeerResolver(std::function<std::string(const std::string&)> resolve) {
+  resolve_peer_ = std::move(resolve);
+}
+
+std::string TrackingService::Peer(const grpc::CallbackServerContext& ctx) const {
+  return resolve_peer_ ? resolve_peer_(ctx.peer()) : ctx.peer();
+}
+
+StreamSlot TrackingService::SlotOf(const grpc::CallbackServerContext& ctx, StreamPool pool) const {
+  StreamSlot slot;
+  slot.connection = Peer(ctx);
+  slot.pool = pool;
+  slot.client = PeerAddress(slot.connection);
+  if (auth_.enabled()) {  // one quota per bearer token (checked by Admit before this)
+    const auto it = ctx.client_metadata().find("authorization");
+    if (it != ctx.client_metadata().end()) {
+      const auto digest =
+          Sha256(reinterpret_cast<const uint8_t*>(it->second.data()), it->second.size());
+      slot.client = "token:" + ToHex(digest.data(), 8);
+    }
+  }
+  return slot;
 }
 
 grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerContext* ctx,
@@ -240,7 +281,7 @@ grpc::ServerUnaryReactor* TrackingService::OpenSession(grpc::CallbackServerConte
                   {grpc::StatusCode::PERMISSION_DENIED,
                    "the bearer token is not allowed for room '" + ClientText(req->room()) + "'"});
     TrackingCore::OpenRefusal refusal = TrackingCore::OpenRefusal::kNone;
-    h = core.Open(req->room(), height, PeerAddress(ctx->peer()), &refusal);
+    h = core.Open(req->room(), height, PeerAddress(Peer(*ctx)), &refusal);
     if (!h)
       return Done(ctx, {grpc::StatusCode::RESOURCE_EXHAUSTED,
                         refusal == TrackingCore::OpenRefusal::kOwnerFull
@@ -347,13 +388,17 @@ grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>* TrackingService::Strea
   using Refused = RefusedStream<grpc::ServerBidiReactor<v1::TrackerFrame, v1::PoseFrame>>;
   if (auto s = Admit(*ctx); !s.ok()) return new Refused(s);
   auto tokens = SessionTokens(*ctx);
-  if (tokens.empty()) {
+  // No stream state for a call whose token opens no session here.
+  bool owns_one = false;
+  if (!tokens.empty())
+    for (const auto& h : core_.load()->Sessions()) owns_one |= Owns(tokens, h->info);
+  if (!owns_one) {
     if (refused_token_) refused_token_->Inc();
     return new Refused(kNoSessionToken);
   }
-  const std::string peer = ctx->peer();
-  if (auto s = AdmitStream(peer); !s.ok()) return new Refused(s);
-  return new StreamReactor(*this, *core_, subscriber_queue_, recorder_, peer, std::move(tokens));
+  const StreamSlot slot = SlotOf(*ctx, StreamPool::kHeadset);
+  if (auto s = AdmitStream(slot); !s.ok()) return new Refused(s);
+  return new StreamReactor(*this, *core_, subscriber_queue_, recorder_, slot, std::move(tokens));
 }
 
 grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
@@ -411,23 +456,28 @@ grpc::ServerWriteReactor<v1::PoseFrame>* TrackingService::Subscribe(
   }
   if (filter.session_ids.empty() && filter.room.empty())
     return new Refused({grpc::StatusCode::INVALID_ARGUMENT, "subscribe to session_ids or a room"});
-  const std::string peer = ctx->peer();
-  if (auto s = AdmitStream(peer); !s.ok()) return new Refused(s);
-  return new SubscribeReactor(*this, *core_, subscriber_queue_, std::move(filter), peer);
+  const StreamSlot slot = SlotOf(*ctx, StreamPool::kWatcher);
+  if (auto s = AdmitStream(slot); !s.ok()) return new Refused(s);
+  return new SubscribeReactor(*this, *core_, subscriber_queue_, std::move(filter), slot);
 }
 
-void TrackingService::AddStream(FinishableStream* s, const std::string& peer) {
+void TrackingService::AddStream(FinishableStream* s, const StreamSlot& slot) {
   std::lock_guard<std::mutex> lock(mu_);
-  streams_[s] = peer;  // counted in per_peer_ by AdmitStream
+  streams_[s] = slot;  // counted by AdmitStream
 }
 
 void TrackingService::RemoveStream(FinishableStream* s) {
   std::lock_guard<std::mutex> lock(mu_);
   const auto it = streams_.find(s);
   if (it == streams_.end()) return;
-  const auto p = per_peer_.find(it->second);
-  if (p != per_peer_.end() && --p->second == 0) per_peer_.erase(p);
-  --reserved_streams_;
+  const StreamSlot& slot = it->second;
+  const auto release = [](std::map<std::string, size_t>& m, const std::string& key) {
+    const auto p = m.find(key);
+    if (p != m.end() && --p->second == 0) m.erase(p);
+  };
+  release(per_connection_, slot.connection);
+  if (slot.pool == StreamPool::kWatcher) release(per_client_, slot.client);
+  --reserved_[slot.pool == StreamPool::kHeadset ? 0 : 1];
   streams_.erase(it);
 }
 
@@ -439,7 +489,7 @@ size_t TrackingService::stream_count() const {
 void TrackingService::BeginShutdown() {
   shutting_down_ = true;
   std::lock_guard<std::mutex> lock(mu_);
-  for (auto& [s, peer] : streams_)
+  for (auto& [s, slot] : streams_)
     s->RequestFinish({grpc::StatusCode::UNAVAILABLE, "server shutting down"});
 }
 

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <string>
@@ -26,10 +27,23 @@
 
 namespace fisherposer::server {
 
+// Headset streams and watchers draw on separate pools, so that watchers cannot lock
+// headsets out: a Stream is refused only when its own pool is full.
 struct ServiceLimits {
-  size_t max_streams = 1024;                // Stream + Subscribe calls open at once, in total
-  size_t max_streams_per_connection = 256;  // ... per client connection (gRPC peer)
+  size_t max_headset_streams = 512;         // Stream calls open at once (2 x sessions.max)
+  size_t max_streams = 1024;                // Subscribe calls open at once, in total
+  size_t max_streams_per_connection = 256;  // Stream + Subscribe per client connection
+  size_t max_subscribers_per_client = 16;   // Subscribe per client address (bearer token)
   size_t max_filter_ids = 64;               // session ids in one SubscribeRequest
+};
+
+enum class StreamPool { kHeadset, kWatcher };
+
+// Where a stream's reservation is counted (released when the stream ends).
+struct StreamSlot {
+  std::string connection;  // the client's peer: address and port
+  std::string client;      // the client address, or the bearer token's digest with auth
+  StreamPool pool = StreamPool::kWatcher;
 };
 
 struct ServiceInfo {
@@ -70,8 +84,11 @@ class TrackingService final : public v1::Tracking::CallbackService {
   grpc::ServerWriteReactor<v1::PoseFrame>* Subscribe(grpc::CallbackServerContext* ctx,
                                                      const v1::SubscribeRequest* req) override;
 
+  // gRPC's peer of a call -> the client's (the HTTP/2 guard relays every connection).
+  void SetPeerResolver(std::function<std::string(const std::string&)> resolve);
+
   // Bookkeeping of live streams (for shutdown and the limits); used by the reactors.
-  void AddStream(FinishableStream* s, const std::string& peer);
+  void AddStream(FinishableStream* s, const StreamSlot& slot);
   void RemoveStream(FinishableStream* s);
   size_t stream_count() const;
   void CountTokenRefusal() {
@@ -83,13 +100,17 @@ class TrackingService final : public v1::Tracking::CallbackService {
   class SubscribeReactor;
   // OK when calls may proceed (core attached, not shutting down, token accepted).
   grpc::Status Admit(const grpc::CallbackServerContext& ctx, RoomGrant* grant = nullptr) const;
-  // OK when another stream may open for this peer (counts the refusal otherwise).
-  grpc::Status AdmitStream(const std::string& peer);
+  // OK when another stream may open in this slot (counts the refusal otherwise).
+  grpc::Status AdmitStream(const StreamSlot& slot);
+  std::string Peer(const grpc::CallbackServerContext& ctx) const;
+  StreamSlot SlotOf(const grpc::CallbackServerContext& ctx, StreamPool pool) const;
 
   BearerAuth auth_;
   const size_t subscriber_queue_;
   const ServiceLimits limits_;
   Counter* refused_streams_ = nullptr;
+  Counter* refused_headset_streams_ = nullptr;
+  Counter* refused_per_client_ = nullptr;
   Counter* refused_per_connection_ = nullptr;
   Counter* refused_filter_ = nullptr;
   Counter* refused_token_ = nullptr;
@@ -99,9 +120,11 @@ class TrackingService final : public v1::Tracking::CallbackService {
   std::atomic<bool> shutting_down_{false};
   mutable std::mutex mu_;
   ServiceInfo info_;
-  std::map<FinishableStream*, std::string> streams_;  // -> peer
-  std::map<std::string, size_t> per_peer_;            // reserved by AdmitStream, per peer
-  size_t reserved_streams_ = 0;                       // the sum of per_peer_
+  std::function<std::string(const std::string&)> resolve_peer_;  // set before serving
+  std::map<FinishableStream*, StreamSlot> streams_;
+  // Reserved by AdmitStream: per connection, per client (watchers), per pool.
+  std::map<std::string, size_t> per_connection_, per_client_;
+  size_t reserved_[2] = {0, 0};
 };
 
 }  // namespace fisherposer::server

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <map>
 #include <memory>
 #include <mutex>
 
@@ -48,6 +49,27 @@ bool HostIsAddress(std::string_view host_header) {
   asio::ip::make_address(host, ec);
   return !ec;
 }
+
+// Open connections in total and per client address; a Slot is one of them, released when
+// the last owner (the HTTP connection, then the viewer's WebSocket) lets it go.
+struct HttpEndpoint::ConnectionCounts {
+  std::mutex mu;
+  size_t total = 0;
+  std::map<std::string, size_t> per_address;
+
+  struct Slot {
+    Slot(std::shared_ptr<ConnectionCounts> c, std::string a)
+        : counts(std::move(c)), address(std::move(a)) {}
+    ~Slot() {
+      std::lock_guard<std::mutex> lock(counts->mu);
+      --counts->total;
+      const auto it = counts->per_address.find(address);
+      if (it != counts->per_address.end() && --it->second == 0) counts->per_address.erase(it);
+    }
+    std::shared_ptr<ConnectionCounts> counts;
+    std::string address;
+  };
+};
 
 struct HttpEndpoint::Router {
   explicit Router(HttpEndpointOptions o) : options(std::move(o)), auth(options.viewer_tokens) {
@@ -101,11 +123,26 @@ struct HttpEndpoint::Router {
     return std::nullopt;
   }
 
+  // Whether the Host header names this daemon: an address, localhost, or an allowed name.
+  bool HostAllowed(const Request& req) const {
+    std::string host(req[http::field::host]);
+    if (host.empty()) return req.version() < 11;  // HTTP/1.0 may omit it
+    if (HostIsAddress(host)) return true;
+    if (const auto colon = host.rfind(':'); colon != std::string::npos && host.back() != ']')
+      host = host.substr(0, colon);
+    const auto& allowed = options.allowed_hosts;
+    return std::find(allowed.begin(), allowed.end(), host) != allowed.end();
+  }
+
   Response Respond(const RequestTarget& target, const Request& req) const {
     const std::string& path = target.path;
     const std::string viewer_prefix = "/viewer/";
     Response r{http::status::ok, req.version()};
-    if (req.method() != http::verb::get) {
+    if (!HostAllowed(req)) {
+      r = PlainText(req, http::status::misdirected_request,
+                    "unknown Host: use the daemon's address, or add the name to "
+                    "http.allowed_hosts\n");
+    } else if (req.method() != http::verb::get) {
       r = PlainText(req, http::status::method_not_allowed, "GET only\n");
     } else if (path == "/metrics") {
       r = PlainText(req, http::status::ok, options.metrics_text());
@@ -147,53 +184,70 @@ struct HttpEndpoint::Router {
 
 namespace {
 
-// One HTTP/1.1 connection: requests in turn until the peer closes, idles out (30 s) or
-// upgrades to the viewer's WebSocket, which then belongs to the feed.
+// One HTTP/1.1 connection: requests in turn until the peer closes, idles out or upgrades to
+// the viewer's WebSocket, which then belongs to the feed (with the connection's slot).
 class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
  public:
   HttpConnection(asio::ip::tcp::socket socket, std::shared_ptr<const HttpEndpoint::Router> router,
-                 std::shared_ptr<std::atomic<size_t>> open)
-      : stream_(std::move(socket)), router_(std::move(router)), open_(std::move(open)) {
-    ++*open_;
-  }
-  ~HttpConnection() { --*open_; }
+                 std::shared_ptr<void> slot)
+      : stream_(std::move(socket)), router_(std::move(router)), slot_(std::move(slot)) {}
 
+  // Waits (idle_timeout) for a request's first byte, then reads it (request_timeout).
   void Read() {
+    if (buffer_.size() > 0) return ReadRequest();
+    stream_.expires_after(router_->options.idle_timeout);
+    stream_.async_read_some(buffer_.prepare(4096),
+                            [self = shared_from_this()](beast::error_code ec, size_t n) {
+                              if (ec) return self->Shut();
+                              self->buffer_.commit(n);
+                              self->ReadRequest();
+                            });
+  }
+
+ private:
+  void ReadRequest() {
     parser_.emplace();
     parser_->body_limit(16 * 1024);
     parser_->header_limit(static_cast<uint32_t>(router_->options.max_header_bytes));
-    stream_.expires_after(std::chrono::seconds(30));
+    stream_.expires_after(router_->options.request_timeout);
     http::async_read(
         stream_, buffer_, *parser_,
         [self = shared_from_this()](beast::error_code ec, size_t) { self->OnRead(ec); });
   }
 
- private:
+  void Shut() {
+    beast::error_code e;
+    stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
+  }
+
+  // A final answer for a request that could not be read whole.
+  void Refuse(http::status status, const char* text) {
+    response_ = Response{status, 11};
+    response_.set(http::field::content_type, "text/plain");
+    response_.body() = text;
+    response_.keep_alive(false);
+    response_.prepare_payload();
+    stream_.expires_after(router_->options.request_timeout);
+    http::async_write(stream_, response_,
+                      [self = shared_from_this()](beast::error_code, size_t) { self->Shut(); });
+  }
+
   void OnRead(beast::error_code ec) {
-    if (ec == http::error::header_limit) {
-      response_ = Response{http::status::request_header_fields_too_large, 11};
-      response_.set(http::field::content_type, "text/plain");
-      response_.body() = "request header over http.max_header_bytes\n";
-      response_.keep_alive(false);
-      response_.prepare_payload();
-      http::async_write(stream_, response_,
-                        [self = shared_from_this()](beast::error_code e, size_t) {
-                          self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
-                        });
-      return;
-    }
-    if (ec) {
-      stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, ec);
-      return;
-    }
+    if (ec == http::error::header_limit)
+      return Refuse(http::status::request_header_fields_too_large,
+                    "request header over http.max_header_bytes\n");
+    if (ec == http::error::body_limit)
+      return Refuse(http::status::payload_too_large, "request body over 16 KiB\n");
+    if (ec) return Shut();
     Request req = parser_->release();
     const RequestTarget target =
         ParseRequestTarget(std::string_view(req.target().data(), req.target().size()));
-    if (target.path == "/viewer/ws" && websocket::is_upgrade(req)) {
+    if (target.path == "/viewer/ws" && websocket::is_upgrade(req) && router_->HostAllowed(req)) {
       auto refusal = router_->RefuseViewer(target, req);
       if (!refusal) {
         stream_.expires_never();
-        router_->Feed()->Accept(stream_.release_socket(), std::move(req), target.Param("room"));
+        router_->Feed()->Accept(stream_.release_socket(), std::move(req), target.Param("room"),
+                                std::move(slot_));
         return;
       }
       response_ = std::move(*refusal);
@@ -201,18 +255,16 @@ class HttpConnection : public std::enable_shared_from_this<HttpConnection> {
       response_ = router_->Respond(target, req);
     }
     response_.prepare_payload();
+    stream_.expires_after(router_->options.request_timeout);
     http::async_write(stream_, response_, [self = shared_from_this()](beast::error_code e, size_t) {
-      if (e || !self->response_.keep_alive()) {
-        self->stream_.socket().shutdown(asio::ip::tcp::socket::shutdown_send, e);
-        return;
-      }
+      if (e || !self->response_.keep_alive()) return self->Shut();
       self->Read();
     });
   }
 
   beast::tcp_stream stream_;
   std::shared_ptr<const HttpEndpoint::Router> router_;
-  std::shared_ptr<std::atomic<size_t>> open_;
+  std::shared_ptr<void> slot_;
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   Response response_;
@@ -224,7 +276,7 @@ HttpEndpoint::HttpEndpoint(HttpEndpointOptions options)
     : acceptor_(io_,
                 asio::ip::tcp::endpoint(asio::ip::make_address(options.address), options.port)),
       backoff_timer_(io_),
-      open_connections_(std::make_shared<std::atomic<size_t>>(0)) {
+      counts_(std::make_shared<ConnectionCounts>()) {
   if (options.metrics) {
     accept_errors_ = &options.metrics->GetCounter("fisherposer_http_accept_errors_total",
                                                   "HTTP accept failures (e.g. EMFILE), backed off");
@@ -232,8 +284,16 @@ HttpEndpoint::HttpEndpoint(HttpEndpointOptions options)
         "fisherposer_refused_total",
         "Calls and connections refused by a limit or a credential, by limit",
         "limit=\"http.max_connections\"");
-    options.metrics->AddGauge("fisherposer_http_connections", "HTTP connections open",
-                              [open = open_connections_] { return static_cast<double>(*open); });
+    refused_per_address_ = &options.metrics->GetCounter(
+        "fisherposer_refused_total",
+        "Calls and connections refused by a limit or a credential, by limit",
+        "limit=\"http.max_connections_per_address\"");
+    options.metrics->AddGauge("fisherposer_http_connections",
+                              "HTTP connections open (viewer WebSockets included)",
+                              [counts = counts_] {
+                                std::lock_guard<std::mutex> lock(counts->mu);
+                                return static_cast<double>(counts->total);
+                              });
   }
   router_ = std::make_shared<Router>(std::move(options));
   port_ = acceptor_.local_endpoint().port();
@@ -265,11 +325,28 @@ void HttpEndpoint::Accept() {
       return AcceptLater();
     }
     backoff_ = std::chrono::milliseconds(0);
-    if (*open_connections_ >= router_->options.max_connections) {
-      if (refused_connections_) refused_connections_->Inc();
+    const auto remote = socket.remote_endpoint(ec);
+    const std::string address = ec ? "" : remote.address().to_string();
+    bool over_total = false, over_address = false;
+    {
+      std::lock_guard<std::mutex> lock(counts_->mu);
+      size_t& mine = counts_->per_address[address];
+      over_total = counts_->total >= router_->options.max_connections;
+      over_address = !over_total && mine >= router_->options.max_connections_per_address;
+      if (!over_total && !over_address && !ec) {
+        ++mine;
+        ++counts_->total;
+      } else if (mine == 0) {
+        counts_->per_address.erase(address);
+      }
+    }
+    if (over_total || over_address || ec) {
+      Counter* refused = over_total ? refused_connections_ : refused_per_address_;
+      if (refused && !ec) refused->Inc();
       socket.close(ec);
     } else {
-      std::make_shared<HttpConnection>(std::move(socket), router_, open_connections_)->Read();
+      auto slot = std::make_shared<ConnectionCounts::Slot>(counts_, address);
+      std::make_shared<HttpConnection>(std::move(socket), router_, std::move(slot))->Read();
     }
     Accept();
   });

@@ -7,15 +7,20 @@
 //                      ?token=T when bearer tokens are configured; browsers only from the
 //                      daemon's own origin or viewer_origins)
 //   GET /              redirects to /viewer/
-// Connections are kept alive between requests and time out when idle. At most
-// max_connections are open (more are closed at once, counted); a header over max_header_bytes
-// gets 431; an accept error such as EMFILE backs off (10 ms doubling to 1 s) instead of
-// spinning, so /metrics comes back once descriptors are free.
+// Connections are kept alive between requests and close when idle (idle_timeout); a request
+// must arrive whole within request_timeout of its first byte, so slow clients cannot hold
+// connections for long. At most max_connections are open, max_connections_per_address from
+// one client address, viewer WebSockets included (more are closed at once, counted); a header
+// over max_header_bytes gets 431, a body over 16 KiB 413; a Host that is neither an address,
+// localhost nor in allowed_hosts gets 421 on every path (DNS rebinding); an accept error such
+// as EMFILE backs off (10 ms doubling to 1 s) instead of spinning, so /metrics comes back once
+// descriptors are free.
 #pragma once
 
 #include <boost/asio.hpp>
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -42,7 +47,11 @@ struct HttpEndpointOptions {
   std::vector<std::string> viewer_tokens;   // non-empty: /viewer/ws needs ?token= one of them
   std::vector<std::string> viewer_origins;  // browser origins allowed besides the daemon's own
   size_t max_connections = 64;
+  size_t max_connections_per_address = 8;
   size_t max_header_bytes = 8192;
+  std::chrono::milliseconds request_timeout{5000};
+  std::chrono::milliseconds idle_timeout{30000};
+  std::vector<std::string> allowed_hosts;  // Host names accepted besides addresses
   MetricsRegistry* metrics = nullptr;  // may be null
 };
 
@@ -66,9 +75,11 @@ class HttpEndpoint {
   boost::asio::ip::tcp::acceptor acceptor_;
   boost::asio::steady_timer backoff_timer_;
   std::chrono::milliseconds backoff_{0};
-  std::shared_ptr<std::atomic<size_t>> open_connections_;
+  struct ConnectionCounts;
+  std::shared_ptr<ConnectionCounts> counts_;
   Counter* accept_errors_ = nullptr;
   Counter* refused_connections_ = nullptr;
+  Counter* refused_per_address_ = nullptr;
   std::shared_ptr<Router> router_;
   uint16_t port_ = 0;
   std::thread thread_;

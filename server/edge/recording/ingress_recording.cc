@@ -2,7 +2,11 @@
 
 #include <spdlog/spdlog.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <stdexcept>
@@ -13,9 +17,16 @@ constexpr char kMagic[] = "FPREC1\n";
 constexpr size_t kMagicBytes = sizeof(kMagic) - 1;
 
 template <typename T>
-void PutLe(std::ostream& out, T v) {
-  for (size_t i = 0; i < sizeof(T); ++i) out.put(static_cast<char>((v >> (8 * i)) & 0xff));
+void PutLe(std::string& out, T v) {
+  for (size_t i = 0; i < sizeof(T); ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
 }
+
+uint64_t MonotonicNs() {
+  return static_cast<uint64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                   std::chrono::steady_clock::now().time_since_epoch())
+                                   .count());
+}
+constexpr size_t kMaxPendingBytes = 64 * 1024;
 
 template <typename T>
 bool GetLe(std::istream& in, T* v) {
@@ -63,33 +74,94 @@ bool IngressRecorder::Record(const std::string& session_id, const v1::TrackerFra
     if (created) files_.erase(it);
     return false;
   }
+  const uint64_t now = MonotonicNs();
   if (created) {
-    file = std::make_unique<std::ofstream>(dir_ + "/" + session_id + ".fprec",
-                                           std::ios::binary | std::ios::app);
-    if (*file && file->tellp() == 0) {
-      file->write(kMagic, kMagicBytes);
+    file = std::make_unique<File>();
+    const std::string path = dir_ + "/" + session_id + ".fprec";
+    file->fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (file->fd < 0) {
+      if (spdlog::get("daemon"))
+        spdlog::get("daemon")->error("recording {}: cannot open ({}); not recorded", path,
+                                     std::strerror(errno));
+      if (write_errors_) write_errors_->Inc();
+      file.reset();
+      return false;
+    }
+    if (::lseek(file->fd, 0, SEEK_END) == 0) {
+      file->pending.append(kMagic, kMagicBytes);
       bytes_ += kMagicBytes;
     }
+    file->last_write_ns = now;
   }
-  PutLe<uint64_t>(*file, received_ns);
-  PutLe<uint32_t>(*file, static_cast<uint32_t>(bytes.size()));
-  file->write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  if (!*file) {  // a failed write (ENOSPC) sets the stream's badbit when its buffer flushes
-    if (spdlog::get("daemon"))
-      spdlog::get("daemon")->error("recording {}: write failed ({}); that recording stops",
-                                   session_id, std::strerror(errno));
-    if (write_errors_) write_errors_->Inc();
-    file.reset();
-    return false;
-  }
+  PutLe<uint64_t>(file->pending, received_ns);
+  PutLe<uint32_t>(file->pending, static_cast<uint32_t>(bytes.size()));
+  file->pending += bytes;
   bytes_ += record_bytes;
   if (written_) written_->Inc(record_bytes);
+  if (file->pending.size() >= kMaxPendingBytes || now - file->last_write_ns >= kFlushIntervalNs) {
+    file->last_write_ns = now;
+    if (!WritePending(session_id, *file)) {
+      CloseFile(session_id, *file);
+      file.reset();
+      return false;
+    }
+  }
   return true;
+}
+
+bool IngressRecorder::WritePending(const std::string& session_id, File& f) {
+  size_t done = 0;
+  while (done < f.pending.size()) {
+    const ssize_t n = ::write(f.fd, f.pending.data() + done, f.pending.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {  // ENOSPC, EIO...
+      if (spdlog::get("daemon"))
+        spdlog::get("daemon")->error("recording {}: write failed ({}); that recording stops",
+                                     session_id, std::strerror(errno));
+      if (write_errors_) write_errors_->Inc();
+      f.pending.clear();
+      return false;
+    }
+    done += static_cast<size_t>(n);
+  }
+  f.pending.clear();
+  return true;
+}
+
+void IngressRecorder::CloseFile(const std::string& session_id, File& f) {
+  if (f.fd < 0) return;
+  if (WritePending(session_id, f) && ::fsync(f.fd) != 0 && spdlog::get("daemon"))
+    spdlog::get("daemon")->warn("recording {}: fsync failed ({})", session_id,
+                                std::strerror(errno));
+  ::close(f.fd);
+  f.fd = -1;
 }
 
 void IngressRecorder::Close(const std::string& session_id) {
   std::lock_guard<std::mutex> lock(mu_);
-  files_.erase(session_id);
+  const auto it = files_.find(session_id);
+  if (it == files_.end()) return;
+  if (it->second) CloseFile(session_id, *it->second);
+  files_.erase(it);
+}
+
+void IngressRecorder::WriteDue() {
+  std::lock_guard<std::mutex> lock(mu_);
+  const uint64_t now = MonotonicNs();
+  for (auto& [id, f] : files_) {
+    if (!f || f->pending.empty() || now - f->last_write_ns < kFlushIntervalNs) continue;
+    f->last_write_ns = now;
+    if (!WritePending(id, *f)) {
+      CloseFile(id, *f);
+      f.reset();
+    }
+  }
+}
+
+IngressRecorder::~IngressRecorder() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& [id, f] : files_)
+    if (f) CloseFile(id, *f);
 }
 
 std::vector<RecordedFrame> ReadIngressRecording(const std::string& path) {

@@ -23,8 +23,12 @@ namespace websocket = beast::websocket;
 class ViewerConnection : public PoseSink, public std::enable_shared_from_this<ViewerConnection> {
  public:
   ViewerConnection(ViewerFeed& feed, asio::ip::tcp::socket socket, std::string room,
-                   http::request<http::string_body> request)
-      : feed_(feed), ws_(std::move(socket)), room_(std::move(room)), request_(std::move(request)) {}
+                   http::request<http::string_body> request, std::shared_ptr<void> hold)
+      : feed_(feed),
+        ws_(std::move(socket)),
+        room_(std::move(room)),
+        request_(std::move(request)),
+        hold_(std::move(hold)) {}
 
   const std::string& room() const { return room_; }
   asio::any_io_executor executor() { return ws_.get_executor(); }
@@ -135,6 +139,7 @@ class ViewerConnection : public PoseSink, public std::enable_shared_from_this<Vi
   websocket::stream<beast::tcp_stream> ws_;
   const std::string room_;
   http::request<http::string_body> request_;
+  std::shared_ptr<void> hold_;  // the HTTP endpoint's count of this connection
   beast::flat_buffer read_buffer_;
   std::string out_;  // the frame being written (one write at a time)
   std::mutex mu_;
@@ -169,8 +174,9 @@ size_t ViewerFeed::clients() const {
 }
 
 void ViewerFeed::Accept(asio::ip::tcp::socket socket, http::request<http::string_body> request,
-                        const std::string& room) {
-  auto c = std::make_shared<ViewerConnection>(*this, std::move(socket), room, std::move(request));
+                        const std::string& room, std::shared_ptr<void> hold) {
+  auto c = std::make_shared<ViewerConnection>(*this, std::move(socket), room, std::move(request),
+                                              std::move(hold));
   {
     std::lock_guard<std::mutex> lock(mu_);
     ++pending_;

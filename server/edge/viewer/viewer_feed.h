@@ -35,10 +35,11 @@ class ViewerFeed {
 
   bool Full() const;
   // Takes over a connection whose request asked for a WebSocket upgrade (on the HTTP thread).
-  // An empty room means every session.
+  // An empty room means every session; `hold` lives as long as the viewer's connection (the
+  // HTTP endpoint counts its connections with it).
   void Accept(boost::asio::ip::tcp::socket socket,
               boost::beast::http::request<boost::beast::http::string_body> request,
-              const std::string& room);
+              const std::string& room, std::shared_ptr<void> hold = nullptr);
   // Unsubscribes every viewer and sends each a close frame ("going away"); call before the
   // HTTP thread stops. Returns once they are closed or after `grace_ms`.
   void Stop(int grace_ms = 500);
