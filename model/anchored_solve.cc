@@ -18,6 +18,9 @@ constexpr int kVars = 3 * kNumJoints + 3;                      // rotations, the
 constexpr int kMaxRows = 6 * kNumDevicePoses + 3 * 4;
 constexpr double kMinKappa = 0.5, kMaxKappa = 1e6;
 constexpr int kHmd = 0;  // device order: HMD, left grip, right grip
+// The body turns when the grips' heading turns faster than this (rad/s, 45 deg/s): standing
+// still ends and the stepper takes steps.
+constexpr double kTurningRate = M_PI / 4;
 
 using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
@@ -144,6 +147,9 @@ struct Problem {
   // constraint_ramp_frames; 0: no row): the rows' weights are scaled by the square root.
   std::array<double, 4> ground_share{}, plant_share{};
   std::array<Vec3, 4> anchor;
+  // Per floor joint, the planted term's weight (times w_contact) and the followed term's (times
+  // w_follow): the stepper holds a stance foot firmly and leads a swinging one.
+  std::array<double, 4> contact_gain{1, 1, 1, 1}, follow_gain{1, 1, 1, 1};
   double w_ground = 0;
   // Where each floor joint's horizontal position goes if it takes the network's step from the
   // last refined pose (foot_follow_m); w_follow 0: no rows.
@@ -235,11 +241,12 @@ double Constraints(const Problem& pr, const Body& b, RowVector& r, Jacobian* J) 
     if (FloorClearance(pr, b, f) < 0) add(1, pr.w_floor, pr.floor_y[f]);
     if (pr.ground_share[f] > 0) add(1, pr.w_ground * std::sqrt(pr.ground_share[f]), pr.floor_y[f]);
     if (pr.plant_share[f] > 0) {  // a released anchor still holds while it fades
-      const double w = pr.w_contact * std::sqrt(pr.plant_share[f]);
+      const double w = pr.w_contact * pr.contact_gain[f] * std::sqrt(pr.plant_share[f]);
       for (int axis = 0; axis < 3; ++axis) add(axis, w, pr.anchor[f](axis));
     }
-    if (pr.w_follow > 0)  // horizontal only: the floor terms hold the height
-      for (int axis : {0, 2}) add(axis, pr.w_follow, pr.follow_target[f](axis));
+    if (pr.w_follow > 0 &&
+        pr.follow_gain[f] > 0)  // horizontal only: the floor terms hold the height
+      for (int axis : {0, 2}) add(axis, pr.w_follow * pr.follow_gain[f], pr.follow_target[f](axis));
     const Vec3 w = w2.cwiseSqrt();
     position_rows(k, w);
     for (int axis = 0; axis < 3; ++axis)
@@ -447,12 +454,21 @@ void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, 
       {"ground_release_frames", &AnchoredSolveSettings::ground_release_frames},
       {"default_concentration", &AnchoredSolveSettings::default_concentration},
       {"min_improvement", &AnchoredSolveSettings::min_improvement, true},
+      {"stance_head_drop_m", &AnchoredSolveSettings::stance_head_drop_m},
+      {"stance_head_speed_m_s", &AnchoredSolveSettings::stance_head_speed_m_s},
+      {"stance_contact_m", &AnchoredSolveSettings::stance_contact_m},
+      {"step_trigger_m", &AnchoredSolveSettings::step_trigger_m, true},
+      {"step_head_speed_m_s", &AnchoredSolveSettings::step_head_speed_m_s},
+      {"step_swing_s", &AnchoredSolveSettings::step_swing_s},
+      {"step_height_m", &AnchoredSolveSettings::step_height_m, true},
+      {"step_swing_contact_m", &AnchoredSolveSettings::step_swing_contact_m},
   };
   if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
   for (auto [share, member] :
        {std::pair{"history_correction", &AnchoredSolveSettings::history_correction},
         std::pair{"velocity_carry", &AnchoredSolveSettings::velocity_carry},
-        std::pair{"leg_velocity_share", &AnchoredSolveSettings::leg_velocity_share}}) {
+        std::pair{"leg_velocity_share", &AnchoredSolveSettings::leg_velocity_share},
+        std::pair{"stance_straighten", &AnchoredSolveSettings::stance_straighten}}) {
     if (name != share) continue;
     if (v < 0 || v > 1) throw std::invalid_argument("solve." + name + " must be 0..1");
     s.*member = v;
@@ -523,6 +539,89 @@ AnchoredPose HeadAlignedPose(const AnchoredSolveInput& input) {
   return out;
 }
 
+namespace {
+
+// Procedural steps (step_trigger_m > 0): while the head moves, each leg is in stance (its
+// ankle and foot held where they landed, firmly), in a swing the solve takes (from where it
+// stood to ahead of where the network's foot is, on an arc) or left to the network (the
+// network lifts it: a step of its own). A stance leg swings once the network's foot is
+// step_trigger_m from it and the other leg stands: a network that glides (no leg is observed)
+// then walks with alternating feet, and one that steps keeps its steps.
+void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const Body& cold,
+              const Vec3& head_velocity, double turn_rate,
+              const std::array<Vec3, 4>& previous_solved) {
+  // Moving: the head travels, or the body turns (the grips' heading; a head turning alone
+  // leaves it).
+  const double moving =
+      std::max(head_velocity.norm() / s.step_head_speed_m_s, turn_rate / kTurningRate);
+  const bool was = st.walking;
+  st.walking = moving > 1.0 || (was && moving > 0.5);
+  if (!st.walking && !was) return;
+  const int swing_frames = std::max(2, static_cast<int>(std::lround(s.step_swing_s * s.fps)));
+  for (int leg = 0; leg < 2; ++leg) {
+    const int ankle = leg, foot = leg + 2;  // kFloorJoints
+    const Vec3 net_ankle = cold.p[kFloorJoints[ankle]], net_foot = cold.p[kFloorJoints[foot]];
+    const bool low = FloorClearance(pr, cold, ankle) < s.contact_height_m;
+    const bool lifted = FloorClearance(pr, cold, ankle) > s.contact_height_m + 0.02;
+    auto& phase = st.phase[leg];
+    const auto other = st.phase[1 - leg];
+    auto horizontal = [](Vec3 v) {
+      v.y() = 0;
+      return v;
+    };
+    if (!st.walking && phase != LegStepper::kSwing) {  // stopped: back to the plant logic
+      phase = LegStepper::kNetwork;
+      continue;
+    }
+    if (phase == LegStepper::kNetwork && low) {
+      phase = LegStepper::kStance;
+      for (int f : {ankle, foot}) {
+        st.anchor[f] = was ? previous_solved[f] : cold.p[kFloorJoints[f]];
+        st.anchor[f].y() = pr.floor_y[f];
+      }
+    } else if (phase == LegStepper::kStance) {
+      const double behind = horizontal(net_ankle - st.anchor[ankle]).norm();
+      const double other_behind =
+          horizontal(cold.p[kFloorJoints[1 - leg]] - st.anchor[1 - leg]).norm();
+      if (lifted) {
+        phase = LegStepper::kNetwork;  // the network steps: its swing
+      } else if (other == LegStepper::kStance && behind > s.step_trigger_m &&
+                 behind >= other_behind) {
+        phase = LegStepper::kSwing;
+        st.swing_frame[leg] = 0;
+        st.swing_from[leg] = st.anchor[ankle];
+        st.swing_foot_from[leg] = st.anchor[foot];
+      }
+    }
+    if (phase == LegStepper::kSwing) {
+      const double u = std::min(1.0, ++st.swing_frame[leg] / static_cast<double>(swing_frames));
+      const double left = (1.0 - u) * s.step_swing_s;
+      // Lands ahead of where the network's foot will be, by half a swing's travel.
+      Vec3 to = net_ankle + head_velocity * (left + 0.5 * s.step_swing_s);
+      to.y() = pr.floor_y[ankle];
+      const double e = u * u * (3 - 2 * u);  // smoothstep
+      const double lift = s.step_height_m * std::sin(M_PI * u);
+      const Vec3 foot_to = to + horizontal(net_foot - net_ankle);
+      st.anchor[ankle] = st.swing_from[leg] + e * (to - st.swing_from[leg]);
+      st.anchor[foot] = st.swing_foot_from[leg] + e * (foot_to - st.swing_foot_from[leg]);
+      st.anchor[ankle].y() = pr.floor_y[ankle] + lift;
+      st.anchor[foot].y() = pr.floor_y[foot] + lift;
+      if (u >= 1) phase = st.walking ? LegStepper::kStance : LegStepper::kNetwork;
+    }
+    if (phase == LegStepper::kNetwork) continue;  // the plant logic's terms stay
+    const bool swing = phase == LegStepper::kSwing;
+    for (int f : {ankle, foot}) {
+      pr.anchor[f] = st.anchor[f];
+      pr.plant_share[f] = 1.0;
+      pr.contact_gain[f] = s.contact_m / (swing ? s.step_swing_contact_m : s.stance_contact_m);
+      pr.follow_gain[f] = 0.0;
+      pr.ground_share[f] = swing ? 0.0 : 1.0;
+    }
+  }
+}
+
+}  // namespace
+
 AnchoredSolver::AnchoredSolver(const AnchoredSolveSettings& settings) : settings_(settings) {
   Reset();
 }
@@ -533,6 +632,45 @@ void AnchoredSolver::Reset() {
   planted_.fill(false);
   ground_share_.fill(0.0);
   plant_share_.fill(0.0);
+  head_velocity_.setZero();
+  turn_rate_ = 0;
+  stance_share_ = 0;
+  stepper_ = LegStepper{};
+}
+
+void AnchoredSolver::TrackTurning(const AnchoredSolveInput& input) {
+  const DevicePose& l = input.devices[1];
+  const DevicePose& r = input.devices[2];
+  if (!Finite(l.position) || !Finite(r.position)) return;
+  const Vec3 across = r.position - l.position;
+  if (std::hypot(across.x(), across.z()) < 0.1) return;  // hands together: no heading
+  const double yaw = std::atan2(across.x(), across.z());
+  if (solved_frames_ > 0) {
+    const double step = std::remainder(yaw - previous_grip_yaw_, 2 * M_PI);
+    turn_rate_ += 0.2 * (std::abs(step) * settings_.fps - turn_rate_);
+  }
+  previous_grip_yaw_ = yaw;
+}
+
+double AnchoredSolver::StandingStill(const DevicePose& hmd) {
+  const Vec3 head = JointFromDevice(kHmd, hmd).position;
+  if (solved_frames_ > 0) {
+    Vec3 step = head - previous_head_;
+    step.y() = 0;
+    head_velocity_ += 0.2 * (step * settings_.fps - head_velocity_);  // ~5 frames
+  }
+  previous_head_ = head;
+  const double head_speed = head_velocity_.norm();
+  const double drop = RestJointHeight(kHead) - head.y();
+  const double d = settings_.stance_head_drop_m, v = settings_.stance_head_speed_m_s;
+  const double tall = std::clamp(2.0 - std::max(0.0, drop) / d, 0.0, 1.0);
+  const double still = std::clamp(2.0 - 2.0 * head_speed / v, 0.0, 1.0) *
+                       std::clamp(2.0 - 2.0 * turn_rate_ / kTurningRate, 0.0, 1.0);
+  // In over a quarter second, out over three frames: a step or a crouch lets go at once.
+  const double target = tall * still;
+  stance_share_ = target > stance_share_ ? std::min(target, stance_share_ + 4.0 / settings_.fps)
+                                         : std::max(target, stance_share_ - 1.0 / 3.0);
+  return stance_share_;
 }
 
 AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
@@ -559,6 +697,13 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     pr.D.segment<3>(3 * j) = kappa;
   }
   pr.D.tail<3>().setConstant(1.0 / (s.root_position_m * s.root_position_m));
+  // Standing still: the legs' prior toward straight (on the geodesic to the rest pose), and
+  // planted feet held firmly where they are.
+  TrackTurning(input);
+  const double standing = StandingStill(hmd);
+  if (const double straighten = standing * s.stance_straighten; straighten > 0)
+    for (int j : {kLeftHip, kRightHip, kLeftKnee, kRightKnee, kLeftAnkle, kRightAnkle})
+      pr.mode[j] = pr.mode[j] * Exp(-straighten * Log(pr.mode[j]));
   // Quadratic terms about the same variable add up to one: kappa x^2 + a kappa (x - u)^2 +
   // b kappa (x - v)^2 = (1 + a + b) kappa (x - (a u + b v) / (1 + a + b))^2 + const, with u the
   // last correction (smoothing) and v the correction that continues the last two refined
@@ -593,9 +738,11 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   }
   pr.grip_huber = s.grip_huber_m / s.grip_position_m;
   pr.w_floor = 1.0 / s.floor_m;
-  pr.w_contact = 1.0 / s.contact_m;
+  pr.w_contact = 1.0 / (s.contact_m * (1.0 - standing) + s.stance_contact_m * standing);
   pr.w_ground = 1.0 / s.ground_m;
-  pr.w_follow = s.foot_follow_m > 0 && solved_frames_ > 0 ? 1.0 / s.foot_follow_m : 0.0;
+  // Standing still, a planted foot is held where it is, not moved with the network's steps.
+  pr.w_follow =
+      s.foot_follow_m > 0 && solved_frames_ > 0 ? (1.0 - standing) / s.foot_follow_m : 0.0;
   for (int f = 0; f < 4; ++f) pr.floor_y[f] = s.floor_height_m + RestJointHeight(kFloorJoints[f]);
 
   // The network's pose, head-aligned: where contact is judged and the cold start.
@@ -620,7 +767,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     } else if (!planted_[f]) {
       planted_[f] = true;
       anchor_[f] = Vec3(p.x(), pr.floor_y[f], p.z());
-    } else if (drift.norm() > s.contact_release_m) {
+    } else if (drift.norm() > s.contact_release_m && standing < 0.5) {
       // The network insists the foot is elsewhere: the anchor is dragged along (no jump).
       anchor_[f] += drift * (1.0 - s.contact_release_m / drift.norm());
     }
@@ -641,6 +788,16 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     pr.plant_share[f] = plant_share_[f];
     pr.anchor[f] = anchor_[f];
   }
+
+  if (s.step_trigger_m > 0)
+    StepLegs(s, stepper_, pr, cold, head_velocity_, turn_rate_, previous_solved_feet_);
+  for (int f = 0; f < 4; ++f)  // the plant logic starts from the stepper's feet
+    if (stepper_.phase[f % 2] != LegStepper::kNetwork) {
+      planted_[f] = true;
+      anchor_[f] = stepper_.anchor[f];
+      anchor_[f].y() = pr.floor_y[f];
+      plant_share_[f] = 1.0;
+    }
 
   Body b = cold;
   VarVector x;  // b's prior offsets

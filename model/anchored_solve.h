@@ -1,4 +1,4 @@
-// The tracker-anchored MAP refinement after the network (issue 12): per session and frame,
+// The tracker-anchored MAP refinement after the network: per session and frame,
 // the local rotations that maximise the joints' Matrix-Fisher log-likelihoods (the network's
 // F = mode * diag(s) per joint) plus soft constraints from what is observed:
 //   - the head joint at the pose the HMD implies, the wrists at the poses the grips imply
@@ -69,7 +69,7 @@ struct AnchoredSolveSettings {
   // trackers turn the torso, and hung from the HMD that sweeps the feet across the floor:
   // without this term they slid faster with the solve than without it on every collection.
   // Only the step is held, not the position, so the solve may still move a foot away from
-  // where the network puts it (docs/results/anchored-solve.md, "Defaults of session 23").
+  // where the network puts it (docs/results/anchored-solve.md).
   double foot_follow_m = 0.03;
   // The correction (refined rotation against the mode) changes smoothly: its change from the
   // previous frame costs `smoothing` times the joint's own concentration. Keeps the solve
@@ -91,7 +91,7 @@ struct AnchoredSolveSettings {
   // which lags). 0: off. The default (20, half of it on the legs, 4 iterations) keeps jitter
   // at or below the network's own on every collection's validation split, not yet on every
   // training-split sequence (docs/results/anchored-solve.md). The carry was 0.5 until the
-  // prior's gradient was made exact (session 25); at 0.5 that left salsa 0.13 cm worse.
+  // prior's gradient was made exact; at 0.5 that left salsa 0.13 cm worse.
   double velocity_smoothing = 20.0;
   double velocity_carry = 0.6;
   // The share of velocity_smoothing the legs get (hips, knees, ankles, feet; 0..1). No tracker
@@ -109,6 +109,28 @@ struct AnchoredSolveSettings {
   // within a run's swing. Released over the 15 ramp frames, a swing foot stayed held near the
   // floor and the lower body was worse than without the solve on runs (daz_extra).
   double ground_release_frames = 3.0;
+  // Standing still: while the head is near its standing height (within stance_head_drop_m
+  // below it, fading out over as much again) and the HMD moves slower than
+  // stance_head_speed_m_s, the legs' prior (hips, knees, ankles) is drawn this share of the
+  // way toward straight (the rest pose) before the solve. People stand with nearly straight
+  // knees; the network, which sees no leg, keeps them bent 20-35 deg. A crouch
+  // (the head lower) or a walk (the head moving) keeps the network's legs. 0: off. Standing
+  // still also holds planted feet firmly (one sigma stance_contact_m instead of contact_m, no
+  // dragging, no foot following): feet stay put while the head turns or the arms reach.
+  double stance_straighten = 0.7;
+  double stance_contact_m = 0.003;
+  // Procedural steps while the head moves faster than step_head_speed_m_s (0 trigger: off):
+  // a planted leg the network's foot has left step_trigger_m behind swings to ahead of it
+  // over step_swing_s on an arc step_height_m high (held with one sigma
+  // step_swing_contact_m), while the other leg stands firmly; a foot the network lifts
+  // steps as the network has it (model/anchored_solve.cc, StepLegs).
+  double step_trigger_m = 0.2;
+  double step_head_speed_m_s = 0.2;
+  double step_swing_s = 0.3;
+  double step_height_m = 0.08;
+  double step_swing_contact_m = 0.01;
+  double stance_head_drop_m = 0.04;
+  double stance_head_speed_m_s = 0.25;
   int iterations = 4;
   // Up to this many further iterations while a foot joint is still more than 5 mm below the
   // floor: 4 iterations left a foot through the floor on a few frames of hdm05 and daz_extra
@@ -176,6 +198,16 @@ struct AnchoredPose {
 // The network pose with the head joint put where the HMD says (no refinement).
 AnchoredPose HeadAlignedPose(const AnchoredSolveInput& input);
 
+// The procedural stepper's state per session (AnchoredSolveSettings::step_*).
+struct LegStepper {
+  enum Phase { kNetwork, kStance, kSwing };
+  std::array<Phase, 2> phase{kNetwork, kNetwork};  // left, right
+  std::array<Eigen::Vector3d, 4> anchor;           // kFloorJoints: where stance or swing holds them
+  std::array<Eigen::Vector3d, 2> swing_from, swing_foot_from;
+  std::array<int, 2> swing_frame{};
+  bool walking = false;
+};
+
 class AnchoredSolver {
  public:
   explicit AnchoredSolver(const AnchoredSolveSettings& settings = {});
@@ -186,6 +218,11 @@ class AnchoredSolver {
   const AnchoredSolveSettings& settings() const { return settings_; }
 
  private:
+  // How much this frame is standing still (0..1: the head tall and slow, the body not
+  // turning; ramped).
+  double StandingStill(const DevicePose& hmd);
+  void TrackTurning(const AnchoredSolveInput& input);  // turn_rate_ from the grips' heading
+
   AnchoredSolveSettings settings_;
   int solved_frames_ = 0;  // since the last reset, counted up to 2
   std::array<Eigen::Vector3d, kNumJoints> previous_correction_;
@@ -195,6 +232,12 @@ class AnchoredSolver {
   std::array<Eigen::Vector3d, 4> previous_solved_feet_;  // kFloorJoints in the last refined pose
   std::array<bool, 4> planted_{};
   std::array<double, 4> ground_share_{}, plant_share_{};
+  // Standing still (stance_straighten): the head joint's last target and smoothed speed.
+  Eigen::Vector3d previous_head_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d head_velocity_ = Eigen::Vector3d::Zero();  // horizontal, smoothed
+  double previous_grip_yaw_ = 0, turn_rate_ = 0;             // the grips' heading, rad/s
+  double stance_share_ = 0;
+  LegStepper stepper_;
 };
 
 }  // namespace fisherposer

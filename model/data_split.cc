@@ -7,8 +7,10 @@ namespace fisherposer {
 const std::vector<std::string>& DefaultHoldoutPatterns() {
   static const std::vector<std::string> patterns = {
       "_masculine_", "02/02_02.", "02/02_03.", "02/02_10.", "hdm05/dg/", "extra/09/", "extra/14/",
-      "salsa/24.",   "salsa/25.", "salsa/26.", "salsa/27.", "salsa/28.", "salsa/29.", "salsa/30.",
-      "indian/08.",  "indian/15.", "131_03"};
+      "salsa/24.", "salsa/25.", "salsa/26.", "salsa/27.", "salsa/28.", "salsa/29.", "salsa/30.",
+      "indian/08.", "indian/15.", "131_03",
+      // AIST++: dancers 08, 17 and 23 (of 18), every genre they danced.
+      "_cAll_d08_", "_cAll_d17_", "_cAll_d23_"};
   return patterns;
 }
 

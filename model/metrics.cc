@@ -2,6 +2,8 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <vector>
@@ -81,12 +83,65 @@ SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torc
         return torch::stack({d.select(-1, 0), d.select(-1, 2)}, -1).norm(2, -1);  // [F-1,4]
       };
       const auto gs = horizontal_speed(gf), ps = horizontal_speed(pf);
-      const auto planted = ((g_height.narrow(0, 1, F - 1) < 0.03) & (gs < 0.3)).to(torch::kFloat64);
+      const auto planted_mask = (g_height.narrow(0, 1, F - 1) < 0.03) & (gs < 0.3);
+      const auto planted = planted_mask.to(torch::kFloat64);
       const double n = planted.sum().item<double>();
       if (n > 0) {
         m.foot_skate_cm_s = (ps * planted).sum().item<double>() / n * 100.0;
         m.gt_foot_skate_cm_s = (gs * planted).sum().item<double>() / n * 100.0;
       }
+      // Standing still: both ankles planted, the pelvis slow.
+      const auto pelvis = gp.select(1, 0);
+      const auto pelvis_d = (pelvis.narrow(0, 1, F - 1) - pelvis.narrow(0, 0, F - 1)) * fps;
+      const auto pelvis_speed =
+          torch::stack({pelvis_d.select(-1, 0), pelvis_d.select(-1, 2)}, -1).norm(2, -1);
+      const auto standing =
+          (planted_mask.select(1, 0) & planted_mask.select(1, 1) & (pelvis_speed < 0.1))
+              .to(torch::kFloat64);
+      const auto knee_flexion = [](const torch::Tensor& x) {  // [F,22,3] -> [F] degrees
+        torch::Tensor sum;
+        for (const auto& [hip, knee, ankle] :
+             {std::array<int64_t, 3>{1, 4, 7}, std::array<int64_t, 3>{2, 5, 8}}) {
+          const auto a = x.select(1, knee) - x.select(1, hip),
+                     b = x.select(1, ankle) - x.select(1, knee);
+          const auto angle = torch::atan2(torch::cross(a, b, -1).norm(2, -1), (a * b).sum(-1));
+          sum = sum.defined() ? sum + angle : angle;
+        }
+        return sum * (90.0 / M_PI);
+      };
+      m.stand_frames = static_cast<int64_t>(standing.sum().item<double>());
+      if (m.stand_frames > 0) {
+        m.stand_knee_deg =
+            (knee_flexion(pp).narrow(0, 1, F - 1) * standing).sum().item<double>() / m.stand_frames;
+        m.gt_stand_knee_deg =
+            (knee_flexion(gp).narrow(0, 1, F - 1) * standing).sum().item<double>() / m.stand_frames;
+      }
+      // Steps: contact onsets of each ankle after at least 6 frames (0.1 s at 60 fps) off.
+      const auto onsets = [&](const torch::Tensor& contact) {  // [F-1,4] bool
+        const auto c = contact.to(torch::kUInt8).contiguous();
+        const auto acc = c.accessor<uint8_t, 2>();
+        const int64_t min_air = std::max<int64_t>(1, static_cast<int64_t>(std::lround(0.1 * fps)));
+        int64_t count = 0;
+        for (int64_t foot = 0; foot < 2; ++foot) {
+          int64_t air = 0;
+          bool seen_contact = false;
+          for (int64_t k = 0; k < c.size(0); ++k) {
+            if (acc[k][foot]) {
+              if (seen_contact && air >= min_air) ++count;
+              seen_contact = true;
+              air = 0;
+            } else {
+              ++air;
+            }
+          }
+        }
+        return count;
+      };
+      m.gt_steps = onsets(planted_mask);
+      m.steps = onsets((p_height.narrow(0, 1, F - 1) < 0.03) & (ps < 0.3));
+      m.minutes = static_cast<double>(F) / fps / 60.0;
+      m.steps_per_min = m.steps / m.minutes;
+      m.gt_steps_per_min = m.gt_steps / m.minutes;
     }
   }
   if (F > 3) {
@@ -117,7 +172,21 @@ SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& s) {
     a.foot_penetration_pct += m.foot_penetration_pct;
     a.foot_skate_cm_s += m.foot_skate_cm_s;
     a.gt_foot_skate_cm_s += m.gt_foot_skate_cm_s;
+    a.stand_knee_deg += m.stand_knee_deg * m.stand_frames;  // weighted by standing frames
+    a.gt_stand_knee_deg += m.gt_stand_knee_deg * m.stand_frames;
+    a.stand_frames += m.stand_frames;
+    a.steps += m.steps;
+    a.gt_steps += m.gt_steps;
+    a.minutes += m.minutes;
     a.frames += m.frames;
+  }
+  if (a.stand_frames > 0) {
+    a.stand_knee_deg /= a.stand_frames;
+    a.gt_stand_knee_deg /= a.stand_frames;
+  }
+  if (a.minutes > 0) {
+    a.steps_per_min = a.steps / a.minutes;
+    a.gt_steps_per_min = a.gt_steps / a.minutes;
   }
   const double n = static_cast<double>(s.size());
   for (double* v : {&a.mpjre_deg, &a.mpjre_geodesic_deg, &a.mpjpe_cm, &a.mpjve_cm_s, &a.jitter, &a.gt_jitter,

@@ -25,6 +25,15 @@ struct SequenceMetrics {
   // and foot joints while the ground truth's are planted (within 3 cm of their floor height,
   // slower than 30 cm/s); gt_foot_skate for the ground truth itself.
   double foot_penetration_pct = 0, foot_skate_cm_s = 0, gt_foot_skate_cm_s = 0;
+  // What a person judges in legs (issue 39). Standing still: frames where the ground truth's
+  // ankles are both planted and its pelvis moves slower than 10 cm/s; the knee flexion
+  // (angle between thigh and shin, mean of both legs) there, predicted and true (0 when the
+  // sequence never stands still). Steps: contact onsets of either ankle (planted after at
+  // least 0.1 s in the air) per minute, predicted and true.
+  double stand_knee_deg = 0, gt_stand_knee_deg = 0;
+  double steps_per_min = 0, gt_steps_per_min = 0;
+  int64_t stand_frames = 0, steps = 0, gt_steps = 0;
+  double minutes = 0;
   int64_t frames = 0;
 };
 

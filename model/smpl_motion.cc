@@ -110,7 +110,7 @@ std::vector<SmplMotion> LoadMotionCache(const std::string& path) {
     clips[i].world_local_rotations = QuaternionToMatrix(quat);
     clips[i].fps = fps.item<double>();
     clips[i].name = name.toStringRef();
-    torch::Tensor mapped;  // absent in caches written before session 17: every joint
+    torch::Tensor mapped;  // optional (older caches lack it): every joint
     if (archive.try_read(key + ".mapped", mapped))
       clips[i].mapped_joints = static_cast<uint32_t>(mapped.item<int64_t>()) & SmplMotion::kAllJointsMapped;
   }

@@ -132,11 +132,17 @@ std::string Json(const ModelResult& r, int64_t sequences) {
   std::ostringstream os;
   os << std::setprecision(6) << "{\"model\": \"" << r.name << "\", \"mpjre_deg\": " << m.mpjre_deg
      << ", \"mpjre_geodesic_deg\": " << m.mpjre_geodesic_deg << ", \"mpjpe_cm\": " << m.mpjpe_cm
-     << ", \"mpjve_cm_s\": " << m.mpjve_cm_s << ", \"jitter\": " << m.jitter << ", \"gt_jitter\": " << m.gt_jitter
-     << ", \"hand_pe_cm\": " << m.hand_pe_cm << ", \"upper_pe_cm\": " << m.upper_pe_cm
-     << ", \"lower_pe_cm\": " << m.lower_pe_cm << ", \"root_pe_cm\": " << m.root_pe_cm
-     << ", \"foot_penetration_pct\": " << m.foot_penetration_pct << ", \"foot_skate_cm_s\": " << m.foot_skate_cm_s
-     << ", \"gt_foot_skate_cm_s\": " << m.gt_foot_skate_cm_s << ", \"sequences\": " << sequences
+     << ", \"mpjve_cm_s\": " << m.mpjve_cm_s << ", \"jitter\": " << m.jitter
+     << ", \"gt_jitter\": " << m.gt_jitter << ", \"hand_pe_cm\": " << m.hand_pe_cm
+     << ", \"upper_pe_cm\": " << m.upper_pe_cm << ", \"lower_pe_cm\": " << m.lower_pe_cm
+     << ", \"root_pe_cm\": " << m.root_pe_cm
+     << ", \"foot_penetration_pct\": " << m.foot_penetration_pct
+     << ", \"foot_skate_cm_s\": " << m.foot_skate_cm_s
+     << ", \"gt_foot_skate_cm_s\": " << m.gt_foot_skate_cm_s
+     << ", \"stand_knee_deg\": " << m.stand_knee_deg
+     << ", \"gt_stand_knee_deg\": " << m.gt_stand_knee_deg
+     << ", \"stand_frames\": " << m.stand_frames << ", \"steps_per_min\": " << m.steps_per_min
+     << ", \"gt_steps_per_min\": " << m.gt_steps_per_min << ", \"sequences\": " << sequences
      << ", \"frames\": " << m.frames;
   if (!r.spearman.empty()) {
     os << ", \"spearman_per_joint\": {";
@@ -399,17 +405,25 @@ int RunEval(int argc, char** argv) {
   if (!fit_path.empty()) return 0;  // FitConfidence printed its tables
 
   std::ostringstream md;
-  md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) | Foot penetration (% frames) | Foot skate (cm/s) |\n"
-     << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 "
+        "m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) | Foot penetration "
+        "(% frames) | Foot skate (cm/s) | Knee standing still (deg) | Steps per min |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : results) {
     const auto& m = r.mean;
-    md << std::fixed << std::setprecision(2) << "| " << r.name << " | " << m.mpjre_deg << " | " << m.mpjre_geodesic_deg << " | "
-       << m.mpjpe_cm << " | " << m.mpjve_cm_s << " | " << m.jitter << " | " << m.hand_pe_cm << " | " << m.upper_pe_cm << " | "
-       << m.lower_pe_cm << " | " << m.root_pe_cm << " | " << m.foot_penetration_pct << " | " << m.foot_skate_cm_s << " |\n";
+    md << std::fixed << std::setprecision(2) << "| " << r.name << " | " << m.mpjre_deg << " | "
+       << m.mpjre_geodesic_deg << " | " << m.mpjpe_cm << " | " << m.mpjve_cm_s << " | " << m.jitter
+       << " | " << m.hand_pe_cm << " | " << m.upper_pe_cm << " | " << m.lower_pe_cm << " | "
+       << m.root_pe_cm << " | " << m.foot_penetration_pct << " | " << m.foot_skate_cm_s << " | "
+       << std::setprecision(1) << m.stand_knee_deg << " | " << m.steps_per_min << " |\n";
   }
-  md << "\n" << clips.size() << " sequences, " << total_frames << " frames; ground-truth jitter "
-     << std::setprecision(2) << results[0].mean.gt_jitter << ", ground-truth foot skate "
-     << results[0].mean.gt_foot_skate_cm_s << " cm/s.\n";
+  const auto& truth = results[0].mean;
+  md << "\n"
+     << clips.size() << " sequences, " << total_frames << " frames; ground truth: jitter "
+     << std::setprecision(2) << truth.gt_jitter << ", foot skate " << truth.gt_foot_skate_cm_s
+     << " cm/s, knee standing still " << std::setprecision(1) << truth.gt_stand_knee_deg
+     << " deg (over " << truth.stand_frames << " frames), " << truth.gt_steps_per_min
+     << " steps per min.\n";
   for (const auto& r : results) {
     if (r.spearman.empty()) continue;
     md << "\nConcentration vs. actual rotation error, " << r.name << " (Spearman per joint):";

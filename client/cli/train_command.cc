@@ -82,9 +82,8 @@ int RunTrain(int argc, char** argv) {
       "speed-max", po::value(&speed_max)->default_value(1.25), "see speed-min")(
       "short-clips", po::value(&short_clips)->default_value("hold"),
       "clips shorter than --clip-frames: hold (held at their last pose, the held frames no "
-      "targets) or skip (left out, as before session 19)")(
-      "init", po::value(&o.init_path)->default_value(""),
-      "start a new training from this checkpoint's weights")(
+      "targets) or skip (left out)")("init", po::value(&o.init_path)->default_value(""),
+                                     "start a new training from this checkpoint's weights")(
       "seed", po::value(&o.seed)->default_value(1), "training seed")(
       "validate-every", po::value(&o.validate_every)->default_value(200),
       "steps between validations")("log-every", po::value(&o.log_every)->default_value(10),

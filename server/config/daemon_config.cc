@@ -283,6 +283,16 @@ const std::vector<Option>& Options() {
       FP_SOLVE_NUM("leg_velocity_share", leg_velocity_share,
                    "share of solve.velocity_smoothing that the hips, knees, ankles and feet get "
                    "(0..1)"),
+      FP_SOLVE_NUM("stance_straighten", stance_straighten,
+                   "standing still (head at standing height, not moving): the share of the way "
+                   "the legs' prior goes toward straight knees (0..1; 0: off)"),
+      FP_SOLVE_NUM("stance_head_drop_m", stance_head_drop_m,
+                   "how far below its standing height the head may be for the stance prior "
+                   "(it fades out over as much again)"),
+      FP_SOLVE_NUM("stance_head_speed_m_s", stance_head_speed_m_s,
+                   "the head speed at which the stance prior is gone (it fades from half of it)"),
+      FP_SOLVE_NUM("stance_contact_m", stance_contact_m,
+                   "standing still: how firmly a planted foot is held, one sigma (m)"),
       FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
       FP_SOLVE_NUM("floor_iterations", floor_iterations,
                    "up to this many further iterations while a foot is more than 5 mm below the "

@@ -31,6 +31,8 @@ using Eigen::Vector3d;
 constexpr double kRate = 60.0;
 constexpr int kFrames = 150;      // 2.5 s per action
 constexpr int kJudgedFrames = 60; // the last second is judged
+// People stand with nearly straight knees (issue 39).
+constexpr double kStandingKneeDeg = 12.0;
 
 Matrix3d Yaw(double deg) { return Eigen::AngleAxisd(deg * M_PI / 180, Vector3d::UnitY()).toRotationMatrix(); }
 Matrix3d Pitch(double deg) { return Eigen::AngleAxisd(deg * M_PI / 180, Vector3d::UnitX()).toRotationMatrix(); }
@@ -71,6 +73,7 @@ struct Action {
   std::function<Devices(double)> at;
   double max_wrist_cm = 3.0;
   bool feet_on_floor = true;
+  bool stance_skate = false;  // the feet stay put (standing actions)
 };
 
 std::vector<Action> Actions() {
@@ -134,6 +137,36 @@ std::vector<Action> Actions() {
                  d.grip_rotation[0] = d.grip_rotation[1] = Pitch(-30 * s);
                  return d;
                }});
+  a.push_back({"arms hanging, wrists bent", true, false, [](double) {
+                 Devices d;
+                 HeadAt(d, {0, kPivot, 0}, 0, 0);
+                 HandsAtHips(d);
+                 // The controllers tipped forward 60 degrees at the wrist.
+                 d.grip_rotation[0] = d.grip_rotation[1] = Pitch(60);
+                 return d;
+               }});
+  {
+    Action reach{"reaching beyond arm's length", true, false, [](double) {
+                   Devices d;
+                   HeadAt(d, {0, kPivot, 0}, 0, -10);
+                   d.grip_position[0] = {-0.15, 1.25, -1.0};
+                   d.grip_position[1] = {0.15, 1.25, -1.0};
+                   d.grip_rotation[0] = d.grip_rotation[1] = Pitch(90);
+                   return d;
+                 }};
+    reach.max_wrist_cm = 40;  // out of reach: the arms point at the grips as far as they go
+    reach.upright = false;    // leaning toward the grips; the feet stay on the floor
+    a.push_back(reach);
+  }
+  a.push_back({"turning on the spot", false, false, [](double t) {
+                 Devices d;
+                 const double yaw = 180 * std::min(1.0, t / 2.0);
+                 HeadAt(d, {0, kPivot, 0}, yaw, 0);
+                 d.grip_position[0] = Yaw(yaw) * kLeftGripAtHip;
+                 d.grip_position[1] = Yaw(yaw) * kRightGripAtHip;
+                 d.grip_rotation[0] = d.grip_rotation[1] = Yaw(yaw);
+                 return d;
+               }});
   a.push_back({"walking on the spot", false, false, [](double t) {
                  Devices d;
                  const double w = 2 * M_PI * 0.9 * t;
@@ -150,6 +183,23 @@ std::vector<Action> Actions() {
                  d.grip_position[1] = kRightGripAtHip + Vector3d(0, 0, z + 0.15 * std::sin(w));
                  return d;
                }});
+  a.push_back({"walking backwards", false, false, [](double t) {
+                 Devices d;
+                 const double w = 2 * M_PI * 0.8 * t, z = 0.7 * t;
+                 HeadAt(d, {0, kPivot + 0.02 * std::cos(2 * w), z}, 0, -5);
+                 d.grip_position[0] = kLeftGripAtHip + Vector3d(0, 0, z - 0.1 * std::sin(w));
+                 d.grip_position[1] = kRightGripAtHip + Vector3d(0, 0, z + 0.1 * std::sin(w));
+                 return d;
+               }});
+  a.push_back({"walking sideways", false, false, [](double t) {
+                 Devices d;
+                 const double w = 2 * M_PI * 0.8 * t, x = 0.5 * t;
+                 HeadAt(d, {x, kPivot + 0.015 * std::cos(2 * w), 0}, 0, 0);
+                 d.grip_position[0] = kLeftGripAtHip + Vector3d(x, 0, 0);
+                 d.grip_position[1] = kRightGripAtHip + Vector3d(x, 0, 0);
+                 return d;
+               }});
+  for (auto& action : a) action.stance_skate |= action.upright;
   return a;
 }
 
@@ -162,6 +212,9 @@ Vector3d ImpliedJoint(int device, const Matrix3d& R, const Vector3d& p) {
 
 struct Figures {
   double knee_flexion_deg = 0, foot_height_cm = 0, wrist_to_grip_cm = 0, head_to_hmd_cm = 0;
+  double knee_range_deg = 0;   // max - min flexion over the judged second, the larger leg's
+  double foot_skate_cm_s = 0;  // mean horizontal speed of the lower foot joint
+  int foot_lead_changes = 0;   // times the foot in front changed (steps alternate)
   int frames = 0;
 };
 
@@ -170,9 +223,11 @@ Vector3d Joint(const v1::PoseFrame& f, int j) {
   return {p.x(), p.y(), p.z()};
 }
 
-Figures Judge(const std::vector<v1::PoseFrame>& poses, const Action& action) {
+Figures Judge(const std::vector<v1::PoseFrame>& poses, const Action& action, double scale) {
   Figures fig;
   const size_t from = poses.size() > kJudgedFrames ? poses.size() - kJudgedFrames : 0;
+  double lo[2] = {1e9, 1e9}, hi[2] = {-1e9, -1e9};
+  int lead = 0;
   for (size_t k = from; k < poses.size(); ++k) {
     const auto& f = poses[k];
     const double t = static_cast<double>(f.model_frame()) / kRate;
@@ -181,14 +236,40 @@ Figures Judge(const std::vector<v1::PoseFrame>& poses, const Action& action) {
       const Vector3d hip = Joint(f, side ? kRightHip : kLeftHip), knee = Joint(f, side ? kRightKnee : kLeftKnee);
       const Vector3d ankle = Joint(f, side ? kRightAnkle : kLeftAnkle);
       const Vector3d a = knee - hip, b = ankle - knee;
-      fig.knee_flexion_deg += std::atan2(a.cross(b).norm(), a.dot(b)) * 90.0 / M_PI;  // mean of 2
+      const double flexion = std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI;
+      fig.knee_flexion_deg += flexion / 2;  // mean of 2
+      lo[side] = std::min(lo[side], flexion);
+      hi[side] = std::max(hi[side], flexion);
       const Vector3d wrist = Joint(f, side ? kRightWrist : kLeftWrist);
-      fig.wrist_to_grip_cm += 50.0 * (wrist - ImpliedJoint(1 + side, d.grip_rotation[side], d.grip_position[side])).norm();
+      fig.wrist_to_grip_cm += 50.0 * (wrist - scale * ImpliedJoint(1 + side, d.grip_rotation[side],
+                                                                   d.grip_position[side]))
+                                         .norm();
+    }
+    // Which foot is ahead along the direction of travel (the head's), with 3 cm hysteresis.
+    const Vector3d travel =
+        ImpliedJoint(0, action.at(t + 0.1).hmd_rotation, action.at(t + 0.1).hmd_position) -
+        ImpliedJoint(0, d.hmd_rotation, d.hmd_position);
+    Vector3d dir(travel.x(), 0, travel.z());
+    if (dir.norm() > 1e-4) {
+      const double ahead = (Joint(f, kLeftFoot) - Joint(f, kRightFoot)).dot(dir.normalized());
+      const int now = ahead > 0.03 ? 1 : ahead < -0.03 ? -1 : 0;
+      if (now != 0 && lead != 0 && now != lead) ++fig.foot_lead_changes;
+      if (now != 0) lead = now;
+    }
+    if (k > from) {
+      const auto& g = poses[k - 1];
+      const int low = Joint(f, kLeftFoot).y() < Joint(f, kRightFoot).y() ? kLeftFoot : kRightFoot;
+      Vector3d step = Joint(f, low) - Joint(g, low);
+      step.y() = 0;
+      fig.foot_skate_cm_s += 100.0 * step.norm() * kRate;
     }
     fig.foot_height_cm += 100.0 * std::min(Joint(f, kLeftFoot).y(), Joint(f, kRightFoot).y());
-    fig.head_to_hmd_cm += 100.0 * (Joint(f, kHead) - ImpliedJoint(0, d.hmd_rotation, d.hmd_position)).norm();
+    fig.head_to_hmd_cm +=
+        100.0 * (Joint(f, kHead) - scale * ImpliedJoint(0, d.hmd_rotation, d.hmd_position)).norm();
     ++fig.frames;
   }
+  fig.knee_range_deg = std::max(hi[0] - lo[0], hi[1] - lo[1]);
+  if (fig.frames > 1) fig.foot_skate_cm_s /= fig.frames - 1;
   if (fig.frames) {
     fig.knee_flexion_deg /= fig.frames;
     fig.foot_height_cm /= fig.frames;
@@ -207,65 +288,89 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
   auto daemon = testing::StartTestDaemon(cfg);
   client::TrackingClient c(testing::LocalClient(*daemon));
   std::ostringstream table;
-  table << "| action | knee flexion (deg) | lowest foot joint (cm above floor) | wrist to grip (cm) | "
-           "head joint to HMD's (cm) | asserted (head < 1 cm always) |\n|---|---|---|---|---|---|\n";
-  for (const auto& action : Actions()) {
-    client::SessionTicket ticket;
-    // The user height whose calibration is scale 1: the scripts are for the canonical body.
-    ASSERT_TRUE(c.Open("scripted", static_cast<float>(server::CanonicalHmdHeight() / 0.935), &ticket).ok());
-    std::mutex mu;
-    std::vector<v1::PoseFrame> poses;
-    auto stream = c.Stream(ticket, [&](const v1::PoseFrame& f) {
-      std::lock_guard<std::mutex> lock(mu);
-      poses.push_back(f);
-    });
-    for (int k = 0; k < kFrames; ++k) {
-      const Devices d = action.at(k / kRate);
-      server::TrackerSample s;
-      s.sequence = k + 1;
-      s.sample_time_ns = 1'000'000'000ull + static_cast<uint64_t>(std::llround(k * 1e9 / kRate));
-      s.devices[server::kHeadDevice].position = d.hmd_position;
-      s.devices[server::kHeadDevice].orientation = Eigen::Quaterniond(d.hmd_rotation);
-      for (int side = 0; side < 2; ++side) {
-        s.devices[1 + side].position = d.grip_position[side];
-        s.devices[1 + side].orientation = Eigen::Quaterniond(d.grip_rotation[side]);
+  table << "| action | user height (m) | knee flexion (deg) | knee range (deg) | feet alternate "
+           "(changes of the leading foot) | foot skate (cm/s) | lowest foot joint (cm above floor) "
+           "| wrist to grip (cm) | "
+           "head joint to HMD's (cm) | asserted (head < 1 cm always) "
+           "|\n|---|---|---|---|---|---|---|---|---|---|\n";
+  // The scripts are for the canonical body (the user height whose calibration is scale 1);
+  // other users' devices are the same poses scaled about the floor origin.
+  const double canonical_height = server::CanonicalHmdHeight() / 0.935;
+  for (const double height : {canonical_height, 1.55, 1.95}) {
+    const double scale = height / canonical_height;
+    for (const auto& action : Actions()) {
+      const bool canonical = height == canonical_height;
+      if (!canonical && action.name != "standing relaxed" && action.name != "crouching" &&
+          action.name != "walking forward")
+        continue;
+      client::SessionTicket ticket;
+      ASSERT_TRUE(c.Open("scripted", static_cast<float>(height), &ticket).ok());
+      std::mutex mu;
+      std::vector<v1::PoseFrame> poses;
+      auto stream = c.Stream(ticket, [&](const v1::PoseFrame& f) {
+        std::lock_guard<std::mutex> lock(mu);
+        poses.push_back(f);
+      });
+      for (int k = 0; k < kFrames; ++k) {
+        const Devices d = action.at(k / kRate);
+        server::TrackerSample s;
+        s.sequence = k + 1;
+        s.sample_time_ns = 1'000'000'000ull + static_cast<uint64_t>(std::llround(k * 1e9 / kRate));
+        s.devices[server::kHeadDevice].position = scale * d.hmd_position;
+        s.devices[server::kHeadDevice].orientation = Eigen::Quaterniond(d.hmd_rotation);
+        for (int side = 0; side < 2; ++side) {
+          s.devices[1 + side].position = scale * d.grip_position[side];
+          s.devices[1 + side].orientation = Eigen::Quaterniond(d.grip_rotation[side]);
+        }
+        v1::TrackerFrame frame;
+        server::ToProto(s, ticket.id, &frame);
+        ASSERT_TRUE(stream->Send(frame));
       }
-      v1::TrackerFrame frame;
-      server::ToProto(s, ticket.id, &frame);
-      ASSERT_TRUE(stream->Send(frame));
-    }
-    ASSERT_TRUE(testing::WaitFor([&] {
+      ASSERT_TRUE(testing::WaitFor(
+          [&] {
+            std::lock_guard<std::mutex> lock(mu);
+            return poses.size() >= static_cast<size_t>(kFrames - 1);
+          },
+          60000))
+          << action.name;
+      stream->CloseSending();
+      stream->Finish();
+      c.Close(ticket);
       std::lock_guard<std::mutex> lock(mu);
-      return poses.size() >= static_cast<size_t>(kFrames - 1);
-    }, 60000)) << action.name;
-    stream->CloseSending();
-    stream->Finish();
-    c.Close(ticket);
-    std::lock_guard<std::mutex> lock(mu);
-    const Figures fig = Judge(poses, action);
-    char row[512];
-    std::snprintf(row, sizeof row, "| %s | %.0f | %.1f | %.1f | %.1f | %s%s, wrist < %.0f%s |\n",
-                  action.name.c_str(), fig.knee_flexion_deg, fig.foot_height_cm, fig.wrist_to_grip_cm,
-                  fig.head_to_hmd_cm, action.upright ? "knee < 40, " : action.crouch ? "knee > 45, " : "",
-                  action.feet_on_floor ? "feet -1..6" : "feet not checked (known)", action.max_wrist_cm,
-                  action.max_wrist_cm > 3 ? " (known)" : "");
-    table << row;
-    SCOPED_TRACE(action.name);
-    if (action.upright) {
-      // Known: the network keeps the knees 19-36 degrees bent when standing (issue 11's aim is
-      // straight); 40 catches a crouch-like posture.
-      EXPECT_LT(fig.knee_flexion_deg, 40.0) << "knees bent like a crouch when standing tall";
+      const Figures fig = Judge(poses, action, scale);
+      std::string asserted =
+          action.upright  ? "knee <= " + std::to_string(static_cast<int>(kStandingKneeDeg)) + ", "
+          : action.crouch ? "knee >= 70, "
+                          : "";
+      if (action.stance_skate) asserted += "skate <= 1, ";
+      asserted += action.feet_on_floor ? "feet -1..6" : "feet not checked (known)";
+      char row[768];
+      std::snprintf(
+          row, sizeof row,
+          "| %s | %.2f | %.0f | %.0f | %d | %.1f | %.1f | %.1f | %.1f | %s, wrist < %.0f%s |\n",
+          action.name.c_str(), height, fig.knee_flexion_deg, fig.knee_range_deg,
+          fig.foot_lead_changes, fig.foot_skate_cm_s, fig.foot_height_cm, fig.wrist_to_grip_cm,
+          fig.head_to_hmd_cm, asserted.c_str(), action.max_wrist_cm,
+          action.max_wrist_cm > 3 ? " (known)" : "");
+      table << row;
+      SCOPED_TRACE(action.name + " at " + std::to_string(height) + " m");
+      if (action.upright) {
+        EXPECT_LE(fig.knee_flexion_deg, kStandingKneeDeg) << "knees bent when standing tall";
+      }
+      if (action.crouch) {
+        EXPECT_GE(fig.knee_flexion_deg, 70.0) << "knees should fold when crouching";
+      }
+      if (action.stance_skate) {
+        EXPECT_LE(fig.foot_skate_cm_s, 1.0) << "feet slide while standing";
+      }
+      // Feet on the floor: the foot joints sit 2.4 cm above the soles (of the canonical body).
+      if (action.feet_on_floor) {
+        EXPECT_GT(fig.foot_height_cm, -1.0) << "feet below the floor";
+        EXPECT_LT(fig.foot_height_cm, 6.0 * scale) << "feet off the floor";
+      }
+      EXPECT_LT(fig.head_to_hmd_cm, 1.0) << "head not under the HMD";
+      EXPECT_LT(fig.wrist_to_grip_cm, action.max_wrist_cm) << "wrists far from the grips";
     }
-    if (action.crouch) {
-      EXPECT_GT(fig.knee_flexion_deg, 45.0) << "knees should bend when crouching";
-    }
-    // Feet on the floor: the foot joints sit 2.4 cm above the soles.
-    if (action.feet_on_floor) {
-      EXPECT_GT(fig.foot_height_cm, -1.0) << "feet below the floor";
-      EXPECT_LT(fig.foot_height_cm, 6.0) << "feet off the floor";
-    }
-    EXPECT_LT(fig.head_to_hmd_cm, 1.0) << "head not under the HMD";
-    EXPECT_LT(fig.wrist_to_grip_cm, action.max_wrist_cm) << "wrists far from the grips";
   }
   std::printf("%s", table.str().c_str());
   if (const char* out = std::getenv("FISHERPOSER_SCRIPTED_TABLE")) std::ofstream(out) << table.str();
