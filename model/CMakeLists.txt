@@ -6,6 +6,7 @@ add_library(fisherposer_body
   skeleton.cc
   kinematics_eigen.cc
   device_convention.cc
+  anchored_solve_settings.cc
   anchored_solve.cc
 )
 target_include_directories(fisherposer_body PUBLIC ${PROJECT_SOURCE_DIR})

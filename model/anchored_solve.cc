@@ -426,87 +426,6 @@ Vec3 AxisKappa(const Eigen::Vector3f& s) {
 
 }  // namespace
 
-void SetAnchoredSolveSetting(AnchoredSolveSettings& s, const std::string& name, double v) {
-  struct Field {
-    const char* name;
-    double AnchoredSolveSettings::*member;
-    bool zero_allowed = false;  // 0 means "at the origin" or "off" rather than nonsense
-  };
-  static const Field fields[] = {
-      {"hmd_position_m", &AnchoredSolveSettings::hmd_position_m},
-      {"hmd_rotation_deg", &AnchoredSolveSettings::hmd_rotation_deg},
-      {"grip_position_m", &AnchoredSolveSettings::grip_position_m},
-      {"grip_rotation_deg", &AnchoredSolveSettings::grip_rotation_deg},
-      {"grip_huber_m", &AnchoredSolveSettings::grip_huber_m},
-      {"floor_height_m", &AnchoredSolveSettings::floor_height_m, true},
-      {"floor_m", &AnchoredSolveSettings::floor_m},
-      {"ground_m", &AnchoredSolveSettings::ground_m},
-      {"contact_m", &AnchoredSolveSettings::contact_m},
-      {"contact_height_m", &AnchoredSolveSettings::contact_height_m},
-      {"contact_speed_m_s", &AnchoredSolveSettings::contact_speed_m_s},
-      {"contact_release_m", &AnchoredSolveSettings::contact_release_m},
-      {"foot_follow_m", &AnchoredSolveSettings::foot_follow_m, true},
-      {"smoothing", &AnchoredSolveSettings::smoothing, true},
-      {"body_smoothing_scale", &AnchoredSolveSettings::body_smoothing_scale},
-      {"velocity_smoothing", &AnchoredSolveSettings::velocity_smoothing, true},
-      {"root_position_m", &AnchoredSolveSettings::root_position_m},
-      {"constraint_ramp_frames", &AnchoredSolveSettings::constraint_ramp_frames},
-      {"ground_release_frames", &AnchoredSolveSettings::ground_release_frames},
-      {"default_concentration", &AnchoredSolveSettings::default_concentration},
-      {"min_improvement", &AnchoredSolveSettings::min_improvement, true},
-      {"stance_head_drop_m", &AnchoredSolveSettings::stance_head_drop_m},
-      {"stance_head_speed_m_s", &AnchoredSolveSettings::stance_head_speed_m_s},
-      {"stance_contact_m", &AnchoredSolveSettings::stance_contact_m},
-      {"step_trigger_m", &AnchoredSolveSettings::step_trigger_m, true},
-      {"step_head_speed_m_s", &AnchoredSolveSettings::step_head_speed_m_s},
-      {"step_swing_s", &AnchoredSolveSettings::step_swing_s},
-      {"step_height_m", &AnchoredSolveSettings::step_height_m, true},
-      {"step_swing_contact_m", &AnchoredSolveSettings::step_swing_contact_m},
-  };
-  if (!std::isfinite(v)) throw std::invalid_argument("solve." + name + " must be finite");
-  for (auto [share, member] :
-       {std::pair{"history_correction", &AnchoredSolveSettings::history_correction},
-        std::pair{"velocity_carry", &AnchoredSolveSettings::velocity_carry},
-        std::pair{"leg_velocity_share", &AnchoredSolveSettings::leg_velocity_share},
-        std::pair{"stance_straighten", &AnchoredSolveSettings::stance_straighten}}) {
-    if (name != share) continue;
-    if (v < 0 || v > 1) throw std::invalid_argument("solve." + name + " must be 0..1");
-    s.*member = v;
-    return;
-  }
-  for (auto [count, member] :
-       {std::pair{"iterations", &AnchoredSolveSettings::iterations},
-        std::pair{"floor_iterations", &AnchoredSolveSettings::floor_iterations}}) {
-    if (name != count) continue;
-    if (v < 0 || v > 50 || v != std::floor(v))
-      throw std::invalid_argument("solve." + name + " must be 0..50");
-    s.*member = static_cast<int>(v);
-    return;
-  }
-  for (auto [flag, member] :
-       {std::pair{"feed_refined_history", &AnchoredSolveSettings::feed_refined_history},
-        std::pair{"plant_feet", &AnchoredSolveSettings::plant_feet},
-        std::pair{"ground_feet", &AnchoredSolveSettings::ground_feet}}) {
-    if (name != flag) continue;
-    if (v != 0 && v != 1) throw std::invalid_argument("solve." + name + " must be 0 or 1");
-    s.*member = v != 0;
-    return;
-  }
-  for (const auto& f : fields) {
-    if (name != f.name) continue;
-    if (v < 0 || (v == 0 && !f.zero_allowed))
-      throw std::invalid_argument("solve." + name + " must be positive");
-    s.*f.member = v;
-    return;
-  }
-  throw std::invalid_argument("unknown solve setting '" + name + "'");
-}
-
-void SetAnchoredSolveSetting(AnchoredSolveSettings& settings, const std::string& name_value) {
-  const auto [name, value] = ParseNameNumber(name_value, "solve setting");
-  SetAnchoredSolveSetting(settings, name, value);
-}
-
 double RestJointHeight(int joint) {
   double y = kRestPelvisHeight;
   for (int j = joint; j > 0; j = kParents[j]) y += kRestOffsets[j][1];
@@ -546,7 +465,9 @@ namespace {
 // stood to ahead of where the network's foot is, on an arc) or left to the network (the
 // network lifts it: a step of its own). A stance leg swings once the network's foot is
 // step_trigger_m from it and the other leg stands: a network that glides (no leg is observed)
-// then walks with alternating feet, and one that steps keeps its steps.
+// then walks with alternating feet. It takes over only while the network glides (its feet on
+// the floor move at more than 0.6 of the head's speed, smoothed; until below 0.3): a network
+// that steps keeps its own steps and stances.
 void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const Body& cold,
               const Vec3& head_velocity, double turn_rate,
               const std::array<Vec3, 4>& previous_solved) {
@@ -554,8 +475,24 @@ void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const
   // leaves it).
   const double moving =
       std::max(head_velocity.norm() / s.step_head_speed_m_s, turn_rate / kTurningRate);
+  // How fast the network's feet on the floor move, against the head.
+  double floor_speed = 0;
+  for (int leg = 0; leg < 2; ++leg) {
+    Vec3 step = cold.p[kFloorJoints[leg]] - st.previous_network[leg];
+    step.y() = 0;
+    const bool low = FloorClearance(pr, cold, leg) < s.contact_height_m;
+    if (st.has_previous && low) floor_speed += 0.5 * step.norm() * s.fps;
+    st.previous_network[leg] = cold.p[kFloorJoints[leg]];
+  }
+  st.has_previous = true;
+  const double head_speed = head_velocity.norm();
+  // Evidence only while the head travels briskly (in place, the network's foot noise would
+  // look like gliding).
+  st.glide += 0.1 * ((head_speed > 1.5 * s.step_head_speed_m_s ? floor_speed / head_speed : 0.0) -
+                     st.glide);
+  st.gliding = st.glide > 0.6 || (st.gliding && st.glide > 0.3);
   const bool was = st.walking;
-  st.walking = moving > 1.0 || (was && moving > 0.5);
+  st.walking = st.gliding && (moving > 1.0 || (was && moving > 0.5));
   if (!st.walking && !was) return;
   const int swing_frames = std::max(2, static_cast<int>(std::lround(s.step_swing_s * s.fps)));
   for (int leg = 0; leg < 2; ++leg) {
@@ -633,6 +570,7 @@ void AnchoredSolver::Reset() {
   ground_share_.fill(0.0);
   plant_share_.fill(0.0);
   head_velocity_.setZero();
+  head_bob_ = 0;
   turn_rate_ = 0;
   stance_share_ = 0;
   stepper_ = LegStepper{};
@@ -655,17 +593,22 @@ void AnchoredSolver::TrackTurning(const AnchoredSolveInput& input) {
 double AnchoredSolver::StandingStill(const DevicePose& hmd) {
   const Vec3 head = JointFromDevice(kHmd, hmd).position;
   if (solved_frames_ > 0) {
-    Vec3 step = head - previous_head_;
-    step.y() = 0;
-    head_velocity_ += 0.2 * (step * settings_.fps - head_velocity_);  // ~5 frames
+    const Vec3 step = (head - previous_head_) * settings_.fps;
+    head_velocity_ += 0.2 * (Vec3(step.x(), 0, step.z()) - head_velocity_);  // ~5 frames
+    head_bob_ += 0.2 * (std::abs(step.y()) - head_bob_);
   }
   previous_head_ = head;
-  const double head_speed = head_velocity_.norm();
+  // Against the calibrated standing height (the rest pose's: the session scales the user to
+  // it). Not the tallest the head has been: a dancer who never straightens would count as
+  // standing tall.
   const double drop = RestJointHeight(kHead) - head.y();
   const double d = settings_.stance_head_drop_m, v = settings_.stance_head_speed_m_s;
+  // Full below d, none from 2d: bent knees (a dancer's stance, a squat) lower the head.
   const double tall = std::clamp(2.0 - std::max(0.0, drop) / d, 0.0, 1.0);
-  const double still = std::clamp(2.0 - 2.0 * head_speed / v, 0.0, 1.0) *
-                       std::clamp(2.0 - 2.0 * turn_rate_ / kTurningRate, 0.0, 1.0);
+  // Still: the head neither travels nor bobs (v/2 full, v none), the body does not turn.
+  const auto fade = [](double x, double full) { return std::clamp(2.0 - x / full, 0.0, 1.0); };
+  const double still = fade(head_velocity_.norm(), 0.5 * v) * fade(head_bob_, 0.25 * v) *
+                       fade(turn_rate_, 0.5 * kTurningRate);
   // In over a quarter second, out over three frames: a step or a crouch lets go at once.
   const double target = tall * still;
   stance_share_ = target > stance_share_ ? std::min(target, stance_share_ + 4.0 / settings_.fps)
@@ -740,9 +683,12 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   pr.w_floor = 1.0 / s.floor_m;
   pr.w_contact = 1.0 / (s.contact_m * (1.0 - standing) + s.stance_contact_m * standing);
   pr.w_ground = 1.0 / s.ground_m;
-  // Standing still, a planted foot is held where it is, not moved with the network's steps.
-  pr.w_follow =
-      s.foot_follow_m > 0 && solved_frames_ > 0 ? (1.0 - standing) / s.foot_follow_m : 0.0;
+  // Standing still, a planted foot is held where it is, not moved with the network's steps
+  // (without plant_feet nothing else would hold it: the feet keep following).
+  const double follow_release = s.plant_feet ? standing : 0.0;
+  pr.w_follow = s.foot_follow_m > 0 && solved_frames_ > 0
+                    ? (1.0 - follow_release) / s.foot_follow_m
+                    : 0.0;
   for (int f = 0; f < 4; ++f) pr.floor_y[f] = s.floor_height_m + RestJointHeight(kFloorJoints[f]);
 
   // The network's pose, head-aligned: where contact is judged and the cold start.
@@ -758,8 +704,14 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     const double height = FloorClearance(pr, cold, f);
     Vec3 step = solved_frames_ > 0 ? Vec3(p - previous_network_[f]) : Vec3::Zero();
     step.y() = 0;
+    // Standing still with straightened legs, the heels are on the floor too (flat feet): legs
+    // drawn straight would otherwise fit under the HMD by rising onto the toes.
+    const bool flat = f < 2 && standing >= 0.5 && s.stance_straighten > 0;
+    const bool low = height < s.contact_height_m || flat;
+    // Standing still, a low foot stays planted however the network's foot moves (it shuffles
+    // while the head turns): only lifting it ends the stance.
     const bool low_and_slow =
-        s.plant_feet && height < s.contact_height_m && step.norm() * s.fps < s.contact_speed_m_s;
+        s.plant_feet && low && (step.norm() * s.fps < s.contact_speed_m_s || standing >= 0.5);
     Vec3 drift = planted_[f] ? Vec3(p - anchor_[f]) : Vec3::Zero();
     drift.y() = 0;
     if (!low_and_slow) {
@@ -781,7 +733,7 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
       share = on ? std::min(1.0, share + 1.0 / std::max(1.0, in_frames))
                  : std::max(0.0, share - 1.0 / std::max(1.0, out_frames));
     };
-    approach(ground_share_[f], s.ground_feet && height < s.contact_height_m,
+    approach(ground_share_[f], s.ground_feet && low,
              s.constraint_ramp_frames, s.ground_release_frames);
     approach(plant_share_[f], planted_[f], s.constraint_ramp_frames, s.constraint_ramp_frames);
     pr.ground_share[f] = ground_share_[f];
@@ -876,7 +828,9 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   out.iterations = iterations;
   out.initial_cost = initial_cost;
   out.final_cost = cost;
-  out.planted = planted_;
+  // A foot the stepper swings is held on its arc, not planted.
+  for (int f = 0; f < 4; ++f)
+    out.planted[f] = planted_[f] && stepper_.phase[f % 2] != LegStepper::kSwing;
   for (int f = 0; f < 4; ++f) out.grounded[f] = ground_share_[f] > 0;
   for (int j = 0; j < kNumJoints; ++j) {
     const Vec3 v = var.segment<3>(3 * j);

@@ -41,7 +41,7 @@ torch::Tensor Ranks(const torch::Tensor& v) {
 
 SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
                                        const torch::Tensor& gt_pos, const torch::Tensor& pred_pos, double fps,
-                                       uint32_t measured_joints) {
+                                       uint32_t measured_joints, const torch::Tensor& foot_contact) {
   SequenceMetrics m;
   const int64_t F = gt_pos.size(0);
   m.frames = F;
@@ -138,6 +138,15 @@ SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torc
         return count;
       };
       m.gt_steps = onsets(planted_mask);
+      if (foot_contact.defined()) {
+        if (foot_contact.size(0) != F || foot_contact.size(1) != 4)
+          throw std::invalid_argument("ComputeSequenceMetrics: foot_contact must be [F,4]");
+        const auto flagged = foot_contact.narrow(0, 1, F - 1).to(torch::kBool);
+        m.has_contact = true;
+        m.contact_both = (flagged & planted_mask).sum().item<int64_t>();
+        m.contact_flagged = flagged.sum().item<int64_t>();
+        m.contact_true = planted_mask.sum().item<int64_t>();
+      }
       m.steps = onsets((p_height.narrow(0, 1, F - 1) < 0.03) & (ps < 0.3));
       m.minutes = static_cast<double>(F) / fps / 60.0;
       m.steps_per_min = m.steps / m.minutes;
@@ -179,7 +188,13 @@ SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& s) {
     a.gt_steps += m.gt_steps;
     a.minutes += m.minutes;
     a.frames += m.frames;
+    a.has_contact = a.has_contact || m.has_contact;
+    a.contact_both += m.contact_both;
+    a.contact_flagged += m.contact_flagged;
+    a.contact_true += m.contact_true;
   }
+  if (a.contact_flagged > 0) a.contact_precision = static_cast<double>(a.contact_both) / a.contact_flagged;
+  if (a.contact_true > 0) a.contact_recall = static_cast<double>(a.contact_both) / a.contact_true;
   if (a.stand_frames > 0) {
     a.stand_knee_deg /= a.stand_frames;
     a.gt_stand_knee_deg /= a.stand_frames;

@@ -34,15 +34,22 @@ struct SequenceMetrics {
   double steps_per_min = 0, gt_steps_per_min = 0;
   int64_t stand_frames = 0, steps = 0, gt_steps = 0;
   double minutes = 0;
+  // Foot contact (the solve's planted flags, when given) against the ground truth's planted
+  // ankle and foot joints, frames pooled: precision = both / flagged, recall = both / true.
+  bool has_contact = false;
+  double contact_precision = 0, contact_recall = 0;
+  int64_t contact_both = 0, contact_flagged = 0, contact_true = 0;
   int64_t frames = 0;
 };
 
 // local rotations [F,22,3,3] (world, joint 0 global), positions [F,22,3] after head alignment.
 // The rotation errors cover joints 1..21 whose bit is set in `measured_joints` (joints the
-// ground truth's rig measured, SmplMotion::mapped_joints).
+// ground truth's rig measured, SmplMotion::mapped_joints). foot_contact (optional, [F,4] bool,
+// kFloorJoints order): the contact flags published with the pose.
 SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torch::Tensor& pred_local,
                                        const torch::Tensor& gt_positions, const torch::Tensor& pred_positions,
-                                       double fps = 60.0, uint32_t measured_joints = SmplMotion::kAllJointsMapped);
+                                       double fps = 60.0, uint32_t measured_joints = SmplMotion::kAllJointsMapped,
+                                       const torch::Tensor& foot_contact = torch::Tensor());
 
 // Unweighted mean over sequences (frames summed).
 SequenceMetrics AverageMetrics(const std::vector<SequenceMetrics>& sequences);

@@ -35,7 +35,9 @@ AnchoredSolveInput SolveInputOf(const float* rotation, const float* concentratio
 // The refined frames of one sequence, gathered for tensors at the end.
 struct RefinedFrames {
   std::vector<float> rotations, positions, error_scale;
+  std::vector<uint8_t> foot_contact;
   void Add(const AnchoredPose& p) {
+    foot_contact.insert(foot_contact.end(), p.planted.begin(), p.planted.end());
     for (int j = 0; j < kNumJoints; ++j) {
       const Eigen::Matrix<float, 3, 3, Eigen::RowMajor> R = p.rotations[j];
       rotations.insert(rotations.end(), R.data(), R.data() + 9);
@@ -140,6 +142,8 @@ std::vector<StreamedSequence> StreamSequences(
         s.world_rotations = torch::from_blob(refined[b].rotations.data(), {F, kNumJoints, 3, 3}).clone().to(dtype);
         s.positions = torch::from_blob(refined[b].positions.data(), {F, kNumJoints, 3}).clone().to(dtype);
         s.error_scale = torch::from_blob(refined[b].error_scale.data(), {F, kNumJoints}).clone();
+        s.foot_contact =
+            torch::from_blob(refined[b].foot_contact.data(), {F, 4}, torch::kUInt8).clone().to(torch::kBool);
         continue;
       }
       s.world_rotations = ModelToWorldRotations(s.model_rotations, feats[b].yaw);

@@ -22,6 +22,7 @@ struct StreamedSequence {
   torch::Tensor world_rotations;  // [F,22,3,3] local rotations, root in world
   torch::Tensor positions;        // [F,22,3] world
   torch::Tensor error_scale;      // [F,22] refined: posterior / prior angular std; else undefined
+  torch::Tensor foot_contact;     // [F,4] bool, refined: the solve's planted kFloorJoints; else undefined
 };
 
 // trackers[i]: the sequence's tracker signals [F,3,3] / [F,3,3,3] at 60 fps.

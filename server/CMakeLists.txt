@@ -83,4 +83,6 @@ fisherposer_target_defaults(fisherposer_server_edge)
 # The daemon: the one place where it is wired, the LibTorch model included.
 add_library(fisherposer_server daemon.cc)
 target_link_libraries(fisherposer_server PUBLIC fisherposer_server_edge fisherposer_torch_pose_model)
+# The version has one home, project() in the top-level CMakeLists.txt.
+target_compile_definitions(fisherposer_server PRIVATE FISHERPOSER_VERSION="${PROJECT_VERSION}")
 fisherposer_target_defaults(fisherposer_server)

@@ -21,7 +21,7 @@
 #include "server/tracking_core.h"
 
 #ifndef FISHERPOSER_VERSION
-#define FISHERPOSER_VERSION "0.1.0"
+#error "FISHERPOSER_VERSION comes from project(VERSION) in CMakeLists.txt"
 #endif
 
 namespace fisherposer::server {

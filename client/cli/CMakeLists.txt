@@ -9,6 +9,7 @@ add_executable(fisherposer
   train_command.cc
   blend_weights_command.cc
   eval_command.cc
+  foot_trajectory_plot.cc
   connection_options.cc
   serve_command.cc
   replay_command.cc
@@ -18,7 +19,7 @@ add_executable(fisherposer
   hid_adapter_command.cc
   openxr_adapter_command.cc
 )
-target_link_libraries(fisherposer PRIVATE fisherposer_model fisherposer_server fisherposer_client fisherposer_hid_adapter fisherposer_openxr_adapter Boost::program_options)
+target_link_libraries(fisherposer PRIVATE fisherposer_model fisherposer_server fisherposer_client fisherposer_hid_adapter fisherposer_openxr_adapter Boost::program_options nlohmann_json::nlohmann_json)
 fisherposer_target_defaults(fisherposer)
 # `serve` serves the viewer files the build assembled unless viewer.root says otherwise.
 set_source_files_properties(default_model.cc PROPERTIES

@@ -13,6 +13,8 @@
 #include <sstream>
 
 #include "client/cli/command.h"
+#include "client/cli/foot_trajectory_plot.h"
+#include "client/cli/json_output.h"
 #include "client/cli/options.h"
 #include "model/anchored_solve.h"
 #include "model/checkpoint.h"
@@ -127,33 +129,44 @@ double WorstDecileDeviation(const std::vector<std::pair<double, double>>& d) {
   return worst;
 }
 
-std::string Json(const ModelResult& r, int64_t sequences) {
+Json ToJson(const ModelResult& r, int64_t sequences) {
   const auto& m = r.mean;
-  std::ostringstream os;
-  os << std::setprecision(6) << "{\"model\": \"" << r.name << "\", \"mpjre_deg\": " << m.mpjre_deg
-     << ", \"mpjre_geodesic_deg\": " << m.mpjre_geodesic_deg << ", \"mpjpe_cm\": " << m.mpjpe_cm
-     << ", \"mpjve_cm_s\": " << m.mpjve_cm_s << ", \"jitter\": " << m.jitter
-     << ", \"gt_jitter\": " << m.gt_jitter << ", \"hand_pe_cm\": " << m.hand_pe_cm
-     << ", \"upper_pe_cm\": " << m.upper_pe_cm << ", \"lower_pe_cm\": " << m.lower_pe_cm
-     << ", \"root_pe_cm\": " << m.root_pe_cm
-     << ", \"foot_penetration_pct\": " << m.foot_penetration_pct
-     << ", \"foot_skate_cm_s\": " << m.foot_skate_cm_s
-     << ", \"gt_foot_skate_cm_s\": " << m.gt_foot_skate_cm_s
-     << ", \"stand_knee_deg\": " << m.stand_knee_deg
-     << ", \"gt_stand_knee_deg\": " << m.gt_stand_knee_deg
-     << ", \"stand_frames\": " << m.stand_frames << ", \"steps_per_min\": " << m.steps_per_min
-     << ", \"gt_steps_per_min\": " << m.gt_steps_per_min << ", \"sequences\": " << sequences
-     << ", \"frames\": " << m.frames;
-  if (!r.spearman.empty()) {
-    os << ", \"spearman_per_joint\": {";
-    for (int j = 0; j < kNumJoints; ++j) os << (j ? ", " : "") << "\"" << kJointNames[j] << "\": " << r.spearman[j];
-    os << "}, \"calibration_deg\": [";
-    for (size_t i = 0; i < r.calibration.size(); ++i)
-      os << (i ? ", " : "") << "{\"predicted\": " << r.calibration[i].first << ", \"actual\": " << r.calibration[i].second << "}";
-    os << "]";
+  const auto v = [](double x) { return Rounded(x, 6); };
+  Json j = {{"model", r.name},
+            {"mpjre_deg", v(m.mpjre_deg)},
+            {"mpjre_geodesic_deg", v(m.mpjre_geodesic_deg)},
+            {"mpjpe_cm", v(m.mpjpe_cm)},
+            {"mpjve_cm_s", v(m.mpjve_cm_s)},
+            {"jitter", v(m.jitter)},
+            {"gt_jitter", v(m.gt_jitter)},
+            {"hand_pe_cm", v(m.hand_pe_cm)},
+            {"upper_pe_cm", v(m.upper_pe_cm)},
+            {"lower_pe_cm", v(m.lower_pe_cm)},
+            {"root_pe_cm", v(m.root_pe_cm)},
+            {"foot_penetration_pct", v(m.foot_penetration_pct)},
+            {"foot_skate_cm_s", v(m.foot_skate_cm_s)},
+            {"gt_foot_skate_cm_s", v(m.gt_foot_skate_cm_s)},
+            {"stand_knee_deg", v(m.stand_knee_deg)},
+            {"gt_stand_knee_deg", v(m.gt_stand_knee_deg)},
+            {"stand_frames", m.stand_frames},
+            {"steps_per_min", v(m.steps_per_min)},
+            {"gt_steps_per_min", v(m.gt_steps_per_min)}};
+  if (m.has_contact) {
+    j["contact_precision"] = v(m.contact_precision);
+    j["contact_recall"] = v(m.contact_recall);
   }
-  os << "}";
-  return os.str();
+  j["sequences"] = sequences;
+  j["frames"] = m.frames;
+  if (!r.spearman.empty()) {
+    Json per_joint = Json::object();
+    for (int k = 0; k < kNumJoints; ++k) per_joint[kJointNames[k]] = v(r.spearman[k]);
+    j["spearman_per_joint"] = per_joint;
+    Json deciles = Json::array();
+    for (const auto& [predicted, actual] : r.calibration)
+      deciles.push_back({{"predicted", v(predicted)}, {"actual", v(actual)}});
+    j["calibration_deg"] = deciles;
+  }
+  return j;
 }
 
 // --fit-confidence: per-joint recalibration (model/confidence_calibration.h) fit on all the
@@ -220,6 +233,7 @@ void FitConfidence(LoadedModel& loaded, const std::vector<StreamedSequence>& str
 
 int RunEval(int argc, char** argv) {
   std::vector<std::string> data, models;
+  std::string foot_plot_path, foot_plot_sequence;
   std::string json_path, markdown_path, plot_path, trace_path, map_arg, split, history, refine, refine_history, fit_path,
       matmul_precision;
   double fps_override = 0;
@@ -258,6 +272,12 @@ int RunEval(int argc, char** argv) {
       "json", po::value(&json_path)->default_value(""), "write metrics as JSON")(
       "markdown", po::value(&markdown_path)->default_value(""), "write the markdown table here too")(
       "plot", po::value(&plot_path)->default_value(""), "write the MPJPE box plot (SVG)")(
+      "foot-plot", po::value(&foot_plot_path)->default_value(""),
+      "write a walk as a picture (SVG): one sequence's ankles along the walk and above the floor "
+      "over time, the ground truth's against each row's, with the solve's foot contact")(
+      "foot-plot-sequence", po::value(&foot_plot_sequence)->default_value(""),
+      "--foot-plot's sequence: the first whose name contains this (default: the one whose ground "
+      "truth takes the most steps per minute)")(
       "trace", po::value(&trace_path)->default_value(""),
       "write every frame's errors as CSV (row, sequence, frame, MPJPE, pelvis and wrist errors in cm): where a "
       "sequence goes wrong and for how long")(
@@ -294,6 +314,28 @@ int RunEval(int argc, char** argv) {
   std::cout << clips.size() << " sequences, " << total_frames << " frames (" << std::fixed << std::setprecision(1)
             << total_frames / 3600.0 << " min at 60 fps)" << std::endl;
 
+  // --foot-plot's sequence.
+  int64_t foot_plot_index = -1;
+  std::vector<FootTrack> foot_rows;
+  if (!foot_plot_path.empty()) {
+    double most = -1;
+    for (size_t i = 0; i < clips.size(); ++i) {
+      if (!foot_plot_sequence.empty()) {
+        if (clips[i].name.find(foot_plot_sequence) == std::string::npos) continue;
+        foot_plot_index = static_cast<int64_t>(i);
+        break;
+      }
+      if (clips[i].num_frames() < 240) continue;
+      const auto truth = ComputeSequenceMetrics(clips[i].world_local_rotations, clips[i].world_local_rotations,
+                                                gt_positions[i], gt_positions[i]);
+      if (truth.gt_steps_per_min > most) most = truth.gt_steps_per_min, foot_plot_index = static_cast<int64_t>(i);
+    }
+    if (foot_plot_index < 0)
+      throw std::invalid_argument("--foot-plot: no sequence " +
+                                  (foot_plot_sequence.empty() ? std::string("of 4 s or more")
+                                                              : "named like " + foot_plot_sequence));
+  }
+
   std::vector<ModelResult> results;
   std::ofstream trace;
   if (!trace_path.empty()) {
@@ -305,7 +347,8 @@ int RunEval(int argc, char** argv) {
   // predicted expected error per joint and frame (undefined without concentrations) ranked
   // against the actual geodesic error of the published rotations.
   auto score = [&](const std::string& name, const std::vector<torch::Tensor>& rotations,
-                   const std::vector<torch::Tensor>& positions, const std::vector<torch::Tensor>& predicted_error) {
+                   const std::vector<torch::Tensor>& positions, const std::vector<torch::Tensor>& predicted_error,
+                   const std::vector<torch::Tensor>& foot_contact) {
     ModelResult r;
     r.name = name;
     std::vector<SequenceMetrics> per_seq;
@@ -313,7 +356,8 @@ int RunEval(int argc, char** argv) {
     for (size_t i = 0; i < clips.size(); ++i) {
       per_seq.push_back(
           ComputeSequenceMetrics(clips[i].world_local_rotations, rotations[i], gt_positions[i], positions[i],
-                                 60.0, clips[i].mapped_joints));
+                                 60.0, clips[i].mapped_joints,
+                                 foot_contact.empty() ? torch::Tensor() : foot_contact[i]));
       const auto joint_err = ((gt_positions[i] - positions[i]).norm(2, -1) * 100).to(torch::kFloat64).contiguous();
       const auto e = joint_err.mean(-1).contiguous();
       const double *frame_err = e.data_ptr<double>(), *joint = joint_err.data_ptr<double>();
@@ -323,6 +367,8 @@ int RunEval(int argc, char** argv) {
           trace << '"' << name << "\",\"" << clips[i].name << "\"," << f << ',' << frame_err[f] << ','
                 << joint[kPelvis] << ',' << joint[kLeftWrist] << ',' << joint[kRightWrist] << '\n';
       }
+      if (static_cast<int64_t>(i) == foot_plot_index)
+        foot_rows.push_back({name, positions[i], foot_contact.empty() ? torch::Tensor() : foot_contact[i]});
       if (!predicted_error.empty())
         actual_err.push_back(GeodesicDistance(clips[i].world_local_rotations.to(rotations[i].dtype()), rotations[i]) *
                              (180.0 / M_PI));
@@ -373,20 +419,21 @@ int RunEval(int argc, char** argv) {
         if (streamed[i].concentration.defined())
           err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg);
       }
-      score(name + (with_on ? ", refine off)" : ")"), rot, pos, err);
+      score(name + (with_on ? ", refine off)" : ")"), rot, pos, err, {});
     };
     auto on_row = [&](const std::vector<StreamedSequence>& streamed) {
-      std::vector<torch::Tensor> rot, pos, err;
+      std::vector<torch::Tensor> rot, pos, err, contact;
       for (size_t i = 0; i < clips.size(); ++i) {
         rot.push_back(streamed[i].world_rotations);
         pos.push_back(streamed[i].positions);
+        contact.push_back(streamed[i].foot_contact);
         if (streamed[i].concentration.defined())
           err.push_back(SummarizeConcentration(streamed[i].concentration).expected_error_deg * streamed[i].error_scale);
       }
       std::ostringstream fed;
       fed << ", refined history " << solve.history_correction << ")";
       score(name + ", refine on" + (solve.feed_refined_history && history == "own" ? fed.str() : ")"), rot, pos,
-            err);
+            err, contact);
     };
     if (!fit_path.empty()) {
       FitConfidence(loaded, stream(name + ", uncalibrated)", false), clips, trackers, fit_path);
@@ -407,15 +454,20 @@ int RunEval(int argc, char** argv) {
   std::ostringstream md;
   md << "| model | MPJRE (deg) | MPJRE geodesic (deg) | MPJPE (cm) | MPJVE (cm/s) | Jitter (10^2 "
         "m/s^3) | Hand PE (cm) | Upper PE (cm) | Lower PE (cm) | Root PE (cm) | Foot penetration "
-        "(% frames) | Foot skate (cm/s) | Knee standing still (deg) | Steps per min |\n"
-     << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+        "(% frames) | Foot skate (cm/s) | Knee standing still (deg) | Steps per min | Foot contact "
+        "precision / recall |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : results) {
     const auto& m = r.mean;
     md << std::fixed << std::setprecision(2) << "| " << r.name << " | " << m.mpjre_deg << " | "
        << m.mpjre_geodesic_deg << " | " << m.mpjpe_cm << " | " << m.mpjve_cm_s << " | " << m.jitter
        << " | " << m.hand_pe_cm << " | " << m.upper_pe_cm << " | " << m.lower_pe_cm << " | "
        << m.root_pe_cm << " | " << m.foot_penetration_pct << " | " << m.foot_skate_cm_s << " | "
-       << std::setprecision(1) << m.stand_knee_deg << " | " << m.steps_per_min << " |\n";
+       << std::setprecision(1) << m.stand_knee_deg << " | " << m.steps_per_min << " | ";
+    if (m.has_contact)
+      md << std::setprecision(2) << m.contact_precision << " / " << m.contact_recall << " |\n";
+    else
+      md << "– |\n";
   }
   const auto& truth = results[0].mean;
   md << "\n"
@@ -434,15 +486,19 @@ int RunEval(int argc, char** argv) {
   std::cout << "\n" << md.str();
   if (!markdown_path.empty()) std::ofstream(markdown_path) << md.str();
   if (!plot_path.empty()) WriteBoxPlot(plot_path, results);
+  if (!foot_plot_path.empty()) {
+    const auto i = static_cast<size_t>(foot_plot_index);
+    WriteFootTrajectoryPlot(foot_plot_path, clips[i].name, 60.0, gt_positions[i], foot_rows);
+    std::cout << "wrote " << foot_plot_path << " (" << clips[i].name << ")\n";
+  }
   if (!json_path.empty()) {
     std::ofstream os(json_path);
-    if (results.size() == 1) {
-      os << Json(results[0], static_cast<int64_t>(clips.size())) << "\n";
-    } else {
-      os << "[";
-      for (size_t i = 0; i < results.size(); ++i) os << (i ? ",\n " : "") << Json(results[i], static_cast<int64_t>(clips.size()));
-      os << "]\n";
-    }
+    if (!os) throw std::invalid_argument("--json: cannot write " + json_path);
+    const auto sequences = static_cast<int64_t>(clips.size());
+    Json all = Json::array();
+    for (const auto& r : results) all.push_back(ToJson(r, sequences));
+    // One row: the object alone (as scripts read it); several: an array.
+    os << DumpJson(results.size() == 1 ? all[0] : all, 1) << "\n";
   }
   return 0;
 }

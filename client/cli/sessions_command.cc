@@ -7,6 +7,7 @@
 
 #include "client/cli/command.h"
 #include "client/cli/connection_options.h"
+#include "client/cli/json_output.h"
 #include "client/cli/options.h"
 #include "client/lib/tracking_client.h"
 
@@ -33,10 +34,13 @@ int RunSessions(int argc, char** argv) {
     return 1;
   }
   if (json) {
-    for (const auto& s : resp.sessions())
-      std::printf("{\"session_id\":\"%s\",\"room\":\"%s\",\"daemon_id\":\"%s\",\"local\":%s}\n",
-                  s.session_id().c_str(), s.room().c_str(), s.daemon_id().c_str(),
-                  s.local() ? "true" : "false");
+    for (const auto& s : resp.sessions()) {
+      const Json line = {{"session_id", s.session_id()},
+                         {"room", s.room()},
+                         {"daemon_id", s.daemon_id()},
+                         {"local", s.local()}};
+      std::printf("%s\n", DumpJson(line).c_str());
+    }
     return 0;
   }
   std::printf("%-34s %-16s %s\n", "SESSION", "ROOM", "DAEMON");

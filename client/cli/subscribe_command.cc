@@ -19,6 +19,7 @@
 
 #include "client/cli/command.h"
 #include "client/cli/connection_options.h"
+#include "client/cli/json_output.h"
 #include "client/cli/options.h"
 #include "client/lib/tracking_client.h"
 #include "model/bvh_writer.h"
@@ -47,28 +48,36 @@ double Percentile(std::vector<double> v, double q) {
 }
 
 std::string ToJson(const v1::PoseFrame& f) {
-  std::ostringstream o;
-  o.precision(6);
-  o << "{\"session_id\":\"" << f.session_id() << "\",\"model_frame\":" << f.model_frame()
-    << ",\"sample_time_ns\":" << f.sample_time_ns() << ",\"root\":[" << f.root_translation().x()
-    << ',' << f.root_translation().y() << ',' << f.root_translation().z() << "],\"joints\":[";
+  const auto r = [](double v) { return Rounded(v, 6); };
+  const auto vec = [&](const v1::Vec3& v) { return Json::array({r(v.x()), r(v.y()), r(v.z())}); };
+  Json joints = Json::array();
   for (int j = 0; j < f.joint_positions_size(); ++j) {
-    const auto& p = f.joint_positions(j);
     const auto& q = f.local_rotations(j);
-    o << (j ? "," : "") << "{\"p\":[" << p.x() << ',' << p.y() << ',' << p.z() << "],\"q\":["
-      << q.x() << ',' << q.y() << ',' << q.z() << ',' << q.w() << ']';
-    if (j < f.confidence_size())
-      o << ",\"error_deg\":" << f.confidence(j).expected_error_deg()
-        << ",\"flags\":" << f.confidence(j).flags();
-    o << '}';
+    Json joint = {{"p", vec(f.joint_positions(j))}, {"q", Json::array({r(q.x()), r(q.y()), r(q.z()), r(q.w())})}};
+    if (j < f.confidence_size()) {
+      joint["error_deg"] = r(f.confidence(j).expected_error_deg());
+      joint["flags"] = f.confidence(j).flags();
+    }
+    joints.push_back(std::move(joint));
   }
   const auto& t = f.times();
-  o << "],\"times_ns\":{\"received\":" << t.received_ns()
-    << ",\"inference_start\":" << t.inference_start_ns()
-    << ",\"inference_end\":" << t.inference_end_ns() << ",\"published\":" << t.published_ns()
-    << "},\"latency_ms\":" << (t.published_ns() - t.received_ns()) * 1e-6
-    << ",\"delivered_ms\":" << DeliveredMs(f) << '}';
-  return o.str();
+  Json out = {{"session_id", f.session_id()},
+              {"model_frame", f.model_frame()},
+              {"sample_time_ns", f.sample_time_ns()},
+              {"root", vec(f.root_translation())},
+              {"joints", std::move(joints)}};
+  if (f.foot_contact_size() > 0) {
+    Json contact = Json::array();
+    for (bool c : f.foot_contact()) contact.push_back(c);
+    out["foot_contact"] = std::move(contact);
+  }
+  out["times_ns"] = {{"received", t.received_ns()},
+                     {"inference_start", t.inference_start_ns()},
+                     {"inference_end", t.inference_end_ns()},
+                     {"published", t.published_ns()}};
+  out["latency_ms"] = r(static_cast<double>(t.published_ns() - t.received_ns()) * 1e-6);
+  out["delivered_ms"] = r(DeliveredMs(f));
+  return DumpJson(out);
 }
 
 // Poses of one session gathered for BVH export, turned back from the OpenXR world into the
@@ -159,11 +168,12 @@ int RunSubscribe(int argc, char** argv) {
   const client::EndCallback on_end = [&](const std::string& id) {
     std::lock_guard<std::mutex> lock(mu);
     ++ended;
+    const std::string line = DumpJson({{"session_id", id}, {"session_ended", true}});
     if (json)
-      std::cout << "{\"session_id\":\"" << id << "\",\"session_ended\":true}\n";
+      std::cout << line << "\n";
     else
       std::printf("%s ended\n", id.c_str());
-    if (out.is_open()) out << "{\"session_id\":\"" << id << "\",\"session_ended\":true}\n";
+    if (out.is_open()) out << line << "\n";
   };
   const client::PoseCallback on_pose = [&](const v1::PoseFrame& f) {
     std::lock_guard<std::mutex> lock(mu);

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -23,8 +24,8 @@ std::vector<std::string> SplitCommaList(const std::string& text) {
 }
 
 struct Option {
-  const char* key;
-  const char* doc;
+  std::string key;
+  std::string doc;
   std::function<void(DaemonConfig&, const std::string&)> set;
   std::function<std::string(const DaemonConfig&)> get;
 };
@@ -82,27 +83,32 @@ std::string Num(double v) {
         [](const DaemonConfig& c) { return std::string(c.F ? "true" : "false"); } \
   }
 
-// solve.NAME: a setting of the anchored solve, range-checked by the solve itself.
-#define FP_SOLVE_NUM(K, F, D)                                                        \
-  Option {                                                                           \
-    "solve." K, D,                                                                   \
-        [](DaemonConfig& c, const std::string& v) {                                  \
-          try {                                                                      \
-            SetAnchoredSolveSetting(c.solve, K, ParseDouble("solve." K, v));         \
-          } catch (const std::invalid_argument& e) {                                 \
-            throw ConfigError(e.what());                                             \
-          }                                                                          \
-        },                                                                           \
-        [](const DaemonConfig& c) { return Num(c.solve.F); }                         \
+// solve.NAME: the anchored solve's own table (model/anchored_solve_settings.h), range-checked
+// by the solve.
+std::vector<Option> SolveOptions() {
+  std::vector<Option> rows;
+  for (const auto& info : AnchoredSolveSettingTable()) {
+    const std::string name = info.name, key = "solve." + name;
+    const bool flag = info.range == AnchoredSolveSettingInfo::kFlag;
+    rows.push_back(Option{
+        key, info.help,
+        [name, key, flag](DaemonConfig& c, const std::string& v) {
+          try {
+            SetAnchoredSolveSetting(c.solve, name, flag ? (ParseBool(key, v) ? 1.0 : 0.0) : ParseDouble(key, v));
+          } catch (const std::invalid_argument& e) {
+            throw ConfigError(e.what());
+          }
+        },
+        [name, flag](const DaemonConfig& c) {
+          const double v = GetAnchoredSolveSetting(c.solve, name);
+          return flag ? std::string(v != 0 ? "true" : "false") : Num(v);
+        }});
   }
-#define FP_SOLVE_BOOL(K, F, D)                                                            \
-  Option {                                                                                \
-    "solve." K, D, [](DaemonConfig& c, const std::string& v) { c.solve.F = ParseBool("solve." K, v); }, \
-        [](const DaemonConfig& c) { return std::string(c.solve.F ? "true" : "false"); }  \
-  }
+  return rows;
+}
 
-const std::vector<Option>& Options() {
-  static const std::vector<Option> options = {
+std::vector<Option> MakeOptions() {
+  std::vector<Option> options = {
       FP_STR("grpc.listen", grpc_listen, "gRPC address (host:port; port 0 picks a free one)"),
       FP_INT("grpc.max_message_bytes", grpc_max_message_bytes,
              "largest accepted gRPC message; bigger ones get RESOURCE_EXHAUSTED"),
@@ -263,59 +269,6 @@ const std::vector<Option>& Options() {
       FP_BOOL("solve.refine", solve_refine,
               "tracker-anchored solve after the network: hands on the grips, head at the HMD, "
               "feet above the floor (false: the network's pose, head-aligned)"),
-      FP_SOLVE_NUM("hmd_position_m", hmd_position_m, "HMD position noise, one sigma (m)"),
-      FP_SOLVE_NUM("hmd_rotation_deg", hmd_rotation_deg, "HMD orientation noise, one sigma (deg)"),
-      FP_SOLVE_NUM("grip_position_m", grip_position_m, "grip position noise, one sigma (m)"),
-      FP_SOLVE_NUM("grip_rotation_deg", grip_rotation_deg,
-                   "grip orientation noise, one sigma (deg)"),
-      FP_SOLVE_NUM("floor_height_m", floor_height_m,
-                   "floor height in the model world (stage space: 0 = the stage floor)"),
-      FP_SOLVE_NUM("smoothing", smoothing,
-                   "cost of a change of the correction from the previous frame, in concentrations"),
-      FP_SOLVE_NUM("body_smoothing_scale", body_smoothing_scale,
-                   "smoothing of the joints outside the arms, as a multiple of solve.smoothing"),
-      FP_SOLVE_NUM("velocity_smoothing", velocity_smoothing,
-                   "pull of each joint toward where its last two refined rotations extrapolate, "
-                   "in concentrations (damps jitter; 0: off)"),
-      FP_SOLVE_NUM("velocity_carry", velocity_carry,
-                   "share of the last angular velocity that extrapolation carries (1: constant "
-                   "velocity, 0: the last pose)"),
-      FP_SOLVE_NUM("leg_velocity_share", leg_velocity_share,
-                   "share of solve.velocity_smoothing that the hips, knees, ankles and feet get "
-                   "(0..1)"),
-      FP_SOLVE_NUM("stance_straighten", stance_straighten,
-                   "standing still (head at standing height, not moving): the share of the way "
-                   "the legs' prior goes toward straight knees (0..1; 0: off)"),
-      FP_SOLVE_NUM("stance_head_drop_m", stance_head_drop_m,
-                   "how far below its standing height the head may be for the stance prior "
-                   "(it fades out over as much again)"),
-      FP_SOLVE_NUM("stance_head_speed_m_s", stance_head_speed_m_s,
-                   "the head speed at which the stance prior is gone (it fades from half of it)"),
-      FP_SOLVE_NUM("stance_contact_m", stance_contact_m,
-                   "standing still: how firmly a planted foot is held, one sigma (m)"),
-      FP_SOLVE_NUM("iterations", iterations, "Gauss-Newton iterations per frame"),
-      FP_SOLVE_NUM("floor_iterations", floor_iterations,
-                   "up to this many further iterations while a foot is more than 5 mm below the "
-                   "floor"),
-      FP_SOLVE_NUM("min_improvement", min_improvement,
-                   "stop iterating once an iteration lowers the cost by less than this fraction "
-                   "(0: always solve.iterations)"),
-      FP_SOLVE_BOOL("plant_feet", plant_feet, "hold low, slow feet where they were planted"),
-      FP_SOLVE_NUM("contact_m", contact_m, "how firmly a planted foot is held, one sigma (m)"),
-      FP_SOLVE_NUM("foot_follow_m", foot_follow_m,
-                   "how closely each foot's horizontal step follows the network's own step, one "
-                   "sigma per frame (m; 0: off): the corrections for the trackers do not sweep "
-                   "the feet across the floor"),
-      FP_SOLVE_NUM("constraint_ramp_frames", constraint_ramp_frames,
-                   "frames over which the grounded and planted foot terms come in (and planted "
-                   "ones go out)"),
-      FP_SOLVE_NUM("ground_release_frames", ground_release_frames,
-                   "frames over which a grounded foot term goes out once the foot is lifted"),
-      FP_SOLVE_BOOL("feed_refined_history", feed_refined_history,
-                    "pose history from the refined pose instead of the network's mode"),
-      FP_SOLVE_NUM("history_correction", history_correction,
-                   "with feed_refined_history: the fraction of the solve's correction fed back "
-                   "(1: the refined pose)"),
       FP_NUM("confidence.tracked_deg", confidence_tracked_deg,
              "expected error up to which a joint is flagged VALID|TRACKED"),
       FP_NUM("confidence.valid_deg", confidence_valid_deg,
@@ -361,6 +314,16 @@ const std::vector<Option>& Options() {
              "remote poses queued per NATS subscription; a slow consumer loses the excess, "
              "counted"),
   };
+  // The solve's rows follow solve.refine.
+  const auto refine = std::find_if(options.begin(), options.end(),
+                                   [](const Option& o) { return o.key == "solve.refine"; });
+  const auto solve = SolveOptions();
+  options.insert(refine + 1, solve.begin(), solve.end());
+  return options;
+}
+
+const std::vector<Option>& Options() {
+  static const std::vector<Option> options = MakeOptions();
   return options;
 }
 

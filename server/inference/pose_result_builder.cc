@@ -73,6 +73,8 @@ PoseResult BuildPoseResult(const ModelFrame& frame, const PosePrediction& predic
     r.devices[d].orientation = Eigen::Quaternionf(XrFromModel() * frame.rotation[d]).normalized();
   }
   r.devices_known = kNumDevices;
+  r.has_foot_contact = body.refined;
+  if (body.refined) r.foot_contact = body.planted;
   r.has_confidence = prediction.has_concentration;
   if (r.has_confidence) {
     for (int j = 0; j < kBodyJoints; ++j) {

@@ -49,6 +49,9 @@ struct PoseResult {
   std::array<Eigen::Vector3f, kBodyJoints> joint_positions;  // OpenXR world
   std::array<JointConfidenceSummary, kBodyJoints> confidence;
   bool has_confidence = false;
+  // Planted on the floor by the solve: left ankle, right ankle, left foot, right foot.
+  std::array<bool, 4> foot_contact{};
+  bool has_foot_contact = false;
   // The device poses the solve was anchored to, in tracker order (HMD view pose, left grip,
   // right grip), OpenXR world at the user's scale. `devices_known` of them are filled: all 3
   // when this daemon solved it, 1 (the HMD: PoseFrame.head_used) when it came over the wire.

@@ -2,3 +2,8 @@ add_executable(tracking_proto_test tracking_proto_test.cc)
 target_link_libraries(tracking_proto_test PRIVATE fisherposer_proto GTest::gtest GTest::gtest_main)
 fisherposer_target_defaults(tracking_proto_test)
 gtest_discover_tests(tracking_proto_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+add_executable(wire_contract_test wire_contract_test.cc)
+target_link_libraries(wire_contract_test PRIVATE fisherposer_proto GTest::gtest GTest::gtest_main)
+fisherposer_target_defaults(wire_contract_test)
+gtest_discover_tests(wire_contract_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

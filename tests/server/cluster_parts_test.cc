@@ -220,5 +220,30 @@ TEST(PoseOnTheWire, KeepsTheHmdOnly) {
   EXPECT_EQ(received.devices_known, 0);
 }
 
+// Foot contact travels with the pose (four flags or none); a frame with another count is
+// rejected, not half read.
+TEST(PoseOnTheWire, CarriesFootContact) {
+  PoseResult solved;
+  solved.session_id = "s1";
+  v1::PoseFrame none;
+  ToProto(solved, &none);
+  EXPECT_EQ(none.foot_contact_size(), 0);
+  PoseResult received;
+  ASSERT_TRUE(FromProto(none, &received));
+  EXPECT_FALSE(received.has_foot_contact);
+
+  solved.has_foot_contact = true;
+  solved.foot_contact = {true, false, true, false};
+  v1::PoseFrame frame;
+  ToProto(solved, &frame);
+  ASSERT_EQ(frame.foot_contact_size(), 4);
+  ASSERT_TRUE(FromProto(frame, &received));
+  EXPECT_TRUE(received.has_foot_contact);
+  EXPECT_EQ(received.foot_contact, solved.foot_contact);
+
+  frame.add_foot_contact(true);
+  EXPECT_FALSE(FromProto(frame, &received));
+}
+
 }  // namespace
 }  // namespace fisherposer::server::cluster

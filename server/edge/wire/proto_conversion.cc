@@ -77,6 +77,8 @@ void ToProto(const PoseResult& p, v1::PoseFrame* out) {
       c->set_flags(p.confidence[j].flags);
     }
   }
+  if (p.has_foot_contact)
+    for (bool c : p.foot_contact) out->add_foot_contact(c);
   if (p.devices_known > 0) {
     SetVec(p.devices[0].position, out->mutable_head_used()->mutable_position());
     SetQuat(p.devices[0].orientation, out->mutable_head_used()->mutable_orientation());
@@ -98,7 +100,8 @@ bool FromProto(const v1::PoseFrame& f, PoseResult* out) {
   out->published_ns = t.published_ns();
   if (f.session_ended()) return true;
   if (f.local_rotations_size() != kBodyJoints || f.joint_positions_size() != kBodyJoints ||
-      (f.confidence_size() != 0 && f.confidence_size() != kBodyJoints))
+      (f.confidence_size() != 0 && f.confidence_size() != kBodyJoints) ||
+      (f.foot_contact_size() != 0 && f.foot_contact_size() != 4))
     return false;
   out->model_frame = f.model_frame();
   out->sample_time_ns = f.sample_time_ns();
@@ -117,6 +120,8 @@ bool FromProto(const v1::PoseFrame& f, PoseResult* out) {
       out->confidence[j].flags = c.flags();
     }
   }
+  out->has_foot_contact = f.foot_contact_size() == 4;
+  for (int k = 0; k < f.foot_contact_size(); ++k) out->foot_contact[k] = f.foot_contact(k);
   out->devices_known = 0;
   if (f.has_head_used()) {
     out->devices[0].position = vec(f.head_used().position());
