@@ -851,7 +851,9 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
   const double fed = s.feed_refined_history ? s.history_correction : 0.0;
   for (int j = 0; j < kNumJoints; ++j) {
     previous_correction_[j] = x.segment<3>(3 * j) + pr.c.segment<3>(3 * j);  // log(M^T R)
-    out.history_rotations[j] = (pr.mode[j] * Exp(fed * previous_correction_[j])).cast<float>();
+    const double share = IsLegJoint(j) ? s.leg_history_share : 1.0;
+    out.history_rotations[j] =
+        (pr.mode[j] * Exp(fed * share * previous_correction_[j])).cast<float>();
   }
   if (s.velocity_smoothing > 0) {  // only the motion prior reads them
     previous_refined_[1] = previous_refined_[0];

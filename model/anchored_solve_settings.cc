@@ -91,6 +91,9 @@ const std::vector<AnchoredSolveSettingInfo>& AnchoredSolveSettingTable() {
       {"history_correction", &S::history_correction, I::kShare,
        "with feed_refined_history: the fraction of the solve's correction fed back (1: the "
        "refined pose)"},
+      {"leg_history_share", &S::leg_history_share, I::kShare,
+       "the share of solve.history_correction the hips, knees, ankles and feet get (0: the "
+       "network's own legs)"},
   };
   return table;
 }

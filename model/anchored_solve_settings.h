@@ -57,6 +57,7 @@ struct AnchoredSolveSettings {
   // The next frame's pose history.
   bool feed_refined_history = true;
   double history_correction = 0.5;
+  double leg_history_share = 1.0;
 };
 
 struct AnchoredSolveSettingInfo {

@@ -83,7 +83,13 @@ SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torc
         return torch::stack({d.select(-1, 0), d.select(-1, 2)}, -1).norm(2, -1);  // [F-1,4]
       };
       const auto gs = horizontal_speed(gf), ps = horizontal_speed(pf);
-      const auto planted_mask = (g_height.narrow(0, 1, F - 1) < 0.03) & (gs < 0.3);
+      // Contact is judged against each joint's own floor in the sequence (its 5th-percentile
+      // height): a rig whose ankles stand 3.5 cm above the rest pose's (bandai, in shoes)
+      // would otherwise never stand.
+      const auto above_own_floor = [](const torch::Tensor& h) {
+        return h - std::get<0>(h.kthvalue(std::max<int64_t>(1, h.size(0) / 20), 0));
+      };
+      const auto planted_mask = (above_own_floor(g_height).narrow(0, 1, F - 1) < 0.03) & (gs < 0.3);
       const auto planted = planted_mask.to(torch::kFloat64);
       const double n = planted.sum().item<double>();
       if (n > 0) {
@@ -147,7 +153,7 @@ SequenceMetrics ComputeSequenceMetrics(const torch::Tensor& gt_local, const torc
         m.contact_flagged = flagged.sum().item<int64_t>();
         m.contact_true = planted_mask.sum().item<int64_t>();
       }
-      m.steps = onsets((p_height.narrow(0, 1, F - 1) < 0.03) & (ps < 0.3));
+      m.steps = onsets((above_own_floor(p_height).narrow(0, 1, F - 1) < 0.03) & (ps < 0.3));
       m.minutes = static_cast<double>(F) / fps / 60.0;
       m.steps_per_min = m.steps / m.minutes;
       m.gt_steps_per_min = m.gt_steps / m.minutes;

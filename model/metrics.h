@@ -22,8 +22,9 @@ struct SequenceMetrics {
   double hand_pe_cm = 0, upper_pe_cm = 0, lower_pe_cm = 0, root_pe_cm = 0;
   // Floor (y = 0): % of frames with an ankle or foot joint more than 1 cm below its floor
   // height (its height standing flat), and the horizontal speed (cm/s) of predicted ankle
-  // and foot joints while the ground truth's are planted (within 3 cm of their floor height,
-  // slower than 30 cm/s); gt_foot_skate for the ground truth itself.
+  // and foot joints while the ground truth's are planted (within 3 cm of their own floor in
+  // the sequence, their 5th-percentile height, and slower than 30 cm/s); gt_foot_skate for
+  // the ground truth itself.
   double foot_penetration_pct = 0, foot_skate_cm_s = 0, gt_foot_skate_cm_s = 0;
   // What a person judges in legs (issue 39). Standing still: frames where the ground truth's
   // ankles are both planted and its pelvis moves slower than 10 cm/s; the knee flexion

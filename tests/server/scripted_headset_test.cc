@@ -399,6 +399,11 @@ TEST(ScriptedHeadset, EverydayActionsComeOutAnatomicallyRight) {
       model ? std::string(model)
             : std::string(FISHERPOSER_SOURCE_DIR) + "/model/weights/fisherposer-default.fpck";
   std::ostringstream table;
+  table << "# Scripted headset (lab notebook)\n\nWritten by `FISHERPOSER_SCRIPTED_TABLE="
+           "docs/results/scripted-headset.md build/bin/scripted_headset_test` "
+           "(tests/server/scripted_headset_test.cc): hand-written OpenXR device poses streamed to a "
+           "real daemon with the shipped model, means over the last second of each 2.5 s action. "
+           "Poses, not times: the figures do not depend on the CPU.\n";
   RunActions(cfg, {"The daemon's defaults", kMocapStandingKneeDeg, false}, table);
   auto legs = cfg;
   legs.solve.stance_straighten = 0.7;
