@@ -8,7 +8,17 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
 const params = new URLSearchParams(location.search);
 const room = params.get('room') ?? '';
-const token = params.get('token') ?? '';
+// The token comes in the fragment (#token=T: never sent to a server) or, in older links, the
+// query; it travels to the daemon as a cookie, and leaves the address bar at once.
+const fragment = new URLSearchParams(location.hash.slice(1));
+const token = fragment.get('token') ?? params.get('token') ?? '';
+if (token) {
+  document.cookie = `fp_viewer_token=${encodeURIComponent(token)}; path=/viewer; SameSite=Strict`;
+  params.delete('token');
+  fragment.delete('token');
+  const query = params.toString(), hash = fragment.toString();
+  history.replaceState(null, '', location.pathname + (query ? '?' + query : '') + (hash ? '#' + hash : ''));
+}
 const layout = params.get('layout') === 'world' ? 'world' : 'side-by-side';
 const showTrackers = params.get('trackers') !== 'off';
 const SPACING_M = 1.1;      // between skeletons side by side
@@ -246,7 +256,6 @@ function setStatus(text, cls) {
 function connect() {
   const q = new URLSearchParams();
   if (room) q.set('room', room);
-  if (token) q.set('token', token);
   const url = `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/viewer/ws?${q}`;
   const ws = new WebSocket(url);
   ws.onopen = () => {

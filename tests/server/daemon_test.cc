@@ -238,7 +238,12 @@ TEST(Daemon, BadInputIsCountedAndNeverDisturbsAnotherSession) {
   // Another session's id on this stream, an unknown session, an oversized message.
   ASSERT_TRUE(bad_stream->Send(Frame(clip, 40, good.id)));
   EXPECT_EQ(bad_stream->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  auto unknown = c.Stream(SessionTicket{}, nullptr);
+  // Without any session's token a stream is refused before it has any state; with one,
+  // naming a session that is not open is NOT_FOUND.
+  auto anonymous = c.Stream(SessionTicket{}, nullptr);
+  anonymous->Send(Frame(clip, 0, "0123456789abcdef"));
+  EXPECT_EQ(anonymous->Finish().error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  auto unknown = c.Stream(good, nullptr);
   unknown->Send(Frame(clip, 0, "0123456789abcdef"));
   EXPECT_EQ(unknown->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
   auto huge_stream = c.Stream(good, nullptr);

@@ -41,9 +41,12 @@ class ViewerClient {
     ::shutdown(ws_.next_layer().native_handle(), SHUT_RDWR);  // unblocks the reader
     if (reader_.joinable()) reader_.join();
   }
-  // 101 when the feed accepted the upgrade, else 0.
-  int Connect(int port, const std::string& target) {
+  // 101 when the feed accepted the upgrade, else 0. cookie: a Cookie header, as the page sends.
+  int Connect(int port, const std::string& target, const std::string& cookie = "") {
     ws_.next_layer().connect({asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
+    if (!cookie.empty())
+      ws_.set_option(websocket::stream_base::decorator(
+          [cookie](websocket::request_type& req) { req.set(beast::http::field::cookie, cookie); }));
     websocket::response_type response;
     beast::error_code ec;
     ws_.handshake(response, "127.0.0.1:" + std::to_string(port), target, ec);
@@ -187,13 +190,18 @@ TEST(ViewerFeed, RefusalsAreClearAndFilesStayInsideTheRoot) {
 
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws"), 401);
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=guess"), 401);
+  // The page's cookie and a program's bearer header carry it outside the URL.
+  EXPECT_EQ(UpgradeStatus(port, "/viewer/ws", "Cookie: a=b; fp_viewer_token=guess\r\n"), 401);
+  EXPECT_EQ(UpgradeStatus(port, "/viewer/ws", "Authorization: Bearer guess\r\n"), 401);
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret&room=" + std::string(200, 'r')), 400);
   // Another site open in the same browser cannot read the feed, even with the token.
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret", "Origin: http://evil.example\r\n"), 403);
-  ViewerClient ok;
-  ASSERT_EQ(ok.Connect(port, "/viewer/ws?token=s3cret"), 101);
+  ViewerClient ok;  // as the page connects: the token in its cookie, not in the URL
+  ASSERT_EQ(ok.Connect(port, "/viewer/ws", "a=b; fp_viewer_token=s3cret"), 101);
   ASSERT_TRUE(WaitFor([&] { return !ok.messages().empty(); }));
   EXPECT_EQ(UpgradeStatus(port, "/viewer/ws?token=s3cret"), 503);  // viewer.max_clients = 1
+  // A program's bearer header passes the token check too (and meets the full slot).
+  EXPECT_EQ(UpgradeStatus(port, "/viewer/ws", "Authorization: Bearer s3cret\r\n"), 503);
   // A listed origin (say a proxy's public name) passes the origin check and meets the next
   // one (the single viewer slot is taken), where an unlisted one stops at the origin.
   EXPECT_EQ(

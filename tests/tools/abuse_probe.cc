@@ -42,39 +42,10 @@ double RssMb(int pid) {
   return 0;
 }
 
-// Seconds a GET /healthz took from 127.0.0.2 (a probe's own address), or 99 on failure.
-double HealthSeconds(int port) {
-  const auto start = Clock::now();
-  try {
-    asio::io_context io;
-    asio::ip::tcp::socket s(io);
-    s.open(asio::ip::tcp::v4());
-    s.bind({asio::ip::make_address("127.0.0.2"), 0});
-    s.connect({asio::ip::make_address("127.0.0.1"), static_cast<uint16_t>(port)});
-    asio::write(s, asio::buffer(std::string(
-                       "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")));
-    std::string out;
-    boost::system::error_code ec;
-    char buf[512];
-    s.non_blocking(true);
-    while (Clock::now() - start < std::chrono::seconds(3)) {
-      const size_t n = s.read_some(asio::buffer(buf), ec);
-      if (ec == asio::error::would_block) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(2));
-        continue;
-      }
-      out.append(buf, n);
-      if (ec) break;
-    }
-    if (out.find(" 200 ") == std::string::npos && out.find(" 503 ") == std::string::npos) return 99;
-  } catch (const std::exception&) {
-    return 99;
-  }
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-// A GET from 127.0.0.2 (a probe's own address): the whole answer, or "" on failure.
+// A GET from 127.0.0.2 (a probe's own address): the whole answer as far as it came within
+// 3 s, or "" on failure.
 std::string GetFrom127002(int port, const std::string& path) {
+  const auto start = Clock::now();
   try {
     asio::io_context io;
     asio::ip::tcp::socket s(io);
@@ -86,11 +57,28 @@ std::string GetFrom127002(int port, const std::string& path) {
     std::string out;
     boost::system::error_code ec;
     char buf[4096];
-    while (!ec) out.append(buf, s.read_some(asio::buffer(buf), ec));
+    s.non_blocking(true);
+    while (Clock::now() - start < std::chrono::seconds(3)) {
+      const size_t n = s.read_some(asio::buffer(buf), ec);
+      if (ec == asio::error::would_block) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        continue;
+      }
+      out.append(buf, n);
+      if (ec) break;
+    }
     return out;
   } catch (const std::exception&) {
     return "";
   }
+}
+
+// Seconds a GET /healthz took, or 99 when it got no status (healthy or not) within 3 s.
+double HealthSeconds(int port) {
+  const auto start = Clock::now();
+  const std::string out = GetFrom127002(port, "/healthz");
+  if (out.find(" 200 ") == std::string::npos && out.find(" 503 ") == std::string::npos) return 99;
+  return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
 // One sample of the daemon's /metrics (its name with labels, as printed), or -1.

@@ -207,34 +207,33 @@ class Http2Guard::Connection : public std::enable_shared_from_this<Connection> {
   bool closed_ = false, ending_ = false, down_pending_ = false;
 };
 
+namespace {
+
+Counter& Refused(MetricsRegistry& metrics, const std::string& limit) {
+  return metrics.GetCounter("fisherposer_refused_total",
+                            "Calls and connections refused by a limit or a credential, by limit",
+                            "limit=\"" + limit + "\"");
+}
+
+Counter& Ended(MetricsRegistry& metrics, const std::string& limit) {
+  return metrics.GetCounter("fisherposer_http2_connections_ended_total",
+                            "HTTP/2 connections the guard ended, by limit",
+                            "limit=\"" + limit + "\"");
+}
+
+}  // namespace
+
 Http2Guard::Http2Guard(Http2GuardOptions options, MetricsRegistry& metrics)
     : options_(std::move(options)),
       acceptor_(io_,
                 tcp::endpoint(asio::ip::make_address(options_.listen_host), options_.listen_port)),
-      refused_total_(
-          metrics.GetCounter("fisherposer_refused_total",
-                             "Calls and connections refused by a limit or a credential, by limit",
-                             "limit=\"grpc.max_connections\"")),
-      refused_per_address_(
-          metrics.GetCounter("fisherposer_refused_total",
-                             "Calls and connections refused by a limit or a credential, by limit",
-                             "limit=\"grpc.max_connections_per_address\"")),
-      refused_cooldown_(
-          metrics.GetCounter("fisherposer_refused_total",
-                             "Calls and connections refused by a limit or a credential, by limit",
-                             "limit=\"grpc.abuse_cooldown_s\"")),
-      ended_streams_(metrics.GetCounter("fisherposer_http2_connections_ended_total",
-                                        "HTTP/2 connections the guard ended, by limit",
-                                        "limit=\"grpc.max_new_streams_per_s\"")),
-      ended_resets_(metrics.GetCounter("fisherposer_http2_connections_ended_total",
-                                       "HTTP/2 connections the guard ended, by limit",
-                                       "limit=\"grpc.max_resets_per_s\"")),
-      ended_control_(metrics.GetCounter("fisherposer_http2_connections_ended_total",
-                                        "HTTP/2 connections the guard ended, by limit",
-                                        "limit=\"grpc.max_control_frames_per_s\"")),
-      ended_not_http2_(metrics.GetCounter("fisherposer_http2_connections_ended_total",
-                                          "HTTP/2 connections the guard ended, by limit",
-                                          "limit=\"not_http2\"")) {
+      refused_total_(Refused(metrics, "grpc.max_connections")),
+      refused_per_address_(Refused(metrics, "grpc.max_connections_per_address")),
+      refused_cooldown_(Refused(metrics, "grpc.abuse_cooldown_s")),
+      ended_streams_(Ended(metrics, "grpc.max_new_streams_per_s")),
+      ended_resets_(Ended(metrics, "grpc.max_resets_per_s")),
+      ended_control_(Ended(metrics, "grpc.max_control_frames_per_s")),
+      ended_not_http2_(Ended(metrics, "not_http2")) {
   metrics.AddGauge("fisherposer_grpc_connections", "gRPC client connections open", [this] {
     std::lock_guard<std::mutex> lock(mu_);
     return static_cast<double>(open_);

@@ -81,6 +81,29 @@ struct HttpEndpoint::Router {
     return feed;
   }
 
+  // The viewer's credential, kept out of the URL (history, proxy logs): the page's cookie
+  // fp_viewer_token (browsers cannot set headers on a WebSocket), a program's Authorization:
+  // Bearer header, or - for links made before - ?token=.
+  static std::string ViewerToken(const RequestTarget& target, const Request& req) {
+    const auto cookie_field = req[http::field::cookie];
+    const std::string_view cookies(cookie_field.data(), cookie_field.size());
+    for (size_t at = 0; at < cookies.size();) {
+      size_t end = cookies.find(';', at);
+      if (end == std::string_view::npos) end = cookies.size();
+      std::string_view pair = cookies.substr(at, end - at);
+      while (!pair.empty() && pair.front() == ' ') pair.remove_prefix(1);
+      constexpr std::string_view kName = "fp_viewer_token=";
+      if (pair.substr(0, kName.size()) == kName) return DecodeQueryComponent(pair.substr(kName.size()));
+      at = end + 1;
+    }
+    const auto authorization_field = req[http::field::authorization];
+    const std::string_view authorization(authorization_field.data(), authorization_field.size());
+    constexpr std::string_view kBearer = "Bearer ";
+    if (authorization.substr(0, kBearer.size()) == kBearer)
+      return std::string(authorization.substr(kBearer.size()));
+    return target.Param("token");
+  }
+
   // A refusal for a viewer WebSocket request, or nothing when it may upgrade.
   std::optional<Response> RefuseViewer(const RequestTarget& target, const Request& req) const {
     const auto refuse = [&](http::status status, const std::string& why) {
@@ -107,9 +130,11 @@ struct HttpEndpoint::Router {
     if (target.Param("room").size() > 128)
       return refuse(http::status::bad_request, "room over 128 bytes");
     if (auth.enabled()) {
-      const auto grant = auth.Lookup(target.Param("token"));
+      const auto grant = auth.Lookup(ViewerToken(target, req));
       if (!grant)
-        return refuse(http::status::unauthorized, "the viewer needs ?token=<one of auth.tokens>");
+        return refuse(http::status::unauthorized,
+                      "the viewer needs one of auth.tokens (cookie fp_viewer_token, or "
+                      "Authorization: Bearer)");
       const std::string room = target.Param("room");
       if (room.empty() ? !grant->all_rooms : !grant->Allows(room))
         return refuse(http::status::forbidden, room.empty()
