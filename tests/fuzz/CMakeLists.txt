@@ -54,6 +54,7 @@ add_library(fuzz_under_test STATIC
   ${ROOT}/server/edge/http/url_query.cc
   ${ROOT}/model/skeleton.cc
   ${ROOT}/model/device_convention.cc
+  ${ROOT}/model/anchored_solve_settings.cc
   ${ROOT}/model/anchored_solve.cc
   ${ROOT}/model/source_motion.cc
   ${ROOT}/model/bvh_loader.cc
