@@ -849,9 +849,16 @@ AnchoredPose AnchoredSolver::Solve(const AnchoredSolveInput& input) {
     return HeadAlignedPose(input);
   }
   const double fed = s.feed_refined_history ? s.history_correction : 0.0;
+  // Walking pace: the head travelling (0 below 0.8 m/s, 1 from 1.1). Slower travel (dance)
+  // keeps the refined legs as history: the network drifts less with them (legs.md). Steps the
+  // stepper takes are fed back: the network then follows them.
+  const double walking =
+      stepper_.walking ? 0.0 : std::clamp((head_velocity_.norm() - 0.8) / 0.3, 0.0, 1.0);
   for (int j = 0; j < kNumJoints; ++j) {
     previous_correction_[j] = x.segment<3>(3 * j) + pr.c.segment<3>(3 * j);  // log(M^T R)
-    const double share = IsLegJoint(j) ? s.leg_history_share : 1.0;
+    const double share = IsLegJoint(j) ? s.leg_history_share + walking * (s.walking_leg_history_share -
+                                                                         s.leg_history_share)
+                                        : 1.0;
     out.history_rotations[j] =
         (pr.mode[j] * Exp(fed * share * previous_correction_[j])).cast<float>();
   }

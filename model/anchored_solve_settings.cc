@@ -94,6 +94,9 @@ const std::vector<AnchoredSolveSettingInfo>& AnchoredSolveSettingTable() {
       {"leg_history_share", &S::leg_history_share, I::kShare,
        "the share of solve.history_correction the hips, knees, ankles and feet get (0: the "
        "network's own legs)"},
+      {"walking_leg_history_share", &S::walking_leg_history_share, I::kShare,
+       "the legs' share of solve.history_correction while the head travels at walking pace (all "
+       "from 1.1 m/s, none below 0.8): a walk keeps the network's own steps"},
   };
   return table;
 }

@@ -58,6 +58,7 @@ struct AnchoredSolveSettings {
   bool feed_refined_history = true;
   double history_correction = 0.5;
   double leg_history_share = 1.0;
+  double walking_leg_history_share = 0.0;
 };
 
 struct AnchoredSolveSettingInfo {

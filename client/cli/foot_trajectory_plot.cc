@@ -98,7 +98,8 @@ void WriteFootTrajectoryPlot(const std::string& path, const std::string& sequenc
   os << std::fixed << std::setprecision(1);
   os << "<svg xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='" << total_h
      << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' fill='white'/>\n"
-     << "<text x='" << width / 2 << "' y='22' text-anchor='middle' font-size='15'>" << Escaped(sequence_name)
+     << "<text x='" << width / 2 << "' y='22' text-anchor='middle' font-size='15'>"
+     << Escaped(sequence_name.substr(sequence_name.find_last_of('/') + 1))
      << ": ankles along the walk and above the floor, " << std::setprecision(1)
      << static_cast<double>(start) / fps << "-" << static_cast<double>(start + W) / fps << " s</text>\n"
      << "<text x='" << width / 2 << "' y='42' text-anchor='middle' fill='#555'>flat: the foot stands; "
