@@ -468,6 +468,11 @@ namespace {
 // then walks with alternating feet. It takes over only while the network glides (its feet on
 // the floor move at more than 0.6 of the head's speed, smoothed; until below 0.3): a network
 // that steps keeps its own steps and stances.
+Vec3 Horizontal(Vec3 v) {
+  v.y() = 0;
+  return v;
+}
+
 void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const Body& cold,
               const Vec3& head_velocity, double turn_rate,
               const std::array<Vec3, 4>& previous_solved) {
@@ -498,14 +503,11 @@ void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const
   for (int leg = 0; leg < 2; ++leg) {
     const int ankle = leg, foot = leg + 2;  // kFloorJoints
     const Vec3 net_ankle = cold.p[kFloorJoints[ankle]], net_foot = cold.p[kFloorJoints[foot]];
-    const bool low = FloorClearance(pr, cold, ankle) < s.contact_height_m;
-    const bool lifted = FloorClearance(pr, cold, ankle) > s.contact_height_m + 0.02;
+    const double clearance = FloorClearance(pr, cold, ankle);
+    const bool low = clearance < s.contact_height_m;
+    const bool lifted = clearance > s.contact_height_m + 0.02;
     auto& phase = st.phase[leg];
     const auto other = st.phase[1 - leg];
-    auto horizontal = [](Vec3 v) {
-      v.y() = 0;
-      return v;
-    };
     if (!st.walking && phase != LegStepper::kSwing) {  // stopped: back to the plant logic
       phase = LegStepper::kNetwork;
       continue;
@@ -517,9 +519,9 @@ void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const
         st.anchor[f].y() = pr.floor_y[f];
       }
     } else if (phase == LegStepper::kStance) {
-      const double behind = horizontal(net_ankle - st.anchor[ankle]).norm();
+      const double behind = Horizontal(net_ankle - st.anchor[ankle]).norm();
       const double other_behind =
-          horizontal(cold.p[kFloorJoints[1 - leg]] - st.anchor[1 - leg]).norm();
+          Horizontal(cold.p[kFloorJoints[1 - leg]] - st.anchor[1 - leg]).norm();
       if (lifted) {
         phase = LegStepper::kNetwork;  // the network steps: its swing
       } else if (other == LegStepper::kStance && behind > s.step_trigger_m &&
@@ -538,7 +540,7 @@ void StepLegs(const AnchoredSolveSettings& s, LegStepper& st, Problem& pr, const
       to.y() = pr.floor_y[ankle];
       const double e = u * u * (3 - 2 * u);  // smoothstep
       const double lift = s.step_height_m * std::sin(M_PI * u);
-      const Vec3 foot_to = to + horizontal(net_foot - net_ankle);
+      const Vec3 foot_to = to + Horizontal(net_foot - net_ankle);
       st.anchor[ankle] = st.swing_from[leg] + e * (to - st.swing_from[leg]);
       st.anchor[foot] = st.swing_foot_from[leg] + e * (foot_to - st.swing_foot_from[leg]);
       st.anchor[ankle].y() = pr.floor_y[ankle] + lift;
